@@ -1,0 +1,3 @@
+from cepb_annotate.cli import main
+
+raise SystemExit(main())

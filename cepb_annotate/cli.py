@@ -1,0 +1,60 @@
+"""The ``cepb-annotate`` command line.
+
+Each subcommand lives in :mod:`cepb_annotate.commands` as a module with ``HELP``,
+``add_arguments(parser)`` and ``run(args) -> int``. This module only builds the parser
+and turns user errors into one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+from cepb_annotate import __version__
+from cepb_annotate.errors import CepbError
+
+SUBCOMMANDS = ("serve", "score", "check", "convert", "export", "synth", "study")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cepb-annotate",
+        description="Annotate the starting photo of a CEPB clutter trial and score the run.",
+    )
+    parser.add_argument("--version", action="version", version=f"cepb-annotate {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f"cepb_annotate.commands.{name}")
+        except ModuleNotFoundError as e:
+            if e.name == f"cepb_annotate.commands.{name}":
+                continue  # not built yet
+            raise
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._run(args) or 0)
+    except CepbError as e:
+        print(f"cepb-annotate {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"cepb-annotate {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
