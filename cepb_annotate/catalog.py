@@ -118,6 +118,8 @@ class Erratum:
     """The catalog ids concerned."""
     text: str
     """One line: what is wrong and what the project does about it."""
+    fields: tuple[str, ...] = ()
+    """The Table I fields it is about (``total``, ``name``, ...); empty for Table II."""
 
 
 @dataclass(frozen=True)

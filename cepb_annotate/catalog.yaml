@@ -490,23 +490,30 @@ table_ii:
       "Rolodex jumbo pencil cup", "Nail", "Gloves", "Laugh Out Loud Joke Book", "Pringles Chips can"]
 
 # Where the printed tables contradict themselves or the paper. The printed values
-# are kept; each entry says what is wrong and what the project does about it.
+# are kept; each entry says what is wrong and what the project does about it,
+# and which object fields (if any) it is about. A total that is not the mean of
+# its four columns is refused unless an erratum on that object's total explains it.
 errata:
   - key: glove-total
     objects: [38]
+    fields: [total, vision]
     text: "Glove's columns 2/3/3/2 average 2.5 but its total is printed 2.25; the subset means point at the vision cell (probably 1), so the printed 2.25 is kept as the weight"
   - key: subset4-dice
     objects: [18, 36]
     text: "Table II lists Dice (18) in subset 4 although it is already in subset 2, and the t-shirt (36) in no subset; subset 4 is objects 31-40, which gives every subset equal parallel-jaw, suction and soft means as the paper requires"
   - key: names-differ
     objects: [17, 19, 21, 29, 30, 38]
+    fields: [name]
     text: "Table II names six objects differently from Table I (Elmers washable no run school glue, Kygen squeakin eggs plush, Haribo, Paper towel, Highlighters, Gloves); Table I's names are canonical and Table II's are aliases"
   - key: cocal-cola-typo
     objects: [25]
+    fields: [name]
     text: "Table I prints 'Cocal-cola bottle full', a typo of 'Coca-cola bottle full' (Table II's spelling); the printed name is kept and the correct spelling is an alias"
   - key: ycb-duplicate-ref
     objects: [11, 33]
+    fields: [dataset_ref]
     text: "Padlock and Key are both printed 'YCB obj#38'; dataset references are kept as printed source text and never used as keys"
   - key: equipment-rows
     objects: [41, 42, 43]
+    fields: [equipment]
     text: "rows 41-43 (Timer and two Clear Boxes, both printed 'Clear Box') are equipment: no difficulty, never scored; 42 is the smaller box and 43 the larger one, and the paper contradicts itself on which box each stage uses"

@@ -37,7 +37,7 @@ def validate_catalog(data: Any, source: str) -> Catalog:
 _TOP_KEYS = ("objects", "subsets", "table_ii", "errata")
 _OBJECT_KEYS = ("id", "name", "dataset", "dataset_ref", "generalization", *DIFFICULTY_COLUMNS, "total",
                 "equipment", "aliases", "note")
-_ERRATUM_KEYS = ("key", "objects", "text")
+_ERRATUM_KEYS = ("key", "objects", "text", "fields")
 
 
 class _Validator:
@@ -75,7 +75,7 @@ class _Validator:
         objects = [self.row(row, f"objects[{n}]") for n, row in enumerate(self.sequence(top["objects"], "objects"))]
         by_id = self.check_ids(objects)
         errata = [self.erratum(e, f"errata[{n}]", by_id) for n, e in enumerate(self.sequence(top["errata"], "errata"))]
-        self.check_totals(objects, {i for e in errata for i in e.objects})
+        self.check_totals(objects, {i for e in errata if "total" in e.fields for i in e.objects})
         self.check_names(objects)
         catalog = Catalog(objects=tuple(objects), subsets=self.subsets(top["subsets"], by_id), errata=tuple(errata))
         printed = self.printed_subsets(top["table_ii"], catalog)
@@ -141,7 +141,7 @@ class _Validator:
             if abs(mean - obj.total) > 1e-9:
                 raise self.fail(
                     f"objects[{n}].total",
-                    f"differs from the mean of its four columns ({mean:g}) and no erratum names object {obj.id}",
+                    f"differs from the mean of its four columns ({mean:g}) and no erratum on the total of object {obj.id}",
                     obj.total,
                 )
 
@@ -206,12 +206,16 @@ class _Validator:
 
     def erratum(self, value: Any, loc: str, by_id: Mapping[int, CatalogObject]) -> Erratum:
         value = self.mapping(value, loc, _ERRATUM_KEYS)
-        for key in _ERRATUM_KEYS:
+        for key in ("key", "objects", "text"):
             if key not in value:
                 raise self.fail(loc, f"missing {key!r}")
         ids = self.sequence(value["objects"], f"{loc}.objects")
         for j, object_id in enumerate(ids):
             if not _is_int(object_id) or object_id not in by_id:
                 raise self.fail(f"{loc}.objects[{j}]", "no catalog object has this id", object_id)
+        fields = self.sequence(value.get("fields", []), f"{loc}.fields")
+        for j, name in enumerate(fields):
+            if name not in _OBJECT_KEYS:
+                raise self.fail(f"{loc}.fields[{j}]", "is not a field of an object", name)
         return Erratum(key=self.text(value["key"], f"{loc}.key"), objects=tuple(ids),
-                       text=self.text(value["text"], f"{loc}.text"))
+                       text=self.text(value["text"], f"{loc}.text"), fields=tuple(fields))
