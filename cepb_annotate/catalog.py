@@ -175,6 +175,13 @@ class Catalog:
         hits = self._by_key.get(lookup_key(text), ())
         return hits[0] if len(hits) == 1 else None
 
+    def is_name_of(self, text: str, object_id: int) -> bool:
+        """Whether ``text`` is the name or an alias of object ``object_id`` (after
+        normalisation); unlike :meth:`match` this also holds for a shared name such as
+        the two Clear Boxes' (42, 43)."""
+        obj = self._by_id.get(object_id) if _is_int(object_id) else None
+        return obj is not None and isinstance(text, str) and obj in self._by_key.get(lookup_key(text), ())
+
     def resolve(self, text: str | int) -> CatalogObject:
         """Like :meth:`match`, but a :class:`CatalogError` (with suggestions) instead of None."""
         obj = self.match(text)

@@ -325,6 +325,24 @@ def test_every_name_and_alias_finds_its_object_except_the_shared_clear_box_name(
             assert catalog.match(text) is expected, text
 
 
+@pytest.mark.parametrize(
+    "text, object_id, expected",
+    [
+        ("Clear Box", 42, True),
+        ("clear box", 43, True),
+        ("large clear box", 42, False),
+        ("Gloves", 38, True),
+        ("Glove", 37, False),
+        ("38", 38, False),
+        ("Glove", 99, False),
+    ],
+    ids=["shared-name-42", "shared-name-43", "other-box-alias", "alias", "other-object", "id-is-not-a-name",
+         "unknown-id"],
+)
+def test_is_name_of(catalog, text, object_id, expected):
+    assert catalog.is_name_of(text, object_id) is expected
+
+
 _SEPARATORS = st.sampled_from([" ", "  ", "-", "_", ".", " - ", "/"])
 
 
