@@ -240,7 +240,8 @@ class _Reader:
         try:
             outline, repairs = clean_outline(tuple(parts), uid=uid)
         except GeometryError as e:
-            raise self.fail(f"{where}.segmentation", str(e)) from None
+            # The location already names the annotation; the uid prefix would repeat it.
+            raise self.fail(f"{where}.segmentation", str(e).removeprefix(f"{uid}: ")) from None
         self.repairs.extend(repairs)
         attributes = dict(ann["attributes"])
         depth = _whole(attributes.pop("depth"))
@@ -348,6 +349,9 @@ def scene_file_to_dict(scene_file: SceneFile) -> dict[str, Any]:
             "submission": {k: thaw(scene_file.details.values[k]) for k in SUBMISSION_FIELDS if k in scene_file.details.values},
         },
     }
+    for key, kind in (("info", dict), ("licenses", list)):
+        if not isinstance(doc[key], kind):
+            raise ExportError(f"scene file: COCO {key} must be a {'mapping' if kind is dict else 'list'}, got {doc[key]!r}")
     doc.update(extra)
     return doc
 
@@ -408,7 +412,7 @@ def _annotation(inst: Instance, ann_id: int, image_id: int, category_id: int) ->
     }
     if any(len(part) > 1 for part in inst.outline):
         ann["cepb_holes"] = [[_flat(hole) for hole in part[1:]] for part in inst.outline]
-    ann["area"] = outline_area(inst.outline) if inst.outline else 0
+    ann["area"] = float(outline_area(inst.outline)) if inst.outline else 0
     ann["bbox"] = _bbox(inst.outline)
     ann["iscrowd"] = 0
     ann["attributes"] = {"depth": inst.depth, "hidden": inst.hidden, **attributes}
@@ -417,14 +421,15 @@ def _annotation(inst: Instance, ann_id: int, image_id: int, category_id: int) ->
 
 
 def _flat(ring: Sequence[tuple[float, float]]) -> list[float]:
-    return [c for point in ring for c in point]
+    # Always floats, so a coordinate is written the same way whether it was built as 3 or 3.0.
+    return [float(c) for point in ring for c in point]
 
 
 def _bbox(outline: Outline) -> list[float]:
     points = [p for part in outline for p in part[0]]
     if not points:
         return [0, 0, 0, 0]
-    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    xs, ys = [float(p[0]) for p in points], [float(p[1]) for p in points]
     return [min(xs), min(ys), max(xs) - min(xs), max(ys) - min(ys)]
 
 
