@@ -207,7 +207,7 @@ class _Reader:
                     f"labels outside the catalog use ids above {UNMATCHED_CATEGORY_BASE})",
                     cat_id,
                 ) from None
-            if catalog.match(name) != obj:
+            if not catalog.is_name_of(name, cat_id):
                 raise self.fail(f"categories[{n}].name", f"category {cat_id} is {obj.name!r} in the catalog", name)
             labels[cat_id] = (obj.name, obj.id)
         return labels

@@ -58,6 +58,7 @@ ROUND_TRIPS = [
     ("unmatched labels", one_run(Instance("1", "widget", outline=((square(0, 0),),)),
                                  Instance("2", "gadget", outline=((square(50, 0),),)),
                                  Instance("3", "widget", outline=((square(90, 0),),)))),
+    ("equipment sharing a name", one_run(Instance("1", "Clear Box", catalog_id=42), Instance("2", "Clear Box", catalog_id=43))),
     ("catalog name used as an unmatched label", one_run(Instance("1", "Mug", outline=((square(0, 0),),)))),
     ("outcomes recorded, time, stage, subset", one_run(
         Instance("1", "Mug", outline=((square(0, 0),),), catalog_id=10),
