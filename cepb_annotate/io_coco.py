@@ -9,7 +9,8 @@ What CVAT writes (see the research notes in the README's CVAT chapter):
   degrees about its centre. A 4-number polygon is a degenerate polygon and is rejected,
   never taken for a box.
 * ``attributes`` holds CVAT's ``occluded`` flag, ``rotation``, ``track_id``, ``keyframe``
-  and the label's own attributes; all are kept on the instance. ``depth`` (1 = front),
+  and the label's own attributes; all are kept on the instance. Unknown annotation-level
+  keys (``score``) are kept in the attribute ``_coco``, as the scene file does. ``depth`` (1 = front),
   ``z_order`` and ``hidden`` become the instance's depth rank and hidden flag.
 * Category ids may have gaps; images without annotations are kept as runs without
   objects; every image is one run.
@@ -32,6 +33,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from cepb_annotate.errors import FormatError
+from cepb_annotate.io_scene import ANNOTATION_EXTRA
 from cepb_annotate.io_mask import decode_coco_rle, mask_to_outline
 from cepb_annotate.io_shapes import ImportResult, RawImage, RawShape, build_import, truthy
 from cepb_annotate.model import Image, Instance, Outline, Ring, SceneFile, thaw
@@ -192,9 +194,9 @@ def _shape(rec: dict[str, Any], loc: str, ann_id: int, label: str, image: Image,
     if not isinstance(attributes, dict):
         raise FormatError(source, f"{loc}.attributes", "must be an object", attributes)
     attributes = dict(attributes)
-    for key, value in rec.items():  # unknown annotation keys (e.g. "score") travel with the attributes
-        if key not in _ANNOTATION_KEYS and key not in attributes:
-            attributes[key] = value
+    unknown = {k: v for k, v in rec.items() if k not in _ANNOTATION_KEYS}
+    if unknown:  # e.g. CVAT's "score"; kept where the scene file keeps them, written back by coco_bytes
+        attributes[ANNOTATION_EXTRA] = unknown
     if "segmentation" not in rec:
         raise FormatError(source, loc, "missing 'segmentation'")
     seg = rec["segmentation"]
@@ -327,7 +329,8 @@ def coco_bytes(scene_file: SceneFile) -> bytes:
 
 
 def _annotation(inst: Instance, ann_id: int, category_id: int, image: Image) -> dict[str, Any]:
-    attributes = {**thaw(inst.attributes), "occluded": truthy(inst.attributes.get("occluded", False)), "depth": inst.depth}
+    attributes = {k: v for k, v in thaw(inst.attributes).items() if k != ANNOTATION_EXTRA}
+    attributes = {**attributes, "occluded": truthy(inst.attributes.get("occluded", False)), "depth": inst.depth}
     if inst.hidden:
         attributes["hidden"] = True
     rings = keyhole_rings(inst.outline)
@@ -340,6 +343,8 @@ def _annotation(inst: Instance, ann_id: int, category_id: int, image: Image) -> 
         bbox = [round(min(xs), 2), round(min(ys), 2), round(max(xs) - min(xs), 2), round(max(ys) - min(ys), 2)]
     else:
         area, bbox = 0.0, [0.0, 0.0, 0.0, 0.0]
+    unknown = thaw(inst.attributes.get(ANNOTATION_EXTRA, {}))
     return {"id": ann_id, "image_id": image.id, "category_id": category_id, "segmentation": segmentation,
-            "area": area, "bbox": bbox, "iscrowd": 0, "attributes": attributes}
+            "area": area, "bbox": bbox, "iscrowd": 0, "attributes": attributes,
+            **{k: v for k, v in unknown.items() if k not in _ANNOTATION_KEYS}}
 

@@ -41,6 +41,7 @@ from shapely.geometry import Polygon
 
 from cepb_annotate.errors import FormatError
 from cepb_annotate.io_coco import back_to_front, box_corners, keyhole_rings
+from cepb_annotate.io_scene import ANNOTATION_EXTRA
 from cepb_annotate.io_mask import decode_cvat_rle, mask_to_outline
 from cepb_annotate.io_shapes import ImportResult, RawImage, RawShape, build_import, truthy
 from cepb_annotate.model import Image, Outline, Ring, SceneFile
@@ -49,6 +50,8 @@ OUTLINE_TAGS = ("polygon", "box", "mask", "ellipse")
 IGNORED_TAGS = ("polyline", "points", "cuboid", "skeleton", "tag")
 _FORBIDDEN = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 ELLIPSE_VERTICES = 64
+_NOT_WRITTEN = ("occluded", ANNOTATION_EXTRA)
+"""Not written as ``<attribute>``: the flag is a shape attribute, COCO-level keys have no place in XML."""
 
 
 def read_cvat_xml(
@@ -299,7 +302,7 @@ def _meta(scene_file: SceneFile, root: ET.Element) -> None:
         for inst in run.instances:
             attrs = labels.setdefault(inst.label, {})
             for k, v in inst.attributes.items():
-                if k != "occluded":
+                if k not in _NOT_WRITTEN:
                     attrs.setdefault(k, v)
             if inst.hidden:
                 attrs.setdefault("hidden", False)
@@ -344,7 +347,7 @@ def cvat_xml_bytes(scene_file: SceneFile) -> bytes:
             if len(rings) > 1:
                 group += 1
                 common["group_id"] = str(group)
-            attrs = {k: v for k, v in inst.attributes.items() if k != "occluded"}
+            attrs = {k: v for k, v in inst.attributes.items() if k not in _NOT_WRITTEN}
             if inst.hidden:
                 attrs["hidden"] = True
             shapes = [("polygon", {"points": ";".join(f"{x:.2f},{y:.2f}" for x, y in ring)}) for ring in rings]

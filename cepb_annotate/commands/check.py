@@ -1,0 +1,140 @@
+"""``cepb-annotate check INPUT``: what the tool makes of a file, before anything is scored.
+
+Per image: the objects found, how each label was matched to the catalog, the depth
+order and where it came from, each object's occluded fraction, the scene numbers, and
+every warning (import notes, the checks of :mod:`cepb_annotate.checks`, scoring
+warnings). Files whose labels are not catalog objects are still measured; the report
+says what cannot be scored and how to map the labels.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.checks import run_warnings
+from cepb_annotate.errors import FormatError
+from cepb_annotate.io_input import (
+    ImportResult,
+    check_photo_sizes,
+    load_mapping,
+    match_photos,
+    parse_map_options,
+    read_input,
+)
+from cepb_annotate.scoring import score_scene_file
+
+HELP = "Report what a CVAT export or scene file holds: objects, catalog matches, depth order, occlusion, warnings."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", metavar="INPUT", help="a CVAT ZIP, COCO JSON, CVAT XML or scene file")
+    add_mapping_arguments(parser)
+    parser.add_argument("--photo", action="append", default=[], metavar="PATH",
+                        help="the run's photo, to check the size the file records (repeatable)")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON (the `score --json` trial shape)")
+
+
+def add_mapping_arguments(parser: argparse.ArgumentParser) -> None:
+    """The label-mapping options shared by ``check`` and ``convert``."""
+    parser.add_argument("--map", action="append", default=[], metavar="LABEL=OBJECT",
+                        help="map a file label to a catalog name or id, or to 'ignore' (repeatable)")
+    parser.add_argument("--map-file", metavar="FILE", help="a YAML file of 'label: catalog name or id' lines")
+
+
+def read_file(path: str) -> bytes:
+    """A user's input file as bytes; a missing or unreadable file is a user error."""
+    try:
+        return Path(path).read_bytes()
+    except OSError as e:
+        raise FormatError(path, "", f"cannot be read: {e.strerror or e}") from e
+
+
+def mapping_from(args: argparse.Namespace) -> dict[str, str | int]:
+    """The mapping file's entries, then the ``--map`` options over them."""
+    mapping: dict[str, str | int] = {}
+    if args.map_file:
+        mapping.update(load_mapping(read_file(args.map_file), source=args.map_file))
+    mapping.update(parse_map_options(args.map))
+    return mapping
+
+
+def run(args: argparse.Namespace) -> int:
+    catalog = load_catalog()
+    name = Path(args.input).name
+    result = read_input(read_file(args.input), name=name, catalog=catalog, mapping=mapping_from(args), unmatched="keep")
+    if args.photo:
+        photos = match_photos(result.scene_file, {p: read_file(p) for p in args.photo}, source=name)
+        check_photo_sizes(result.scene_file, photos, source=name)
+    report = build_report(result, catalog)
+    if args.json:
+        json.dump(report, sys.stdout, indent=2, ensure_ascii=False)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(render_text(report, name))
+    return 0
+
+
+def build_report(result: ImportResult, catalog: Any) -> dict[str, Any]:
+    """The ``score --json`` shape, each trial extended with its depth source and import notes,
+    each object with its ``label`` exactly as written and how it was matched."""
+    summary = score_scene_file(result.scene_file, catalog)
+    report = summary.as_dict()
+    for run, run_report, trial in zip(result.scene_file.runs, summary.runs, report["trials"]):
+        image_id = run.image.id
+        fractions = {o.uid: o.occlusion for o in run_report.objects if o.occlusion is not None}
+        warnings = list(result.notes.get(image_id, ())) + list(run_warnings(run, catalog, fractions))
+        warnings += [w for w in trial.get("warnings", []) if w not in warnings]
+        trial["warnings"] = list(dict.fromkeys(warnings))
+        trial["depth_source"] = result.depth_source.get(image_id)
+        trial["image_size"] = [run.image.width, run.image.height]
+        by_uid = {inst.uid: inst for inst in run.instances}
+        for obj in trial["objects"]:
+            inst = by_uid.get(str(obj.get("uid")))
+            if inst is not None:
+                obj["label"] = inst.label
+                obj["matched_by"] = result.matches.get((image_id, inst.uid))
+    report["file_notes"] = list(result.file_notes)
+    return report
+
+
+def _num(value: Any, digits: int = 2) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def render_text(report: dict[str, Any], name: str) -> str:
+    """The report for a terminal: one block per image."""
+    lines = [f"{name}: {len(report['trials'])} image(s), convention {report['convention']['name']}"]
+    lines += [f"  note: {n}" for n in report.get("file_notes", [])]
+    for trial in report["trials"]:
+        objects = trial["objects"]
+        w, h = trial.get("image_size", ("?", "?"))
+        lines.append("")
+        lines.append(f"{trial['image']} ({w} x {h}): {len(objects)} object(s), depth order from {trial.get('depth_source')}")
+        if objects:
+            lines.append(f"  {'rank':>4}  {'occluded':>8}  {'g':>6}  label -> catalog object (matched by)")
+        for obj in sorted(objects, key=lambda o: (o.get("depth_rank") or 0, str(o.get("label")))):
+            occ = "hidden" if obj.get("hidden") else ("n/a" if obj.get("occlusion") is None else f"{100 * obj['occlusion']:.1f} %")
+            target = obj.get("name") or "(not a catalog object)"
+            lines.append(f"  {obj.get('depth_rank', ''):>4}  {occ:>8}  {_num(obj.get('g'), 3):>6}  "
+                         f"{obj.get('label')!r} -> {target} ({obj.get('matched_by')})")
+        gamma = trial.get("gamma")
+        pct = trial.get("clutter_percentage")
+        lines.append(f"  clutter factor gamma {_num(gamma, 4)} ({_num(pct, 2)} %), scene difficulty "
+                     f"{_num(trial.get('scene_difficulty'))}, achievable maximum {_num(trial.get('max_score'))}")
+        unmatched = sorted({repr(o.get("label")) for o in objects if o.get("catalog_id") is None})
+        if unmatched:
+            lines.append(f"  cannot score {len(unmatched)} label(s) that are no catalog objects ({', '.join(unmatched)}):"
+                         " map them with --map LABEL=OBJECT or --map-file")
+        if trial.get("score") is None:
+            lines.append("  score: not computed (no outcomes recorded)")
+        else:
+            lines.append(f"  score {_num(trial['score'])} of {_num(trial.get('max_score'))}, "
+                         f"normalised {_num(trial.get('normalized_score'), 3)}, timed {_num(trial.get('timed_score'))}")
+        for warning in trial.get("warnings", []):
+            lines.append(f"  warning: {warning}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,54 @@
+"""``cepb-annotate convert IN -o OUT``: between CVAT files and the project's scene file.
+
+The output format comes from ``--to``, else from the extension: ``.xml`` is CVAT for
+images 1.1, any other name a scene file (``--to coco`` writes a CVAT COCO 1.0 JSON).
+The output is written atomically and never over the input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, read_file
+from cepb_annotate.fileio import atomic_write
+from cepb_annotate.io_coco import coco_bytes
+from cepb_annotate.io_cvat import cvat_xml_bytes
+from cepb_annotate.io_input import read_input
+from cepb_annotate.io_scene import scene_file_to_bytes
+
+HELP = "Convert a CVAT export (COCO 1.0, CVAT XML 1.1, ZIP) or scene file to a scene file, COCO or CVAT XML."
+WRITERS = {"scene": scene_file_to_bytes, "coco": coco_bytes, "cvat-xml": cvat_xml_bytes}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", metavar="IN", help="a CVAT ZIP, COCO JSON, CVAT XML or scene file")
+    parser.add_argument("-o", "--output", required=True, metavar="OUT", help="the file to write")
+    parser.add_argument("--to", choices=sorted(WRITERS), help="output format (default: from OUT's extension)")
+    add_mapping_arguments(parser)
+    parser.add_argument("--keep-unmatched", action="store_true",
+                        help="keep labels that are no catalog object instead of refusing them")
+
+
+def output_format(path: str, requested: str | None) -> str:
+    if requested:
+        return requested
+    return "cvat-xml" if Path(path).suffix.lower() == ".xml" else "scene"
+
+
+def run(args: argparse.Namespace) -> int:
+    fmt = output_format(args.output, args.to)
+    result = read_input(
+        read_file(args.input), name=Path(args.input).name, catalog=load_catalog(), mapping=mapping_from(args),
+        unmatched="keep" if args.keep_unmatched else "error",
+    )
+    data = WRITERS[fmt](result.scene_file)
+    atomic_write(args.output, data, inputs=[args.input])
+    runs = result.scene_file.runs
+    print(f"wrote {args.output} ({fmt}): {len(runs)} image(s), {sum(len(r.instances) for r in runs)} object(s)")
+    notes = list(result.file_notes) + [n for run in runs for n in result.notes.get(run.image.id, ())]
+    for note in dict.fromkeys(notes):
+        print(f"note: {note}", file=sys.stderr)
+    return 0
