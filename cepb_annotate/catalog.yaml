@@ -13,8 +13,10 @@
 #                  difficulty per gripper and for vision: 1 easy, 2 medium, 3 hard.
 #   total          Table I's last column as printed (the weight of the object).
 #   equipment      rows 41-43: not objects to pick, no difficulty, never scored.
-#   aliases        other spellings users and the paper write; matched like names
-#                  (case, spaces and punctuation do not matter).
+#   aliases        other spellings users and the paper write, short names, and the
+#                  YCB-Video class names (003_cracker_box, ...) of the objects that are
+#                  in that set; matched like names (case, spaces and punctuation do not
+#                  matter).
 #   note           a one-line remark shown with the object.
 objects:
   - id: 1
@@ -27,7 +29,7 @@ objects:
     soft: 3
     vision: 1
     total: 1.5
-    aliases: ["Cheeze-it Cracker box", "Cheez-it", "Cheez-it box", "cracker box"]
+    aliases: ["Cheeze-it Cracker box", "Cheez-it", "Cheez-it box", "cracker box", "cracker", "003_cracker_box"]
   - id: 2
     name: "French's Mustard bottle"
     dataset: "YCB"
@@ -38,7 +40,7 @@ objects:
     soft: 3
     vision: 1
     total: 2.25
-    aliases: ["French's Mustard", "mustard", "mustard bottle"]
+    aliases: ["French's Mustard", "mustard", "mustard bottle", "006_mustard_bottle"]
   - id: 3
     name: "Tomato Soup can"
     dataset: "YCB"
@@ -49,9 +51,10 @@ objects:
     soft: 3
     vision: 1
     total: 1.75
-    aliases: ["tomato soup", "soup can"]
+    aliases: ["tomato soup", "soup can", "soup", "005_tomato_soup_can"]
   - id: 4
     name: "Scissors"
+    aliases: ["037_scissors"]
     dataset: "YCB"
     dataset_ref: "YCB obj#35"
     generalization: false
@@ -70,7 +73,7 @@ objects:
     soft: 1
     vision: 1
     total: 1.5
-    aliases: ["brick"]
+    aliases: ["brick", "061_foam_brick"]
   - id: 6
     name: "Small Clamp"
     dataset: "YCB"
@@ -91,7 +94,7 @@ objects:
     soft: 1
     vision: 2
     total: 1.25
-    aliases: ["Starkist tuna", "tuna", "tuna can", "tuna fish can"]
+    aliases: ["Starkist tuna", "tuna", "tuna can", "tuna fish can", "007_tuna_fish_can"]
   - id: 8
     name: "Plastic banana"
     dataset: "YCB"
@@ -102,7 +105,7 @@ objects:
     soft: 1
     vision: 1
     total: 1.5
-    aliases: ["banana"]
+    aliases: ["banana", "011_banana"]
   - id: 9
     name: "Meat can"
     dataset: "YCB"
@@ -113,9 +116,10 @@ objects:
     soft: 3
     vision: 1
     total: 1.75
-    aliases: ["potted meat can"]
+    aliases: ["potted meat can", "meat", "010_potted_meat_can"]
   - id: 10
     name: "Mug"
+    aliases: ["025_mug"]
     dataset: "YCB"
     dataset_ref: "YCB obj#31"
     generalization: false
@@ -146,6 +150,7 @@ objects:
     total: 2.25
   - id: 13
     name: "Bowl"
+    aliases: ["024_bowl"]
     dataset: "YCB"
     dataset_ref: "YCB obj#25"
     generalization: true

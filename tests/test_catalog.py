@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import doctest
+from pathlib import Path
 from importlib import resources
 
 import pytest
@@ -242,10 +243,13 @@ LOOKUPS = [
     ("cheez it cracker box", 1, "lower-spaced"),
     ("Cheez-It Cracker Box", 1, "title-case"),
     ("Cheeze-it Cracker box", 1, "fig-2-spelling"),
+    ("CHEEZIT_CRACKER_BOX", 1, "upper-underscored"),
     ("french's mustard bottle", 2, "apostrophe"),
     ("frenchs mustard bottle", 2, "no-apostrophe"),
     ("French\u2019s Mustard Bottle", 2, "typographic-apostrophe"),
     ("mustard", 2, "short-mustard"),
+    ("003_cracker_box", 1, "ycb-video-class"),
+    ("061 foam brick", 5, "ycb-video-class-spaced"),
     ("tuna", 7, "short-tuna"),
     ("banana", 8, "short-banana"),
     ("Foam brick", 5, "table-ii-case"),
@@ -379,6 +383,24 @@ def test_resolve_either_finds_an_object_or_raises_a_catalog_error(text):
         assert obj is catalog.match(text)
 
 
+CATALOG_DOC = Path(__file__).parents[1] / "docs" / "catalog.md"
+
+
+def test_the_catalog_page_lists_every_object_with_its_aliases(catalog):
+    if not CATALOG_DOC.is_file():
+        pytest.skip("docs/ is not next to the tests")
+    rows = [line for line in CATALOG_DOC.read_text(encoding="utf-8").splitlines() if line.startswith("| ")]
+    listed = {}
+    for line in rows:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 9 and cells[0].isdigit():
+            listed[int(cells[0])] = (cells[1].removesuffix(" (G)"), cells[7], [a for a in cells[8].split(", ") if a])
+    expected = {
+        o.id: (o.name, "–" if o.total is None else f"{o.total:g}", list(o.aliases)) for o in catalog.objects
+    }
+    assert listed == expected
+
+
 def test_load_catalog_is_cached():
     assert load_catalog() is load_catalog()
 
@@ -457,15 +479,15 @@ MUTATIONS = [
     ("name-looks-like-id", _set(["objects", 3, "name"], "#4"),
      "cat.yaml: objects[3].name: a name needs letters and must not look like an id (got \"#4\")"),
     ("alias-is-other-name", _append(["objects", 0, "aliases"], "Mug"),
-     "cat.yaml: objects[0].aliases[4]: is the name of object 10 (got \"Mug\")"),
+     "cat.yaml: objects[0].aliases[6]: is the name of object 10 (got \"Mug\")"),
     ("alias-repeats-alias", _append(["objects", 0, "aliases"], "Banana"),
      "cat.yaml: objects[7].aliases[0]: repeats an alias of object 1 (got \"banana\")"),
     ("alias-repeats-own-name", _append(["objects", 9, "aliases"], "mug!"),
-     "cat.yaml: objects[9].aliases[0]: repeats the object's own name (got \"mug!\")"),
+     "cat.yaml: objects[9].aliases[1]: repeats the object's own name (got \"mug!\")"),
     ("alias-not-text", _set(["objects", 0, "aliases"], "cracker box"),
      "cat.yaml: objects[0].aliases: expected a list (got \"cracker box\")"),
     ("alias-number", _append(["objects", 3, "aliases"], 7),
-     "cat.yaml: objects[3].aliases[0]: expected a non-empty one-line text (got 7)"),
+     "cat.yaml: objects[3].aliases[1]: expected a non-empty one-line text (got 7)"),
     ("subset-unknown-id", _set(["subsets", 1, 0], 99), "cat.yaml: subsets.1[0]: no catalog object has this id (got 99)"),
     ("subset-equipment", _set(["subsets", 4, 9], 42),
      "cat.yaml: subsets.4[9]: is equipment, which is never in a subset (got 42)"),
