@@ -1,0 +1,128 @@
+"""Occlusion speed, as ratios to ``shapely.union_all`` of the same polygons in the same run.
+
+Dense clutter: N random star-shaped blobs of V vertices each, packed so that the
+objects overlap heavily (the summed object area is about three times the area of the
+box they lie in), with random depth ranks. For each (N, V) it times
+
+* **full**: every occluded fraction from scratch (``occluded_fractions``, a fresh engine,
+  outlines converted to geometry included);
+* **edit**: ``OcclusionEngine.update`` after one object's outline moved;
+* **union_all**: ``shapely.union_all`` of the N polygons, already built (the reference);
+
+repeats each, takes medians, and prints the ratios full / union_all and edit / union_all.
+
+    python benchmarks/occlusion.py            # table
+    python benchmarks/occlusion.py --json     # the ratios as JSON
+    python benchmarks/occlusion.py --quick    # N = 40, V = 200 only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import time
+
+import numpy as np
+import shapely
+
+from cepb_annotate.geometry import OcclusionEngine, occluded_fractions
+from cepb_annotate.model import Instance
+
+SIZES = [(n, v) for n in (10, 40, 100) for v in (20, 200, 1000)]
+
+
+def blob(rng: np.random.Generator, cx: float, cy: float, radius: float, vertices: int):
+    """A random star-shaped ring: radius modulated by a few low harmonics (always > 0)."""
+    theta = np.linspace(0.0, 2 * math.pi, vertices, endpoint=False)
+    r = np.ones(vertices)
+    for k in (2, 3, 5):
+        r += rng.uniform(0.0, 0.25) * np.cos(k * theta + rng.uniform(0, 2 * math.pi))
+    r *= radius
+    return tuple((float(cx + a * math.cos(t)), float(cy + a * math.sin(t))) for a, t in zip(r, theta))
+
+
+def scene(n: int, v: int, seed: int = 0) -> list[Instance]:
+    rng = np.random.default_rng(seed)
+    radius = 100.0
+    side = math.sqrt(n * math.pi * radius**2 / 3.0)  # summed area ~ 3x the box
+    ranks = rng.permutation(n) + 1
+    return [
+        Instance(
+            uid=f"o{i}",
+            label="blob",
+            outline=((blob(rng, *rng.uniform(0, side, 2), radius, v),),),
+            depth=int(ranks[i]),
+        )
+        for i in range(n)
+    ]
+
+
+def moved(inst: Instance, dx: float) -> Instance:
+    ring = tuple((x + dx, y) for x, y in inst.outline[0][0])
+    return Instance(inst.uid, inst.label, ((ring,),), depth=inst.depth)
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def measure(n: int, v: int, repeats: int) -> dict:
+    instances = scene(n, v)
+    polygons = [shapely.Polygon(i.outline[0][0]) for i in instances]
+    reference = median_time(lambda: shapely.union_all(polygons), repeats)
+    full = median_time(lambda: occluded_fractions(instances), repeats)
+
+    engine = OcclusionEngine(instances)
+    k = n // 2
+    variants = [list(instances), list(instances)]
+    variants[1][k] = moved(instances[k], 7.0)
+    state = {"i": 0}
+
+    def edit():
+        state["i"] ^= 1
+        engine.update(variants[state["i"]])
+
+    edit_time = median_time(edit, repeats)
+    overlaps = sum(
+        1 for a in range(n) for b in range(a + 1, n) if polygons[a].intersects(polygons[b])
+    )
+    return {
+        "n": n,
+        "vertices": v,
+        "overlapping_pairs": overlaps,
+        "union_all_s": reference,
+        "full_s": full,
+        "edit_s": edit_time,
+        "full_ratio": full / reference,
+        "edit_ratio": edit_time / reference,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print the ratios as JSON")
+    parser.add_argument("--quick", action="store_true", help="only N = 40, V = 200")
+    parser.add_argument("--repeats", type=int, default=7, help="timings per case (median taken)")
+    args = parser.parse_args()
+    sizes = [(40, 200)] if args.quick else SIZES
+    rows = [measure(n, v, args.repeats) for n, v in sizes]
+    if args.json:
+        print(json.dumps([{k: r[k] for k in ("n", "vertices", "full_ratio", "edit_ratio")} for r in rows], indent=2))
+        return
+    print(f"{'N':>4} {'V':>5} {'pairs':>6} {'union_all ms':>13} {'full ms':>9} {'edit ms':>9} {'full/union':>11} {'edit/union':>11}")
+    for r in rows:
+        print(
+            f"{r['n']:>4} {r['vertices']:>5} {r['overlapping_pairs']:>6} {r['union_all_s'] * 1e3:>13.2f} "
+            f"{r['full_s'] * 1e3:>9.2f} {r['edit_s'] * 1e3:>9.2f} {r['full_ratio']:>11.2f} {r['edit_ratio']:>11.2f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
