@@ -193,7 +193,7 @@ class Catalog:
         if not isinstance(text, str):
             raise CatalogError(f"a catalog object is named by its id or name, got {text!r}")
         if not lookup_key(text):
-            raise CatalogError(f"{text!r} is not a catalog object name (it has no letters or digits)")
+            raise CatalogError(f"{text!r} is not a catalog object name (it has no Latin letters or digits)")
         hits = self._by_key.get(lookup_key(text), ())
         if len(hits) > 1:
             which = ", ".join(f"{o.id} ({o.dataset_ref})" for o in hits)
@@ -218,9 +218,8 @@ class Catalog:
                 if len(compact) >= 3 and compact in spaced.replace(" ", ""):
                     score = max(score, 0.8)
                 scored[obj.id] = max(scored.get(obj.id, 0.0), score)
-        ranked = sorted((s, i) for i, s in scored.items() if s >= 0.6)
-        ranked.sort(key=lambda si: (-si[0], si[1]))
-        return tuple(self._unique_label(self._by_id[i]) for _, i in ranked[:n])
+        ranked = sorted((i for i, s in scored.items() if s >= 0.6), key=lambda i: (-scored[i], i))
+        return tuple(self._unique_label(self._by_id[i]) for i in ranked[:n])
 
     def subset(self, k: Any) -> tuple[CatalogObject, ...]:
         """The objects of subset ``k`` (1-4, or ``"full"`` for objects 1-40)."""
@@ -234,7 +233,7 @@ class Catalog:
     def subset_of(self, object_id: int) -> int | None:
         """The subset (1-4) an object belongs to; None for equipment or unknown ids."""
         for k, ids in self.subsets.items():
-            if object_id in ids:
+            if _is_int(object_id) and object_id in ids:
                 return k
         return None
 

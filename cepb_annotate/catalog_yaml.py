@@ -24,6 +24,11 @@ from .catalog import (
 )
 from .errors import FormatError
 
+_TOP_KEYS = ("objects", "subsets", "table_ii", "errata")
+_OBJECT_KEYS = ("id", "name", "dataset", "dataset_ref", "generalization", *DIFFICULTY_COLUMNS, "total",
+                "equipment", "aliases", "note")
+_ERRATUM_KEYS = ("key", "objects", "text", "fields")
+
 
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
@@ -32,12 +37,6 @@ def _is_int(value: Any) -> bool:
 def validate_catalog(data: Any, source: str) -> Catalog:
     """The catalog described by parsed catalog YAML (``data``), read from ``source``."""
     return _Validator(source).catalog(data)
-
-
-_TOP_KEYS = ("objects", "subsets", "table_ii", "errata")
-_OBJECT_KEYS = ("id", "name", "dataset", "dataset_ref", "generalization", *DIFFICULTY_COLUMNS, "total",
-                "equipment", "aliases", "note")
-_ERRATUM_KEYS = ("key", "objects", "text", "fields")
 
 
 class _Validator:

@@ -163,6 +163,7 @@ def test_subset_k_is_table_i_objects_10k_minus_9_to_10k(catalog, k):
 def test_subset_4_has_the_t_shirt_not_dice(catalog):
     assert 36 in catalog.subsets[4] and 18 not in catalog.subsets[4]
     assert catalog.subset_of(18) == 2 and catalog.subset_of(36) == 4
+    assert catalog.subset_of(True) is None
 
 
 def test_printed_subsets_are_table_ii_verbatim(catalog):
@@ -294,7 +295,7 @@ RESOLVE_ERRORS = [
      ("small clear box", "large clear box")),
     ("#44", "no catalog object has id 44 (Table I ids are 1-43)", ()),
     (0, "no catalog object has id 0", ()),
-    ("--", "'--' is not a catalog object name (it has no letters or digits)", ()),
+    ("--", "'--' is not a catalog object name (it has no Latin letters or digits)", ()),
     (2.5, "a catalog object is named by its id or name, got 2.5", ()),
 ]
 
