@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 from pathlib import Path
 from typing import Any, Callable, get_args
 
@@ -193,6 +194,14 @@ def test_cvat_export_is_not_mistaken_for_a_scene_file() -> None:
     assert not looks_like_scene_file(json.loads(data))
     with pytest.raises(FormatError, match='no top-level "cepb" block'):
         read_scene_file(data, source="instances_default.json")
+
+
+def test_documented_example_reads_and_is_written_back_byte_for_byte() -> None:
+    page = Path(__file__).resolve().parents[1] / "docs" / "scene-file.md"
+    example = re.search(r"```json\n(.*?)```", page.read_text(encoding="utf-8"), re.S).group(1)
+    scene = read_scene_file(example, source="scene-file.md")
+    assert scene_file_to_bytes(scene).decode("utf-8") == example
+    assert [i.outline[0][1:] for i in scene.runs[0].instances[1:2]] == [(square(180, 110, 20),)]
 
 
 def test_schema_vocabularies_match_the_model() -> None:
