@@ -32,8 +32,8 @@ from typing import Any, Mapping, get_args
 
 import yaml
 
-from .errors import CatalogError, FormatError
-from .model import Weights
+from cepb_annotate.errors import CatalogError, FormatError
+from cepb_annotate.model import Weights
 
 CATALOG_RESOURCE = "catalog.yaml"
 ID_RANGE = range(1, 44)
@@ -289,7 +289,7 @@ def load_catalog() -> Catalog:
 def parse_catalog(text: str, *, source: str = CATALOG_RESOURCE) -> Catalog:
     """A :class:`Catalog` from catalog YAML; :class:`FormatError` naming the bad field."""
     # Imported here because the validator builds this module's values (a cycle at import time).
-    from .catalog_yaml import validate_catalog
+    from cepb_annotate.catalog_yaml import validate_catalog
 
     try:
         data = yaml.safe_load(text)

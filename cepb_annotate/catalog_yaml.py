@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from .catalog import (
+from cepb_annotate.catalog import (
     DIFFICULTY_COLUMNS,
     ID_RANGE,
     Catalog,
@@ -22,7 +22,7 @@ from .catalog import (
     as_object_id,
     lookup_key,
 )
-from .errors import FormatError
+from cepb_annotate.errors import FormatError
 
 _TOP_KEYS = ("objects", "subsets", "table_ii", "errata")
 _OBJECT_KEYS = ("id", "name", "dataset", "dataset_ref", "generalization", *DIFFICULTY_COLUMNS, "total",
