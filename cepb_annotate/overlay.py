@@ -114,6 +114,13 @@ def _percent(x: float) -> str:
 # --- the picture ------------------------------------------------------------------------------
 
 
+def overlay_size(width: int, height: int, *, max_side: int = 2400, min_side: int = 1024) -> tuple[int, int]:
+    """(width, height) of the overlay of a photo: the same shape, long side clamped to [min_side, max_side]."""
+    long_side = max(width, height)
+    scale = min(max_side / long_side, max(1.0, min_side / long_side))
+    return max(1, round(width * scale)), max(1, round(height * scale))
+
+
 def render_overlay(
     photo_pixels: np.ndarray,
     run: Run,
@@ -134,8 +141,7 @@ def render_overlay(
         note: one more line for the legend (e.g. that the photo is missing).
     """
     h0, w0 = photo_pixels.shape[:2]
-    scale = min(max_side / max(h0, w0), max(1.0, min_side / max(h0, w0)))
-    size = (max(1, round(w0 * scale)), max(1, round(h0 * scale)))
+    size = overlay_size(w0, h0, max_side=max_side, min_side=min_side)
     base = PILImage.fromarray(np.ascontiguousarray(photo_pixels[..., :3]), "RGB")
     if size != (w0, h0):
         base = base.resize(size, PILImage.Resampling.LANCZOS)
@@ -341,7 +347,7 @@ def _draw_legend(draw: ImageDraw.ImageDraw, report, shapes, size, unit: float, n
     ramp = occlusion_colors(np.linspace(0.0, 1.0, max(2, int(inner))))
     for i, (r, g, b) in enumerate(ramp):
         draw.line([(x + i, y), (x + i, y + bar_h)], fill=(int(r), int(g), int(b), 255))
-    draw.rectangle([x, y, x + inner, y + bar_h], outline=(60, 60, 60, 255), width=1)
+    draw.rectangle([x - 1, y - 1, x + inner, y + bar_h + 1], outline=(60, 60, 60, 255), width=1)  # framed outside
     y += bar_h + gap
     for k, tick in enumerate(("0 %", "25 %", "50 %", "75 %", "100 %")):
         tw = _text_size(small, tick)[0]

@@ -1,0 +1,111 @@
+"""``cepb-annotate export SCENE -o submission.zip``: write the submission bundle."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import sys
+import zipfile
+from pathlib import Path
+
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.errors import ExportError, FormatError
+from cepb_annotate.export import build_bundle, missing_details
+from cepb_annotate.fileio import atomic_write, same_file
+from cepb_annotate.io_scene import read_scene_file
+from cepb_annotate.model import SceneFile
+
+HELP = (
+    "Write the submission bundle of a scene file: submission.json and .yaml, the photos, "
+    "their overlay pictures, the scene file and a summary. Refuses while details are missing, "
+    "unless --draft."
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", metavar="SCENE", help="the scene file (scene.json) of the trials")
+    parser.add_argument("-o", "--output", required=True, metavar="ZIP", help="the bundle to write (submission.zip)")
+    parser.add_argument(
+        "--draft", action="store_true",
+        help="write the bundle even though details are missing; it says so and lists them",
+    )
+    parser.add_argument(
+        "--photos", metavar="DIR",
+        help="the folder holding the starting photos (default: the scene file's folder)",
+    )
+
+
+def _read(path: Path, what: str) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as e:
+        raise FormatError(str(path), "", f"cannot read the {what}: {e.strerror or e}") from e
+
+
+def find_photos(scene_file: SceneFile, folder: Path) -> dict[str, Path]:
+    """Image file name -> the photo file: ``folder/<file_name>``, else ``folder/<its base name>``."""
+    found: dict[str, Path] = {}
+    for run in scene_file.runs:
+        name = run.image.file_name
+        relative = Path(name.replace("\\", "/"))
+        for candidate in ([] if relative.is_absolute() else [folder / relative]) + [folder / relative.name]:
+            if candidate.is_file():
+                found[name] = candidate
+                break
+    return found
+
+
+def run(args: argparse.Namespace) -> int:
+    scene_path = Path(args.scene)
+    output = Path(args.output)
+    scene_file = read_scene_file(_read(scene_path, "scene file"), source=scene_path.name)
+    folder = Path(args.photos) if args.photos else scene_path.parent
+    if args.photos and not folder.is_dir():
+        raise FormatError(str(folder), "", "the --photos folder does not exist")
+    photo_paths = find_photos(scene_file, folder)
+    inputs = [scene_path, *photo_paths.values()]
+    for src in inputs:
+        if same_file(output, src):
+            raise ExportError(f"{output}: refusing to overwrite an input file; choose another output name")
+    photos = {name: _read(path, "photo") for name, path in photo_paths.items()}
+    missing = missing_details(scene_file, photos=photos)
+    if missing and not args.draft:
+        print(f"cepb-annotate export: {scene_path.name}: the submission is incomplete; missing:", file=sys.stderr)
+        for m in missing:
+            print(f"  {m.field}: {m.description}", file=sys.stderr)
+        print("Fill them in (in the app, or in the scene file's cepb blocks), or write a draft with --draft.",
+              file=sys.stderr)
+        return 2
+    bundle = build_bundle(scene_file, photos, load_catalog(), draft=args.draft)
+    atomic_write(output, bundle, inputs=inputs)
+    _report(output, bundle)
+    return 0
+
+
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _report(output: Path, bundle: bytes) -> None:
+    """Print what was written, read back from the bundle itself."""
+    with zipfile.ZipFile(io.BytesIO(bundle)) as zf:
+        names = zf.namelist()
+        sub = json.loads(zf.read("submission.json"))
+    kind = "draft " if sub["draft"] else ""
+    print(f"wrote {kind}submission {output} ({len(names)} files, {len(bundle) / 1e6:.1f} MB)")
+    for t in sub["trials"]:
+        scene, result = t["scene"], t["result"]
+        share = f" ({100 * result['normalized_score']:.0f} % of max)" if result["normalized_score"] is not None else ""
+        timed = f", timed {_fmt(result['timed_score'])}" if result["timed_score"] is not None else ""
+        print(f"  trial {t['trial']} {t['image']}: gamma {_fmt(scene['gamma'], 3)}, "
+              f"scene difficulty {_fmt(scene['scene_difficulty'])}, max {_fmt(scene['max_score'])}, "
+              f"score {_fmt(result['score'])}{share}{timed}")
+    s = sub["scores"]
+    print(f"  mean: score {_fmt(s['mean_score'])} of {_fmt(s['mean_max_score'])}"
+          + (f", timed {_fmt(s['mean_timed_score'])}" if s["mean_timed_score"] is not None else ""))
+    warnings = sub["warnings"] + [w for t in sub["trials"] for w in t["warnings"]]
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    for m in sub["missing"]:
+        print(f"missing: {m['field']}: {m['description']}", file=sys.stderr)

@@ -1,0 +1,243 @@
+"""The submission and its bundle: content, schema, refusals, drafts, escaping, determinism."""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import re
+
+import jsonschema
+import numpy as np
+import pytest
+import yaml
+from PIL import Image as PILImage
+
+from cepb_annotate.errors import ExportError
+from cepb_annotate.export import (
+    build_bundle,
+    build_submission,
+    bundle_paths,
+    missing_details,
+)
+from cepb_annotate.export_summary import SECTION_VIII_LABELS, md_escape
+from cepb_annotate.io_scene import read_scene_file, scene_file_to_bytes
+from cepb_annotate.model import REQUIRED_SUBMISSION_FIELDS, SUBMISSION_FIELDS, Image, SceneFile, SubmissionDetails
+from cepb_annotate.schema_check import load_schema
+from export_scenes import CATALOG, DETAILS, make_run, make_scene, photos_for, png, unzip
+
+# --- the submission's numbers and fields ------------------------------------------------------
+
+
+def test_submission_numbers_match_the_hand_computed_two_square_scene():
+    sub = build_submission(make_scene(), CATALOG)
+    t = sub["trials"][0]
+    d1, d2 = 1.5, 2.25  # Table I totals of objects 1 and 2
+    gamma = (0.000276 + 0.499724) / 2  # g(0) and g(0.5), spec test vectors
+    assert [o["occlusion"] for o in t["objects"]] == pytest.approx([0.0, 0.5])
+    assert t["scene"]["gamma"] == pytest.approx(gamma, abs=1e-6)
+    assert t["scene"]["scene_difficulty"] == pytest.approx((1 + gamma) * (d1 + d2), abs=1e-5)
+    assert t["scene"]["max_score"] == pytest.approx((1 + gamma) * (d1 + d2) / 2, abs=1e-5)
+    assert t["result"]["score"] == pytest.approx((1 + gamma) * d1 / 2, abs=1e-5)
+    assert t["result"]["normalized_score"] == pytest.approx(d1 / (d1 + d2))
+    assert t["result"]["placed"] == 1 and t["result"]["timed_score"] is None
+    assert sub["scores"]["mean_score"] == pytest.approx(t["result"]["score"])
+    assert sub["scores"]["trials_scored"] == 3
+
+
+def test_submission_reports_every_section_viii_item():
+    sub = build_submission(make_scene(), CATALOG)
+    assert set(sub["system"]) == set(SUBMISSION_FIELDS)
+    assert sub["system"]["robot_model"] == "DLR LWR" and sub["system"]["time_overall_s"] is None
+    assert sub["benchmark"] == {"stage": "clutter", "stage_text": "Stage 1, final phase test (Clutter)",
+                                "subset": 1, "category": "without_time", "trials": 3}
+    t = sub["trials"][1]
+    assert (t["trial"], t["image"], t["photo"], t["overlay"]) == (2, "trial_2.png", "trial_2.png",
+                                                                  "overlays/overlay_trial_2.png")
+    assert t["failures"] == [{"uid": "2", "object": "French's Mustard bottle", "cause": "grasp_failed",
+                              "cause_text": "end-effector could not grasp"}]
+    assert t["objects"][0]["outcome_text"] == "picked and placed on working table B"
+    assert sub["convention"]["name"] == "cepb-2024" and sub["schema_version"] == 1
+    assert sub["generator"]["name"] == "cepb-annotate"
+    assert (sub["draft"], sub["missing"], sub["warnings"]) == (False, [], [])
+
+
+def test_every_section_viii_field_has_a_summary_label():
+    assert set(SECTION_VIII_LABELS) == set(SUBMISSION_FIELDS)
+
+
+def test_timed_category_needs_the_time_details_and_reports_timed_scores():
+    scene = make_scene(elapsed=400.0)
+    with pytest.raises(ExportError, match="system.time_overall_s"):
+        build_submission(scene, CATALOG)
+    timed = dataclasses.replace(scene, details=SubmissionDetails(
+        {**DETAILS, "time_vision_s": 1.1, "time_planning_s": 1.8, "time_execution_s": 300, "time_overall_s": 400}))
+    sub = build_submission(timed, CATALOG)
+    assert sub["benchmark"]["category"] == "with_time"
+    t = sub["trials"][0]["result"]
+    assert t["time_limit_s"] == 160 and t["timed_score"] == 0.0  # 400 s is past T = 80 s x 2 objects
+
+
+def test_fewer_than_three_trials_is_a_warning():
+    sub = build_submission(make_scene(n_runs=2), CATALOG)
+    assert sub["warnings"] == ["the paper asks for at least 3 consecutive trials; this submission has 2"]
+
+
+# --- refusals and drafts -------------------------------------------------------------------
+
+
+def _without(key):
+    return {k: v for k, v in DETAILS.items() if k != key}
+
+
+MUTATIONS = [
+    ("robot model missing", lambda: make_scene(details=_without("robot_model")), "system.robot_model"),
+    ("video empty", lambda: make_scene(details={**DETAILS, "video": ""}), "system.video"),
+    ("outcomes not recorded", lambda: SceneFile(
+        runs=(make_run(1), make_run(2, outcomes=None), make_run(3)), details=SubmissionDetails(DETAILS)),
+     "trials[2].outcomes"),
+    ("stage not set", lambda: make_scene(stage=None), "benchmark.stage"),
+    ("subsets disagree", lambda: SceneFile(
+        runs=(make_run(1), make_run(2, subset=2), make_run(3)), details=SubmissionDetails(DETAILS)),
+     "benchmark.subset (the subset number: one per submission, the trials have 1, 2)"),
+    ("no trials", lambda: SceneFile(details=SubmissionDetails(DETAILS)), "trials (at least one trial"),
+]
+
+
+@pytest.mark.parametrize("make, expected", [(m, e) for _, m, e in MUTATIONS], ids=[i for i, _, _ in MUTATIONS])
+def test_refuses_naming_what_is_missing(make, expected):
+    with pytest.raises(ExportError) as info:
+        build_submission(make(), CATALOG)
+    assert expected in str(info.value)
+    assert "export a draft" in str(info.value)
+
+
+def test_refusal_names_every_missing_detail_at_once():
+    scene = SceneFile(runs=(make_run(1, outcomes=None, subset=None),), details=SubmissionDetails({}))
+    with pytest.raises(ExportError) as info:
+        build_bundle(scene, {}, CATALOG)
+    text = str(info.value)
+    for key in REQUIRED_SUBMISSION_FIELDS:
+        assert f"system.{key} (" in text
+    for field in ("benchmark.subset", "trials[1].outcomes", "trials[1].photo"):
+        assert field in text
+
+
+def test_draft_lists_what_is_missing_and_still_validates():
+    scene = make_scene(details=_without("video"), outcomes=None)
+    sub = build_submission(scene, CATALOG, draft=True)
+    assert sub["draft"] is True
+    assert [m["field"] for m in sub["missing"]] == ["system.video", "trials[1].outcomes",
+                                                    "trials[2].outcomes", "trials[3].outcomes"]
+    assert sub["trials"][0]["result"]["score"] is None and sub["scores"]["trials_scored"] == 0
+    jsonschema.validate(sub, load_schema("submission.schema.json"))
+
+
+def test_missing_details_is_empty_for_a_complete_scene():
+    scene = make_scene()
+    assert missing_details(scene) == ()
+    assert missing_details(scene, photos=photos_for(scene)) == ()
+    assert [m.field for m in missing_details(scene, photos={})] == ["trials[1].photo", "trials[2].photo",
+                                                                    "trials[3].photo"]
+
+
+# --- the bundle -------------------------------------------------------------------------------
+
+
+def test_bundle_holds_submission_yaml_photos_overlays_scene_and_summary():
+    scene = make_scene()
+    photos = photos_for(scene)
+    files = unzip(build_bundle(scene, photos, CATALOG))
+    assert sorted(files) == sorted(
+        ["summary.md", "submission.json", "submission.yaml", "scene.json"]
+        + [f"trial_{i}.png" for i in (1, 2, 3)] + [f"overlays/overlay_trial_{i}.png" for i in (1, 2, 3)]
+    )
+    sub = json.loads(files["submission.json"])
+    jsonschema.validate(sub, load_schema("submission.schema.json"))
+    assert yaml.safe_load(files["submission.yaml"]) == sub
+    for name, data in photos.items():
+        assert files[name] == data  # bytes unchanged
+    assert scene_file_to_bytes(read_scene_file(files["scene.json"])) == scene_file_to_bytes(scene)
+    overlay = PILImage.open(io.BytesIO(files["overlays/overlay_trial_1.png"]))
+    assert overlay.format == "PNG" and overlay.size == (1024, 614)  # small photo enlarged to 1024
+
+
+def test_bundle_is_deterministic():
+    scene = make_scene()
+    assert build_bundle(scene, photos_for(scene), CATALOG) == build_bundle(scene, photos_for(scene), CATALOG)
+
+
+def test_draft_bundle_without_photos_draws_on_grey_and_says_so():
+    scene = make_scene(n_runs=1)
+    files = unzip(build_bundle(scene, {}, CATALOG, draft=True))
+    assert "trial_1.png" not in files
+    sub = json.loads(files["submission.json"])
+    assert sub["draft"] and [m["field"] for m in sub["missing"]] == ["trials[1].photo"]
+    overlay = np.asarray(PILImage.open(io.BytesIO(files["overlays/overlay_trial_1.png"])).convert("RGB"))
+    assert tuple(overlay[-3, overlay.shape[1] // 2]) == (128, 128, 128)
+    assert files["summary.md"].decode().startswith("# CEPB submission")
+    assert "**Draft: not ready to submit.**" in files["summary.md"].decode()
+
+
+def test_photo_of_another_size_is_refused():
+    scene = make_scene(n_runs=1)
+    with pytest.raises(ExportError, match=r"trial_1.png: the photo is 120x200 .* records 200x120"):
+        build_bundle(scene, {"trial_1.png": png(120, 200)}, CATALOG, draft=True)
+    # A proportionally smaller photo still fits the outlines.
+    files = unzip(build_bundle(scene, {"trial_1.png": png(100, 60)}, CATALOG))
+    assert "overlays/overlay_trial_1.png" in files
+
+
+@pytest.mark.parametrize(
+    "file_name, expected",
+    [("images/default/a.jpg", "images/default/a.jpg"), ("../../etc/a.jpg", "a.jpg"), ("/abs/a.jpg", "a.jpg"),
+     ("C:\\photos\\a.jpg", "a.jpg"), ("scene.json", "photos/1_scene.json")],
+    ids=["relative path kept", "climbing path flattened", "absolute path flattened", "windows drive flattened",
+         "clash with a bundle file"],
+)
+def test_bundle_paths_are_safe(file_name, expected):
+    scene = SceneFile(runs=(make_run(1, name=file_name),))
+    assert bundle_paths(scene)[1][0] == expected
+
+
+def test_bundle_paths_are_unique_for_equal_stems_and_large_photos_get_jpeg_overlays():
+    big = dataclasses.replace(make_run(3, name="c/a.jpg"), image=Image(3, "c/a.jpg", 4000, 3000))
+    scene = SceneFile(runs=(make_run(1, name="a/a.jpg"), make_run(2, name="b/a.jpg"), big))
+    paths = bundle_paths(scene)
+    assert paths == {1: ("a/a.jpg", "overlays/overlay_a.png"), 2: ("b/a.jpg", "overlays/overlay_a_2.png"),
+                     3: ("c/a.jpg", "overlays/overlay_a.jpg")}
+
+
+# --- summary.md -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [("<img src=x onerror=alert(1)>", "&lt;img src=x onerror=alert\\(1\\)&gt;"), ("| pipes |", "\\| pipes \\|"),
+     ("**bold** _it_ `code` [l](u)", "\\*\\*bold\\*\\* \\_it\\_ \\`code\\` \\[l\\]\\(u\\)"),
+     ("two\nlines", "two lines"), ("a & b", "a &amp; b"), (2.5, "2\\.5")],
+    ids=["html", "table pipes", "markdown emphasis, code and links", "newlines", "ampersand", "numbers"],
+)
+def test_md_escape(text, expected):
+    assert md_escape(text) == expected
+
+
+def _cells(row: str) -> list[str]:
+    return re.split(r"(?<!\\)\|", row.strip())[1:-1]
+
+
+def test_summary_escapes_every_string_from_the_file():
+    nasty = "<img src=x onerror=alert(1)>"
+    run = make_run(1)
+    run = dataclasses.replace(run, instances=(dataclasses.replace(run.instances[0], label=nasty, catalog_id=None),
+                                              dataclasses.replace(run.instances[1], label="| pipes |",
+                                                                  catalog_id=None)))
+    scene = SceneFile(runs=(run,), details=SubmissionDetails({**DETAILS, "robot_model": nasty}))
+    sub = build_submission(scene, CATALOG)
+    text = unzip(build_bundle(scene, photos_for(scene), CATALOG))["summary.md"].decode()
+    assert "<img" not in text and "&lt;img src=x onerror=alert\\(1\\)&gt;" in text
+    rows = [line for line in text.splitlines() if line.startswith("| ") and "pipes" in line]
+    assert len(rows) == 1
+    header = next(line for line in text.splitlines() if line.startswith("| depth rank"))
+    assert len(_cells(rows[0])) == len(_cells(header)) == 6
+    assert sub["trials"][0]["objects"][1]["label"] == "| pipes |"  # the JSON keeps the text as written
