@@ -1,0 +1,110 @@
+"""Warnings about a run that a user can act on before trusting its score.
+
+Each message is short, names the objects (catalog name, or the label as written, and
+the uid) and, where it is not obvious, says what to do. The checks never change a
+number; :mod:`cepb_annotate.scoring` adds the warnings about numbers it cannot compute.
+
+>>> from cepb_annotate.catalog import load_catalog
+>>> from cepb_annotate.model import Image, Instance, Run
+>>> run = Run(Image(1, "t.jpg", 10, 10), (Instance("1", "Mug", catalog_id=10),), subset=1)
+>>> for w in run_warnings(run, load_catalog(), {}): print(w)
+subset 1 objects not in the trial: Cheez-it Cracker box, French's Mustard bottle, Tomato Soup can, \
+Scissors, Foam Brick, Small Clamp, Starkist Tuna Fish can, Plastic banana, Meat can
+Mug (uid 1) has no outline: outline it, hidden parts included, or mark it hidden
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Mapping
+
+from cepb_annotate.catalog import Catalog, CatalogObject
+from cepb_annotate.errors import CatalogError, GeometryError
+from cepb_annotate.geometry import clean_outline
+from cepb_annotate.model import Instance, Run
+
+MIN_OBJECTS_FOR_OVERLAP_CHECK = 3
+"""With this many outlined objects and no overlap at all, outlines are probably visible-only."""
+
+
+def _object(inst: Instance, catalog: Catalog) -> CatalogObject | None:
+    if inst.catalog_id is None:
+        return None
+    try:
+        return catalog.get(inst.catalog_id)
+    except CatalogError:
+        return None
+
+
+def _name(inst: Instance, obj: CatalogObject | None) -> str:
+    return f"{obj.name if obj else repr(inst.label)} (uid {inst.uid})"
+
+
+def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> tuple[str, ...]:
+    """The checks of one run, given its occluded fractions (uid -> x; unmeasurable left out)."""
+    out: list[str] = []
+    objects = {inst.uid: _object(inst, catalog) for inst in run.instances}
+    members = [i for i in run.instances if not (objects[i.uid] and objects[i.uid].equipment)]
+
+    for inst in run.instances:
+        if inst.catalog_id is not None and objects[inst.uid] is None:
+            out.append(f"{inst.label!r} (uid {inst.uid}) has catalog id {inst.catalog_id}, not a Table I object")
+
+    unknown: dict[str, list[str]] = defaultdict(list)
+    for inst in members:
+        if inst.catalog_id is None:
+            unknown[inst.label].append(inst.uid)
+    for label, uids in unknown.items():
+        hint = catalog.suggest(label) if label.strip() else ()
+        did_you_mean = f" (did you mean {', '.join(repr(s) for s in hint)}?)" if hint else ""
+        out.append(f"label {label!r} (uid {', '.join(uids)}) is not in the catalog{did_you_mean}")
+
+    if run.subset is not None:
+        try:
+            expected = catalog.subset(run.subset)
+        except CatalogError as e:
+            out.append(str(e))
+            expected = None
+        if expected is not None:
+            present = {objects[i.uid].id for i in members if objects[i.uid]}
+            missing = [o.name for o in expected if o.id not in present]
+            if missing:
+                out.append(f"subset {run.subset} objects not in the trial: {', '.join(missing)}")
+            ids = {o.id for o in expected}
+            outside = [_name(i, objects[i.uid]) for i in members if objects[i.uid] and objects[i.uid].id not in ids]
+            if outside:
+                out.append(f"not in subset {run.subset}: {', '.join(outside)}")
+
+    by_id: dict[int, list[str]] = defaultdict(list)
+    for inst in members:
+        if objects[inst.uid]:
+            by_id[objects[inst.uid].id].append(inst.uid)
+    for object_id, uids in by_id.items():
+        if len(uids) > 1:
+            out.append(f"{catalog.get(object_id).name} is in the trial {len(uids)} times (uids {', '.join(uids)})")
+
+    for inst in members:
+        if inst.hidden and inst.outline:
+            out.append(f"{_name(inst, objects[inst.uid])} is marked hidden; its outline is ignored")
+        elif not inst.hidden and inst.uid not in fractions:
+            out.append(_unmeasured(inst, objects[inst.uid]))
+
+    measured = [fractions[i.uid] for i in members if not i.hidden and i.uid in fractions]
+    if len(measured) >= MIN_OBJECTS_FOR_OVERLAP_CHECK and all(x == 0 for x in measured):
+        out.append("no outline overlaps another: outline whole objects, hidden parts included")
+
+    known = {i.uid for i in run.instances}
+    stray = sorted(u for u in (run.outcomes or {}) if u not in known)
+    if stray:
+        out.append(f"outcomes recorded for objects not in the trial: uid {', '.join(stray)}")
+    return tuple(out)
+
+
+def _unmeasured(inst: Instance, obj: CatalogObject | None) -> str:
+    if not inst.outline:
+        return f"{_name(inst, obj)} has no outline: outline it, hidden parts included, or mark it hidden"
+    try:
+        clean_outline(inst.outline, uid=inst.uid)
+    except GeometryError as e:
+        return f"{_name(inst, obj)}: the outline cannot be used ({e}); redraw it or mark it hidden"
+    return f"{_name(inst, obj)}: the outline encloses no usable area; redraw it or mark it hidden"
