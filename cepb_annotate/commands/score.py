@@ -1,0 +1,210 @@
+"""``cepb-annotate score SCENE [--json]``: the occluded fractions, clutter factor and scores of each trial.
+
+Reads a scene file (or a CVAT export, through :func:`cepb_annotate.io_input.read_input`),
+scores every run with :func:`cepb_annotate.scoring.score_scene_file` and prints one table
+per trial, or with ``--json`` the stable ``ScoreSummary.as_dict()`` shape. Numbers are
+rounded for display only (2 decimals for scores, 1 for percentages). The convention
+options replace the file's convention; the one used is printed with the results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import json
+import sys
+from pathlib import Path
+from typing import Any, Callable, Sequence, get_args
+
+from cepb_annotate.catalog import Catalog, load_catalog
+from cepb_annotate.checks import run_warnings
+from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, read_file
+from cepb_annotate.io_input import read_input
+from cepb_annotate.model import STAGE_TEXT, GammaAggregation, Run, SceneFile, SigmoidSign, TimeClamp, Weights
+from cepb_annotate.scoring import RunReport, ScoreSummary, score_scene_file
+
+HELP = (
+    "Score the trials of a scene file (or a CVAT export): each object's occluded fraction and g, "
+    "the clutter factor gamma, the scene difficulty, the achievable maximum and, where outcomes are "
+    "recorded, the isolated, clutter, normalised and timed scores."
+)
+
+_OVERRIDES = (
+    ("sigmoid", SigmoidSign, "g(x) with the corrected x - 0.25 (default) or the paper's printed x + 0.25"),
+    ("gamma", GammaAggregation, "gamma as the mean of g over the objects (default) or the prose's sum"),
+    ("weights", Weights, "which Table I column weighs an object; 'medium' gives every object 2"),
+    ("time_clamp", TimeClamp, "clamp the timed score at zero (default) or not (the printed eq. 4)"),
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", metavar="SCENE", help="the scene file (scene.json), or a CVAT COCO/XML export or ZIP")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON (a stable, documented shape)")
+    group = parser.add_argument_group(
+        "convention", "options that replace the file's convention for this report (recorded in the output)"
+    )
+    for name, literal, text in _OVERRIDES:
+        group.add_argument(f"--{name.replace('_', '-')}", choices=get_args(literal), help=text)
+    imports = parser.add_argument_group("CVAT exports", "how the labels of a CVAT export become catalog objects")
+    add_mapping_arguments(imports)
+    imports.add_argument(
+        "--keep-unmatched", action="store_true",
+        help="keep labels that are not catalog objects (shown, but the trial cannot be scored) instead of refusing",
+    )  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    catalog = load_catalog()
+    name = Path(args.scene).name
+    result = read_input(
+        read_file(args.scene), name=name, catalog=catalog, mapping=mapping_from(args),
+        unmatched="keep" if args.keep_unmatched else "error",
+    )  # fmt: skip
+    for note in _import_notes(result):
+        print(f"note: {note}", file=sys.stderr)
+    overrides = {o: getattr(args, o) for o, _, _ in _OVERRIDES if getattr(args, o) is not None}
+    scene_file = result.scene_file
+    if overrides:
+        scene_file = dataclasses.replace(scene_file, convention=dataclasses.replace(scene_file.convention, **overrides))
+    summary = with_checks(score_scene_file(scene_file, catalog), scene_file, catalog)
+    if args.json:
+        print(json.dumps(summary.as_dict(), indent=2, ensure_ascii=False))
+    else:
+        print(format_summary(summary, scene_file, source=name, standing=_standing_function()))
+    return 0
+
+
+def with_checks(summary: ScoreSummary, scene_file: SceneFile, catalog: Catalog) -> ScoreSummary:
+    """Each trial's warnings extended by :func:`checks.run_warnings` (a missing subset object,
+    outlines that look visible-only, ...): they say when a number may be wrong."""
+    runs = []
+    for report, run in zip(summary.runs, scene_file.runs):
+        fractions = {o.uid: o.occlusion for o in report.objects if o.occlusion is not None}
+        warnings = dict.fromkeys([*report.warnings, *run_warnings(run, catalog, fractions)])
+        runs.append(dataclasses.replace(report, warnings=tuple(warnings)))
+    return dataclasses.replace(summary, runs=tuple(runs))
+
+
+def _import_notes(result: Any) -> list[str]:
+    """What the import decided that the user should know (repairs, a depth order that is a hint)."""
+    notes = list(result.file_notes)
+    for run in result.scene_file.runs:
+        notes += [f"{run.image.file_name}: {n}" for n in result.notes.get(run.image.id, ())]
+    return notes
+
+
+def _standing_function() -> Callable[[float, Any], str | None] | None:
+    """``cepb_annotate.study.standing`` when the study of synthetic scenes is installed."""
+    try:
+        study = importlib.import_module("cepb_annotate.study")
+    except ModuleNotFoundError as e:
+        if e.name != "cepb_annotate.study":
+            raise
+        return None
+    return getattr(study, "standing", None)
+
+
+# ---------------------------------------------------------------------------- text
+
+
+def _num(value: float | None, digits: int) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]], right: set[int]) -> list[str]:
+    """Aligned columns; the columns in ``right`` (numbers) are right-aligned."""
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+
+    def line(cells: Sequence[str]) -> str:
+        text = "  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths)))
+        return "  " + text.rstrip()
+
+    return [line(header), *(line(r) for r in rows)]
+
+
+def _trial_heading(n: int, report: RunReport, run: Run) -> str:
+    facts = []
+    if run.stage is not None:
+        facts.append(STAGE_TEXT[run.stage])
+    if run.subset is not None:
+        facts.append(f"subset {run.subset}")
+    if run.elapsed_s is not None:
+        facts.append(f"{run.elapsed_s:g} s")
+    return f"Trial {n}: {report.image}" + (f" ({', '.join(facts)})" if facts else "")
+
+
+def format_run(n: int, report: RunReport, run: Run, standing: Callable[[float, Any], str | None] | None) -> list[str]:
+    """One trial: the object table, the scene numbers, the scores when recorded, the warnings."""
+    recorded = run.outcomes is not None
+    header = ["#", "object", "difficulty", "depth", "occluded %", "g"] + (["outcome"] if recorded else []) + ["note"]
+    rows = []
+    for obj in report.objects:
+        note = "hidden" if obj.hidden else ""
+        if obj.catalog_id is None:
+            note = ", ".join(filter(None, [note, "not in the catalog"]))
+        occluded = None if obj.occlusion is None else 100 * obj.occlusion
+        row = [obj.uid, obj.name or obj.label, _num(obj.difficulty, 2), str(obj.depth_rank),
+               _num(occluded, 1), _num(obj.g, 3)]  # fmt: skip
+        if recorded:
+            row.append((obj.outcome or "not_attempted").replace("_", " "))
+        rows.append(row + [note])
+    if not any(row[-1] for row in rows):
+        header, rows = header[:-1], [row[:-1] for row in rows]
+    lines = [_trial_heading(n, report, run)]
+    lines += _table(header, rows, right={0, 2, 3, 4, 5}) if rows else ["  (no objects)"]
+    lines.append("")
+    if report.gamma is None:
+        lines.append("  clutter factor gamma not computable (see the warnings)")
+    else:
+        lines.append(f"  clutter factor gamma {report.gamma:.4f} (clutter {report.clutter_percentage:.1f} %)")
+    lines.append(f"  scene difficulty D   {_num(report.scene_difficulty, 2)}")
+    lines.append(f"  achievable maximum   {_num(report.max_score, 2)}")
+    if report.score is None:
+        why = "the file has no outcomes for this trial" if not recorded else "see the warnings"
+        lines.append(f"  score                not computed ({why})")
+    else:
+        lines.append(f"  isolated score s_I   {_num(report.isolated_score, 2)}")
+        lines.append(f"  clutter score s_F    {report.score:.2f} of {_num(report.max_score, 2)}"
+                     f" (normalised {_num(report.normalized_score, 2)})")  # fmt: skip
+        if report.timed_score is None:
+            lines.append("  timed score          not computed (no elapsed time recorded)")
+        else:
+            lines.append(f"  timed score          {report.timed_score:.2f} (time limit {report.time_limit_s:g} s)")
+    if standing is not None and run.subset is not None and report.gamma is not None:
+        sentence = standing(report.gamma, run.subset)
+        if sentence:
+            lines.append(f"  {sentence}")
+    if report.warnings:
+        lines.append("  warnings:")
+        lines += [f"    - {w}" for w in report.warnings]
+    return lines
+
+
+def format_summary(
+    summary: ScoreSummary,
+    scene_file: SceneFile,
+    *,
+    source: str,
+    standing: Callable[[float, Any], str | None] | None = None,
+) -> str:
+    """The whole text report: convention, one block per trial, the mean over trials."""
+    convention = summary.convention
+    options = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in convention.as_dict().items() if k != "name")
+    count = len(summary.runs)
+    lines = [f"{source}: {count} trial{'s' * (count != 1)}; convention {convention.name} ({options})", ""]
+    for n, (report, run) in enumerate(zip(summary.runs, scene_file.runs), start=1):
+        lines += format_run(n, report, run, standing) + [""]
+    if count:
+        mean = f"Mean over {count} trial{'s' * (count != 1)}: "
+        if summary.mean_score is None:
+            mean += f"achievable maximum {_num(summary.mean_max_score, 2)}; no mean score"
+        else:
+            mean += f"clutter score {summary.mean_score:.2f} of {_num(summary.mean_max_score, 2)} achievable"
+            if summary.mean_timed_score is not None:
+                mean += f"; timed {summary.mean_timed_score:.2f}"
+        lines.append(mean)
+        lines += [f"  - {w}" for w in summary.warnings]
+    else:
+        lines.append("The file holds no trials.")
+    return "\n".join(lines)
