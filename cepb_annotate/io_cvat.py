@@ -230,12 +230,15 @@ def _shape(
         xtl, ytl = _float(el, "xtl", loc, source), _float(el, "ytl", loc, source)
         xbr, ybr = _float(el, "xbr", loc, source), _float(el, "ybr", loc, source)
         rotation = _float(el, "rotation", loc, source, 0.0)
-        attrs["rotation"] = rotation  # CVAT's COCO export carries it for every box
         if xbr < xtl or ybr < ytl:
             raise FormatError(source, loc, "a box needs xtl <= xbr and ytl <= ybr", [xtl, ytl, xbr, ybr])
-        if (xbr == xtl or ybr == ytl) and not hidden:
-            raise FormatError(source, loc, "a box of zero size is no outline", [xtl, ytl, xbr, ybr])
-        outline = () if xbr == xtl or ybr == ytl else ((box_corners(xtl, ytl, xbr - xtl, ybr - ytl, rotation),),)
+        if xbr == xtl or ybr == ytl:
+            if not hidden:
+                raise FormatError(source, loc, "a box of zero size is no outline", [xtl, ytl, xbr, ybr])
+            outline = ()  # how the writer carries a hidden object
+        else:
+            attrs["rotation"] = rotation  # CVAT's COCO export carries it for every box
+            outline = ((box_corners(xtl, ytl, xbr - xtl, ybr - ytl, rotation),),)
     elif el.tag == "mask":
         left, top = _int(el, "left", loc, source, 0), _int(el, "top", loc, source, 0)
         w, h = _int(el, "width", loc, source, 1), _int(el, "height", loc, source, 1)
