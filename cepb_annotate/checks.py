@@ -104,7 +104,7 @@ def _unmeasured(inst: Instance, obj: CatalogObject | None) -> str:
     if not inst.outline:
         return f"{_name(inst, obj)} has no outline: outline it, hidden parts included, or mark it hidden"
     try:
-        clean_outline(inst.outline, uid=inst.uid)
+        clean_outline(inst.outline)
     except GeometryError as e:
         return f"{_name(inst, obj)}: the outline cannot be used ({e}); redraw it or mark it hidden"
     return f"{_name(inst, obj)}: the outline encloses no usable area; redraw it or mark it hidden"

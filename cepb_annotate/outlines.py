@@ -101,7 +101,7 @@ class _Policy:
             return None
         if not np.isfinite(pts).all():
             bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
-            self.reject(where, f"point {bad + 1} is not a finite number (got {tuple(pts[bad])})")
+            self.reject(where, f"point {bad + 1} is not a finite number (got {tuple(float(v) for v in pts[bad])})")
             return None
         keep = np.any(pts != np.roll(pts, 1, axis=0), axis=1)
         if not keep.any():
@@ -135,7 +135,7 @@ class _Policy:
 
     def _repair_crossing(self, poly: Polygon, pts: np.ndarray, where: str) -> BaseGeometry | None:
         reason = _reason(poly)
-        fixed = _polygonal(shapely.make_valid(poly, method="structure", keep_collapsed=False))
+        fixed, specks = _drop_specks(_polygonal(shapely.make_valid(poly, method="structure", keep_collapsed=False)))
         enclosed = _enclosed_area(pts)
         if enclosed == 0:
             self.reject(where, "the ring encloses no area (its points are collinear)")
@@ -149,10 +149,9 @@ class _Policy:
             return None
         pieces = len(shapely.get_parts(fixed))
         signed = _shoelace(pts)
-        msg = (
-            f"{where}: {reason}; repaired into {pieces} "
-            f"piece{'s' if pieces > 1 else ''} of {_fmt(fixed.area)} px²"
-        )
+        msg = f"{where}: {reason}; repaired into {pieces} piece{'s' if pieces > 1 else ''} of {_fmt(fixed.area)} px²"
+        if specks:
+            msg += f", dropping {specks} loop{'s' if specks > 1 else ''} under {_fmt(MIN_RING_AREA)} px²"
         if abs(abs(signed) - fixed.area) > AREA_TOLERANCE * fixed.area:
             msg += f" (its signed area was {_fmt(signed)} px²: check the point order)"
         self.repair(msg)
@@ -255,6 +254,23 @@ def _enclosed_area(pts: np.ndarray) -> float:
         if _winding(pts, inside.x, inside.y) != 0:
             total += face.area
     return total
+
+
+def _drop_specks(geom: BaseGeometry) -> tuple[BaseGeometry, int]:
+    """Without pieces and holes under MIN_RING_AREA (so that the result passes the policy again)."""
+    kept, dropped = [], 0
+    for poly in shapely.get_parts(geom):
+        if poly.area < MIN_RING_AREA:
+            dropped += 1
+            continue
+        holes = [h for h in poly.interiors if Polygon(h).area >= MIN_RING_AREA]
+        dropped += len(poly.interiors) - len(holes)
+        kept.append(Polygon(poly.exterior, holes) if len(holes) != len(poly.interiors) else poly)
+    if not dropped:
+        return geom, 0
+    if not kept:
+        return _EMPTY, dropped
+    return (kept[0] if len(kept) == 1 else MultiPolygon(kept)), dropped
 
 
 def _polygonal(geom: BaseGeometry) -> BaseGeometry:
