@@ -35,7 +35,7 @@ from cepb_annotate import __version__
 from cepb_annotate.errors import ExportError
 from cepb_annotate.export_summary import summary_markdown
 from cepb_annotate.io_image import encode_jpeg, encode_png, read_photo
-from cepb_annotate.io_scene import scene_file_to_bytes
+from cepb_annotate.io_scene import read_scene_file, scene_file_to_bytes
 from cepb_annotate.model import (
     FAILURE_CAUSES,
     OUTCOME_TEXT,
@@ -51,8 +51,6 @@ from cepb_annotate.scoring import score_scene_file
 
 SCHEMA_VERSION = 1
 SCHEMA = "submission.schema.json"
-MIN_TRIALS = 3
-"""The paper: "each of the proposed task protocols should be repeated a minimum of three consecutive times"."""
 TIME_FIELDS = ("time_vision_s", "time_planning_s", "time_execution_s", "time_overall_s")
 JPEG_OVERLAY_PIXELS = 2_000_000
 """Overlays larger than this are written as JPEG (a PNG of a photo would be many megabytes)."""
@@ -84,11 +82,18 @@ def _category(scene_file: SceneFile) -> str:
     return "with_time" if runs and all(r.elapsed_s is not None for r in runs) else "without_time"
 
 
-def missing_details(scene_file: SceneFile, *, photos: Mapping[str, bytes] | None = None) -> tuple[Missing, ...]:
+def missing_details(
+    scene_file: SceneFile, catalog, *, photos: Mapping[str, bytes] | None = None
+) -> tuple[Missing, ...]:
     """Everything a complete submission needs that is missing, in submission order.
 
     ``photos`` (file name -> bytes) is checked when given; ``None`` skips the photo check.
     """
+    scene_file, _ = _as_written(scene_file)
+    return _missing(scene_file, score_scene_file(scene_file, catalog), photos)
+
+
+def _missing(scene_file: SceneFile, summary, photos: Mapping[str, bytes] | None) -> tuple[Missing, ...]:
     details = scene_file.details
     out = [Missing(f"system.{k}", SUBMISSION_FIELDS[k]) for k in REQUIRED_SUBMISSION_FIELDS if k in details.missing()]
     if _category(scene_file) == "with_time":
@@ -104,12 +109,30 @@ def missing_details(scene_file: SceneFile, *, photos: Mapping[str, bytes] | None
             out.append(Missing(f"benchmark.{attr}", f"{what}: one per submission, the trials have {', '.join(values)}"))
         elif unset:
             out.append(Missing(f"benchmark.{attr}", f"{what}, not set for trial {', '.join(map(str, unset))}"))
-    for i, run in enumerate(runs, 1):
+    for i, (run, report) in enumerate(zip(runs, summary.runs), 1):
+        out += _unscorable(i, report)
         if run.outcomes is None:
             out.append(Missing(f"trials[{i}].outcomes", f"what the robot did with each object in {run.image.file_name}"))
         if photos is not None and run.image.file_name not in photos:
             out.append(Missing(f"trials[{i}].photo", f"the starting photo {run.image.file_name}"))
     return tuple(out)
+
+
+def _unscorable(i: int, report) -> list[Missing]:
+    """Objects that keep a trial from being scored: unmeasured (no usable outline) or unmatched."""
+    def names(objs) -> str:
+        return ", ".join(f"{o.name or repr(o.label)} (uid {o.uid})" for o in objs)
+
+    out = []
+    if not report.objects:
+        out.append(Missing(f"trials[{i}].objects", f"the objects in {report.image}"))
+    unmeasured = [o for o in report.objects if o.occlusion is None]
+    if unmeasured:
+        out.append(Missing(f"trials[{i}].outlines", "an outline, or the hidden mark, for " + names(unmeasured)))
+    unmatched = [o for o in report.objects if o.catalog_id is None]
+    if unmatched:
+        out.append(Missing(f"trials[{i}].catalog", "a catalog object for " + names(unmatched)))
+    return out
 
 
 def _safe_member(file_name: str, image_id: int) -> str:
@@ -195,13 +218,25 @@ def build_submission(
     """The content of ``submission.json``, validated against the shipped schema.
 
     Raises :class:`ExportError` naming every missing detail (see :func:`missing_details`)
-    unless ``draft``; ``photos``, when given, adds missing photos to that list.
+    unless ``draft``; ``photos``, when given, adds missing photos to that list. The
+    paper's "at least three consecutive trials" is a warning, not a refusal.
     """
+    scene_file, _ = _as_written(scene_file)
     return _submission(scene_file, score_scene_file(scene_file, catalog), draft=draft, photos=photos)
 
 
+def _as_written(scene_file: SceneFile) -> tuple[SceneFile, bytes]:
+    """The scene file as ``scene.json`` holds it, and those bytes.
+
+    Writing renumbers instance uids that are not distinct across the file; reading the
+    written bytes back makes every uid in the submission the one ``scene.json`` has.
+    """
+    data = scene_file_to_bytes(scene_file)
+    return read_scene_file(data, source="scene.json"), data
+
+
 def _submission(scene_file: SceneFile, summary, *, draft: bool, photos: Mapping[str, bytes] | None) -> dict[str, Any]:
-    missing = missing_details(scene_file, photos=photos)
+    missing = _missing(scene_file, summary, photos)
     if missing and not draft:
         raise ExportError(
             "the submission is incomplete, missing: " + "; ".join(map(str, missing))
@@ -211,11 +246,7 @@ def _submission(scene_file: SceneFile, summary, *, draft: bool, photos: Mapping[
     stage, subset = _common(runs, "stage"), _common(runs, "subset")
     paths = bundle_paths(scene_file)
     trials = [_trial(i, run, rep, paths[run.image.id], stage) for i, (run, rep) in enumerate(zip(runs, summary.runs), 1)]
-    warnings = []
-    if len(runs) < MIN_TRIALS:
-        warnings.append(
-            f"the paper asks for at least {MIN_TRIALS} consecutive trials; this submission has {len(runs)}"
-        )
+    warnings = list(summary.warnings)  # fewer than three trials, a mean left out
     if any(r.elapsed_s is not None for r in runs) and _category(scene_file) == "without_time":
         warnings.append("some trials record an elapsed time and some do not: submitted in the category without time")
     values = scene_file.details.values
@@ -304,6 +335,7 @@ def build_bundle(
     Raises :class:`ExportError` naming every missing detail, missing photos included,
     unless ``draft``.
     """
+    scene_file, scene_bytes = _as_written(scene_file)
     summary = score_scene_file(scene_file, catalog)
     submission = _submission(scene_file, summary, draft=draft, photos=photos)
     paths = bundle_paths(scene_file)
@@ -318,7 +350,7 @@ def build_bundle(
         add("summary.md", summary_markdown(submission).encode("utf-8"))
         add("submission.json", submission_json_bytes(submission))
         add("submission.yaml", submission_yaml_bytes(submission))
-        add("scene.json", scene_file_to_bytes(scene_file))
+        add("scene.json", scene_bytes)
         for run, report in zip(scene_file.runs, summary.runs):
             photo_path, overlay_path = paths[run.image.id]
             photo = photos.get(run.image.file_name)

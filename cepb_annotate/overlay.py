@@ -79,8 +79,14 @@ def occlusion_colors(fractions: Sequence[float] | np.ndarray) -> np.ndarray:
     return _from_oklab(lab).astype(np.uint8)
 
 
-def occlusion_color(fraction: float) -> tuple[int, int, int]:
-    """The colour of one occluded fraction: green at 0, yellow at 0.5, red at 1."""
+UNMEASURED_COLOR = (150, 150, 150)
+"""The colour of an outline whose occluded fraction could not be measured."""
+
+
+def occlusion_color(fraction: float | None) -> tuple[int, int, int]:
+    """The colour of one occluded fraction: green at 0, yellow at 0.5, red at 1; grey for None."""
+    if fraction is None:
+        return UNMEASURED_COLOR
     r, g, b = occlusion_colors([fraction])[0]
     return int(r), int(g), int(b)
 
@@ -107,8 +113,8 @@ def _shorten(text: str, limit: int) -> str:
     return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
-def _percent(x: float) -> str:
-    return f"{round(100 * x):d} %"
+def _percent(x: float | None) -> str:
+    return "? %" if x is None else f"{round(100 * x):d} %"
 
 
 # --- the picture ------------------------------------------------------------------------------
@@ -159,8 +165,10 @@ def render_overlay(
     layer = PILImage.new("RGBA", size, (0, 0, 0, 0))
     draw = ImageDraw.Draw(layer)
     shapes = _scaled_geometries(drawn, sx, sy)
-    _draw_labels(draw, drawn, shapes, size, unit)
-    _draw_legend(draw, report, shapes, size, unit, note)
+    legend = _legend_image(report, unit, note)
+    lx, ly = _emptiest_corner(legend.width, legend.height, size, shapes, margin=max(4, round(10 * unit)))
+    _draw_labels(draw, drawn, shapes, size, unit, avoid=(lx, ly, lx + legend.width, ly + legend.height))
+    layer.alpha_composite(legend, dest=(lx, ly))
     return np.asarray(PILImage.alpha_composite(base.convert("RGBA"), layer).convert("RGB"))
 
 
@@ -225,10 +233,13 @@ def _text_size(font, text: str) -> tuple[int, int]:
     return right - left, bottom - top
 
 
-def _draw_labels(draw: ImageDraw.ImageDraw, drawn, shapes, size, unit: float) -> None:
-    font = _font(max(11, round(15 * unit)), bold=True)
+def _draw_labels(draw: ImageDraw.ImageDraw, drawn, shapes, size, unit: float, *, avoid) -> None:
+    """One label per drawn object near its visible anchor, off the legend (``avoid``) and each other."""
+    # Crowded scenes (the full set has 40 objects) get smaller labels, down to three quarters.
+    crowd = min(1.0, max(0.75, math.sqrt(12 / max(1, len(drawn)))))
+    font = _font(max(11, round(15 * unit * crowd)), bold=True)
     pad = max(3, round(5 * unit))
-    placed: list[tuple[float, float, float, float]] = []
+    placed: list[tuple[float, float, float, float]] = [avoid]
     boxes = {}
     # Place the front-most first (it gets the best spot), draw the front-most last.
     for inst, obj in sorted(drawn, key=lambda pair: pair[0].depth):
@@ -249,7 +260,9 @@ def _draw_labels(draw: ImageDraw.ImageDraw, drawn, shapes, size, unit: float) ->
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
         if abs(cx - anchor[0]) > (x1 - x0) / 2 or abs(cy - anchor[1]) > (y1 - y0) / 2:
             r = max(2, round(3 * unit))
-            draw.line([anchor, (cx, cy)], fill=(255, 255, 255, 230), width=max(1, round(1.5 * unit)))
+            lw = max(1, round(1.5 * unit))
+            draw.line([anchor, (cx, cy)], fill=(20, 20, 20, 200), width=lw + 2)  # a halo for light photos
+            draw.line([anchor, (cx, cy)], fill=(255, 255, 255, 240), width=lw)
             draw.ellipse([anchor[0] - r, anchor[1] - r, anchor[0] + r, anchor[1] + r], fill=color + (255,),
                          outline=(20, 20, 20, 255))
         draw.rounded_rectangle([x0, y0, x1, y1], radius=pad, fill=(15, 18, 22, 200), outline=color + (255,),
@@ -273,11 +286,12 @@ def _free_spot(anchor, bw: float, bh: float, size, placed) -> tuple[float, float
         return any(r[0] < q[2] and q[0] < r[2] and r[1] < q[3] and q[1] < r[3] for q in placed)
 
     ax, ay = anchor
-    for step in range(0, 12):
-        for dy in ((0,) if step == 0 else (step, -step)):
-            rect = at(ax, ay + dy * bh * 1.1)
-            if not clashes(rect):
-                return rect
+    for dx in (0.0, -0.6, 0.6):  # straight above or below first, then shifted sideways
+        for step in range(0, 12):
+            for dy in ((0,) if step == 0 else (step, -step)):
+                rect = at(ax + dx * bw, ay + dy * bh * 1.1)
+                if not clashes(rect):
+                    return rect
     return at(ax, ay)
 
 
@@ -307,8 +321,8 @@ def _legend_rows(report) -> list[tuple[str, str]]:
     return rows
 
 
-def _draw_legend(draw: ImageDraw.ImageDraw, report, shapes, size, unit: float, note: str | None) -> None:
-    """The numbers of the scene, the colour bar and the hidden objects, in the emptiest corner."""
+def _legend_image(report, unit: float, note: str | None) -> PILImage.Image:
+    """The legend box (RGBA): the numbers of the scene, the colour bar, the hidden objects."""
     font, bold, small = _font(max(11, round(15 * unit))), _font(max(12, round(17 * unit)), True), \
         _font(max(10, round(12 * unit)))
     pad, gap = max(6, round(12 * unit)), max(2, round(5 * unit))
@@ -330,7 +344,9 @@ def _draw_legend(draw: ImageDraw.ImageDraw, report, shapes, size, unit: float, n
     height = (pad + _text_size(bold, "Ag")[1] + 2 * gap + line_h * len(rows) + gap + small_h + bar_h
               + gap + small_h + small_h * (len(hidden_lines) + len(note_lines)) + gap + small_h + pad)
     width = inner + 2 * pad
-    x0, y0 = _emptiest_corner(width, height, size, shapes, margin=max(4, round(10 * unit)))
+    image = PILImage.new("RGBA", (width + 1, height + 1), (0, 0, 0, 0))
+    draw = ImageDraw.Draw(image)
+    x0, y0 = 0, 0
     draw.rounded_rectangle([x0, y0, x0 + width, y0 + height], radius=pad, fill=(250, 250, 248, 232),
                            outline=(60, 60, 60, 255), width=max(1, round(unit)))
     ink, grey = (25, 25, 25, 255), (90, 90, 90, 255)
@@ -362,6 +378,7 @@ def _draw_legend(draw: ImageDraw.ImageDraw, report, shapes, size, unit: float, n
         y += small_h
     y += gap
     _text(draw, (x, y), footer, small, grey)
+    return image
 
 
 def _text(draw: ImageDraw.ImageDraw, xy, text: str, font, fill) -> None:
@@ -381,13 +398,13 @@ def _wrap(text: str, font, width: float) -> list[str]:
     return lines
 
 
-def _emptiest_corner(width: float, height: float, size, shapes, *, margin: float) -> tuple[float, float]:
+def _emptiest_corner(width: int, height: int, size, shapes, *, margin: int) -> tuple[int, int]:
     """The corner where the legend hides the least outline area (top-left on ties)."""
     w, h = size
     corners = [(margin, margin), (w - width - margin, margin), (margin, h - height - margin),
                (w - width - margin, h - height - margin)]
     union = shapely_ops.unary_union([g for g in shapes.values() if not g.is_empty]) if shapes else None
     if union is None or union.is_empty:
-        return max(0.0, corners[0][0]), max(0.0, corners[0][1])
+        return max(0, corners[0][0]), max(0, corners[0][1])
     best = min(corners, key=lambda c: union.intersection(box(c[0], c[1], c[0] + width, c[1] + height)).area)
-    return max(0.0, best[0]), max(0.0, best[1])
+    return max(0, best[0]), max(0, best[1])

@@ -60,7 +60,7 @@ def test_draft_is_written_and_says_what_is_missing(tmp_path, capsys):
     assert main(["export", str(tmp_path / "scene.json"), "-o", str(out), "--draft"]) == 0
     captured = capsys.readouterr()
     assert "wrote draft submission" in captured.out
-    assert "missing: system.robot_model" in captured.err and "warning: the paper asks for at least 3" in captured.err
+    assert "missing: system.robot_model" in captured.err and "warning: the final score needs at least 3" in captured.err
     sub = json.loads(members(out)["submission.json"])
     assert sub["draft"] is True and "trials[1].photo" in [m["field"] for m in sub["missing"]]
 

@@ -54,7 +54,8 @@ def test_submission_reports_every_section_viii_item():
     t = sub["trials"][1]
     assert (t["trial"], t["image"], t["photo"], t["overlay"]) == (2, "trial_2.png", "trial_2.png",
                                                                   "overlays/overlay_trial_2.png")
-    assert t["failures"] == [{"uid": "2", "object": "French's Mustard bottle", "cause": "grasp_failed",
+    # uids are scene.json's annotation ids: writing renumbered the runs' repeated "1", "2".
+    assert t["failures"] == [{"uid": "4", "object": "French's Mustard bottle", "cause": "grasp_failed",
                               "cause_text": "end-effector could not grasp"}]
     assert t["objects"][0]["outcome_text"] == "picked and placed on working table B"
     assert sub["convention"]["name"] == "cepb-2024" and sub["schema_version"] == 1
@@ -80,7 +81,8 @@ def test_timed_category_needs_the_time_details_and_reports_timed_scores():
 
 def test_fewer_than_three_trials_is_a_warning():
     sub = build_submission(make_scene(n_runs=2), CATALOG)
-    assert sub["warnings"] == ["the paper asks for at least 3 consecutive trials; this submission has 2"]
+    assert sub["warnings"] == ["the final score needs at least 3 consecutive trials; there are 2"]
+    assert sub["draft"] is False
 
 
 # --- refusals and drafts -------------------------------------------------------------------
@@ -101,7 +103,18 @@ MUTATIONS = [
         runs=(make_run(1), make_run(2, subset=2), make_run(3)), details=SubmissionDetails(DETAILS)),
      "benchmark.subset (the subset number: one per submission, the trials have 1, 2)"),
     ("no trials", lambda: SceneFile(details=SubmissionDetails(DETAILS)), "trials (at least one trial"),
+    ("unmatched label", lambda: _with_second(label="Unknown thing", catalog_id=None),
+     "trials[1].catalog (a catalog object for 'Unknown thing' (uid 2))"),
+    ("object neither outlined nor hidden", lambda: _with_second(outline=()),
+     "trials[1].outlines (an outline, or the hidden mark, for French's Mustard bottle (uid 2))"),
 ]
+
+
+def _with_second(**changes) -> SceneFile:
+    """The complete scene with trial 1's second instance changed."""
+    run = make_run(1)
+    run = dataclasses.replace(run, instances=(run.instances[0], dataclasses.replace(run.instances[1], **changes)))
+    return SceneFile(runs=(run, make_run(2), make_run(3)), details=SubmissionDetails(DETAILS))
 
 
 @pytest.mark.parametrize("make, expected", [(m, e) for _, m, e in MUTATIONS], ids=[i for i, _, _ in MUTATIONS])
@@ -135,9 +148,9 @@ def test_draft_lists_what_is_missing_and_still_validates():
 
 def test_missing_details_is_empty_for_a_complete_scene():
     scene = make_scene()
-    assert missing_details(scene) == ()
-    assert missing_details(scene, photos=photos_for(scene)) == ()
-    assert [m.field for m in missing_details(scene, photos={})] == ["trials[1].photo", "trials[2].photo",
+    assert missing_details(scene, CATALOG) == ()
+    assert missing_details(scene, CATALOG, photos=photos_for(scene)) == ()
+    assert [m.field for m in missing_details(scene, CATALOG, photos={})] == ["trials[1].photo", "trials[2].photo",
                                                                     "trials[3].photo"]
 
 
@@ -160,6 +173,16 @@ def test_bundle_holds_submission_yaml_photos_overlays_scene_and_summary():
     assert scene_file_to_bytes(read_scene_file(files["scene.json"])) == scene_file_to_bytes(scene)
     overlay = PILImage.open(io.BytesIO(files["overlays/overlay_trial_1.png"]))
     assert overlay.format == "PNG" and overlay.size == (1024, 614)  # small photo enlarged to 1024
+
+
+def test_submission_uids_are_the_annotation_ids_of_scene_json():
+    scene = make_scene()
+    files = unzip(build_bundle(scene, photos_for(scene), CATALOG))
+    coco = json.loads(files["scene.json"])
+    sub = json.loads(files["submission.json"])
+    for t in sub["trials"]:
+        ids = {str(a["id"]) for a in coco["annotations"] if a["image_id"] == t["image_id"]}
+        assert {o["uid"] for o in t["objects"]} == ids
 
 
 def test_bundle_is_deterministic():
@@ -233,8 +256,8 @@ def test_summary_escapes_every_string_from_the_file():
                                               dataclasses.replace(run.instances[1], label="| pipes |",
                                                                   catalog_id=None)))
     scene = SceneFile(runs=(run,), details=SubmissionDetails({**DETAILS, "robot_model": nasty}))
-    sub = build_submission(scene, CATALOG)
-    text = unzip(build_bundle(scene, photos_for(scene), CATALOG))["summary.md"].decode()
+    sub = build_submission(scene, CATALOG, draft=True)  # unmatched labels: a draft
+    text = unzip(build_bundle(scene, photos_for(scene), CATALOG, draft=True))["summary.md"].decode()
     assert "<img" not in text and "&lt;img src=x onerror=alert\\(1\\)&gt;" in text
     rows = [line for line in text.splitlines() if line.startswith("| ") and "pipes" in line]
     assert len(rows) == 1

@@ -69,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
         if same_file(output, src):
             raise ExportError(f"{output}: refusing to overwrite an input file; choose another output name")
     photos = {name: _read(path, "photo") for name, path in photo_paths.items()}
-    missing = missing_details(scene_file, photos=photos)
+    catalog = load_catalog()
+    missing = missing_details(scene_file, catalog, photos=photos)
     if missing and not args.draft:
         print(f"cepb-annotate export: {scene_path.name}: the submission is incomplete; missing:", file=sys.stderr)
         for m in missing:
@@ -77,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         print("Fill them in (in the app, or in the scene file's cepb blocks), or write a draft with --draft.",
               file=sys.stderr)
         return 2
-    bundle = build_bundle(scene_file, photos, load_catalog(), draft=args.draft)
+    bundle = build_bundle(scene_file, photos, catalog, draft=args.draft)
     atomic_write(output, bundle, inputs=inputs)
     _report(output, bundle)
     return 0
