@@ -255,6 +255,10 @@ class _Reader:
         )  # fmt: skip
 
     def _ring(self, location: str, flat: Sequence[float]) -> tuple[tuple[float, float], ...]:
+        # Checked here rather than by the schema: per-number schema checks dominate the load time.
+        for k, value in enumerate(flat):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise self.fail(f"{location}[{k}]", "must be a number", value)
         if len(flat) % 2:
             raise self.fail(location, "a polygon needs an even number of coordinates (x, y pairs)", len(flat))
         if len(flat) < 6:
