@@ -190,7 +190,12 @@ def silhouette(camera: Camera, obj: PlacedObject) -> BaseGeometry:
 
 
 class _HeightMap:
-    """The pile's height above each floor cell (mm)."""
+    """The pile's height above each floor cell (mm).
+
+    A footprint is rasterised once per throw, relative to the object's centre; the
+    landing spots then only shift it (by whole cells, so a spot's height is read to
+    within one cell).
+    """
 
     def __init__(self, floor: tuple[float, float], cell: float):
         self.cell = cell
@@ -198,22 +203,34 @@ class _HeightMap:
         self.x0, self.y0 = -floor[0] / 2, -floor[1] / 2
         self.z = np.zeros((self.ny, self.nx))
 
-    def _cells(self, poly: np.ndarray) -> tuple[slice, slice, np.ndarray]:
-        """Cells whose centres lie inside a convex counter-clockwise polygon (world mm)."""
-        i0 = max(int((poly[:, 0].min() - self.x0) / self.cell), 0)
-        i1 = min(int((poly[:, 0].max() - self.x0) / self.cell) + 1, self.nx)
-        j0 = max(int((poly[:, 1].min() - self.y0) / self.cell), 0)
-        j1 = min(int((poly[:, 1].max() - self.y0) / self.cell) + 1, self.ny)
-        xs = self.x0 + (np.arange(i0, i1) + 0.5) * self.cell
-        ys = self.y0 + (np.arange(j0, j1) + 0.5) * self.cell
-        gx, gy = np.meshgrid(xs, ys)
-        inside = np.ones(gx.shape, dtype=bool)
-        nxt = np.roll(poly, -1, axis=0)
-        for (ax, ay), (bx, by) in zip(poly, nxt):
-            inside &= (bx - ax) * (gy - ay) - (by - ay) * (gx - ax) >= 0
-        return slice(j0, j1), slice(i0, i1), inside
+    def footprint(self, polys: list[np.ndarray]) -> list[tuple[int, int, np.ndarray]]:
+        """Per convex counter-clockwise polygon (mm, about the object's centre): the cells
+        whose centres it covers, as (first column, first row, mask)."""
+        out = []
+        for poly in polys:
+            i0, i1 = int(np.floor(poly[:, 0].min() / self.cell)), int(np.ceil(poly[:, 0].max() / self.cell))
+            j0, j1 = int(np.floor(poly[:, 1].min() / self.cell)), int(np.ceil(poly[:, 1].max() / self.cell))
+            gx = ((np.arange(i0, i1) + 0.5) * self.cell)[None, :]
+            gy = ((np.arange(j0, j1) + 0.5) * self.cell)[:, None]
+            inside = np.ones((j1 - j0, i1 - i0), dtype=bool)
+            for (ax, ay), (bx, by) in zip(poly, np.roll(poly, -1, axis=0)):
+                inside &= (bx - ax) * (gy - ay) - (by - ay) * (gx - ax) >= 0
+            out.append((i0, j0, inside))
+        return out
 
-    def rest_height(self, polys: list[np.ndarray], thickness: float) -> float:
+    def _views(self, fp, x: float, y: float):
+        ic = int(round((x - self.x0) / self.cell - 0.5))
+        jc = int(round((y - self.y0) / self.cell - 0.5))
+        for i0, j0, mask in fp:
+            a0, b0 = ic + i0, jc + j0
+            a1, b1 = a0 + mask.shape[1], b0 + mask.shape[0]
+            ca0, cb0, ca1, cb1 = max(a0, 0), max(b0, 0), min(a1, self.nx), min(b1, self.ny)
+            if ca0 >= ca1 or cb0 >= cb1:
+                continue
+            sub = mask[cb0 - b0 : cb1 - b0, ca0 - a0 : ca1 - a0]
+            yield self.z[cb0:cb1, ca0:ca1], sub
+
+    def rest_height(self, fp, x: float, y: float, thickness: float) -> float:
         """Where an object of this footprint and thickness comes to rest.
 
         Balanced on the highest point under it, a thrown object would tip into the gaps:
@@ -221,18 +238,17 @@ class _HeightMap:
         sinks at most :data:`SINK_FRACTION` of its own thickness below the highest point
         (the tilt a rigid object can take while lying on what is below it).
         """
-        heights = [self.z[sj, si][inside] for sj, si, inside in map(self._cells, polys)]
-        under = np.concatenate(heights) if heights else np.zeros(0)
-        if under.size == 0:
+        under = [view[sub] for view, sub in self._views(fp, x, y)]
+        heights = np.concatenate(under) if under else np.zeros(0)
+        if heights.size == 0:
             return 0.0
-        top = float(under.max())
-        return max(float(np.quantile(under, SUPPORT_QUANTILE)), top - SINK_FRACTION * thickness, 0.0)
+        k = int(SUPPORT_QUANTILE * (heights.size - 1))
+        support = float(np.partition(heights, k)[k])
+        return max(support, float(heights.max()) - SINK_FRACTION * thickness, 0.0)
 
-    def raise_to(self, polys: list[np.ndarray], tops: list[float]) -> None:
-        for poly, top in zip(polys, tops):
-            sj, si, inside = self._cells(poly)
-            view = self.z[sj, si]
-            view[inside] = np.maximum(view[inside], top)
+    def raise_to(self, fp, x: float, y: float, tops: list[float]) -> None:
+        for (view, sub), top in zip(self._views(fp, x, y), tops):
+            view[sub] = np.maximum(view[sub], top)
 
 
 def _ccw(fp: np.ndarray) -> np.ndarray:
@@ -258,20 +274,20 @@ def generate_scene(subset: Any, seed: int = 0, index: int = 0, *, catalog: Any) 
         weights = np.array([p.weight for p in shape.poses])
         pose = shape.poses[int(rng.choice(len(weights), p=weights / weights.sum()))]
         yaw = float(rng.uniform(0, 2 * math.pi))
+        probe = PlacedObject(cid, pose, 0.0, 0.0, yaw, 0.0, drop)
+        fps = [_ccw(probe.footprint_world(p.footprint)) for p in pose.parts]
+        cells = hmap.footprint(fps)
+        allpts = np.concatenate(fps)
+        lo, hi = allpts.min(axis=0), allpts.max(axis=0)
         candidates = []
         for _ in range(LANDING_CANDIDATES):
-            probe = PlacedObject(cid, pose, 0.0, 0.0, yaw, 0.0, drop)
-            fps = [_ccw(probe.footprint_world(p.footprint)) for p in pose.parts]
-            allpts = np.concatenate(fps)
-            lo, hi = allpts.min(axis=0), allpts.max(axis=0)
             # Keep the footprint on the floor; an object wider than the floor sits centred.
             x = float(rng.uniform(-half_w - lo[0], half_w - hi[0])) if hi[0] - lo[0] < 2 * half_w else 0.0
             y = float(rng.uniform(-half_h - lo[1], half_h - hi[1])) if hi[1] - lo[1] < 2 * half_h else 0.0
-            shifted = [fp + (x, y) for fp in fps]
-            candidates.append((hmap.rest_height(shifted, pose.height), len(candidates), x, y, shifted))
-        base, _, x, y, shifted = min(candidates, key=lambda c: c[:2])
+            candidates.append((hmap.rest_height(cells, x, y, pose.height), len(candidates), x, y))
+        base, _, x, y = min(candidates)
         best = PlacedObject(cid, pose, x, y, yaw, base, drop)
-        hmap.raise_to(shifted, [base + p.top for p in pose.parts])
+        hmap.raise_to(cells, x, y, [base + p.top for p in pose.parts])
         placed.append(best)
     return SynthScene(subset, int(seed), int(index), setup, tuple(placed))
 

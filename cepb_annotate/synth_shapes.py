@@ -180,9 +180,9 @@ def _banana() -> tuple[Pose, ...]:
 
 def _mug() -> tuple[Pose, ...]:
     body_up = Part(_circle(80), ((0.0, 1.0, 1.0), (82.0, 1.0, 1.0)), open_top=True)
-    handle_up = _prism(_bar((36, 0), (62, 0), 14), 62, 10)
+    handle_up = _prism(_bar((34, 0), (77, 0), 14), 62, 10)
     body_side = _lying(_rect(82, 80), 80)
-    handle_side = _prism(_bar((0, 38), (0, 62), 52, 40), 14, 33)
+    handle_side = _prism(_bar((0, 36), (0, 77), 52, 40), 14, 33)
     return (
         Pose("upright", (body_up, handle_up), 1.0),
         Pose("lying", (body_side, handle_side), 1.4),
@@ -191,14 +191,14 @@ def _mug() -> tuple[Pose, ...]:
 
 def _bottle(d: float, length: float, neck_d: float, neck_len: float) -> tuple[Pose, ...]:
     body = _lying(_rect(length - neck_len, d, -neck_len / 2), d)
-    neck = _lying(_bar(((length - neck_len) / 2 - 10, 0), (length / 2, 0), d * 0.85, neck_d), d)
+    neck = _lying(_bar((length / 2 - neck_len - 8, 0), (length / 2, 0), d * 0.85, neck_d), d)
     up = Pose("upright", (_prism(_circle(d), length - neck_len), _prism(_circle(neck_d), length, 0)), 0.08)
     return (Pose("lying", (body, neck), 1.0), up)
 
 
 def _scissors() -> tuple[Pose, ...]:
-    blade_a = _prism(_bar((-10, 4), (110, 2), 16, 3), 8)
-    blade_b = _prism(_bar((-10, -4), (110, -2), 16, 3), 8, 4)
+    blade_a = _prism(_bar((-32, 4), (110, 2), 16, 3), 8)
+    blade_b = _prism(_bar((-32, -4), (110, -2), 16, 3), 8, 4)
     loop_a = _prism(_ellipse(62, 34, -52, 20), 12)
     loop_b = _prism(_ellipse(62, 30, -52, -20), 12)
     return _flat(blade_a, blade_b, loop_a, loop_b)
@@ -206,7 +206,7 @@ def _scissors() -> tuple[Pose, ...]:
 
 def _clamp() -> tuple[Pose, ...]:
     # YCB small spring clamp: two handles meeting at a pivot, short jaws.
-    jaw = _prism(_bar((0, 0), (28, 0), 24, 18), 22)
+    jaw = _prism(_bar((-12, 0), (28, 0), 24, 18), 22)
     h1 = _prism(_bar((-4, 4), (-58, 22), 16, 14), 16, 3)
     h2 = _prism(_bar((-4, -4), (-58, -22), 16, 14), 16, 3)
     return _flat(jaw, h1, h2)
@@ -238,7 +238,7 @@ def _padlock() -> tuple[Pose, ...]:
 
 
 def _key() -> tuple[Pose, ...]:
-    return _flat(_prism(_circle(24, -18, 0), 3), _prism(_bar((-6, 0), (36, 0), 8, 7), 3))
+    return _flat(_prism(_circle(24, -18, 0), 3), _prism(_bar((-12, 0), (36, 0), 8, 7), 3))
 
 
 def _nail() -> tuple[Pose, ...]:
@@ -272,7 +272,7 @@ def _tape() -> tuple[Pose, ...]:
 
 
 def _plush_eggs() -> tuple[Pose, ...]:
-    return _flat(*(_ball(_ellipse(66, 50, cx, cy), 48) for cx, cy in ((-38, -18), (32, -24), (0, 28))))
+    return _flat(*(_ball(_ellipse(66, 50, cx, cy), 48) for cx, cy in ((-30, -14), (28, -18), (0, 24))))
 
 
 def _duckie(length: float, width: float, height: float) -> tuple[Pose, ...]:
@@ -282,9 +282,9 @@ def _duckie(length: float, width: float, height: float) -> tuple[Pose, ...]:
 
 
 def _wine_glass() -> tuple[Pose, ...]:
-    bowl = _lying(_rounded_rect(100, 80, 30, 45), 80)
-    stem = _prism(_bar((-5, 0), (-60, 0), 8), 8, 36)
-    foot = _prism(_rect(5, 70, -62), 70, 5)
+    bowl = _lying(_rounded_rect(100, 80, 30, 45 + 20), 80)
+    stem = _prism(_bar((20, 0), (-72, 0), 8), 8, 36)
+    foot = _prism(_rect(5, 70, -72), 70, 5)
     up = Pose("upright", (Part(_circle(80), ((0, 0.85, 0.85), (90, 0.9, 0.9), (190, 1, 1))),), 0.3)
     return (Pose("lying", (bowl, stem, foot), 1.0), up)
 
@@ -346,12 +346,12 @@ def _rows() -> tuple[Shape, ...]:
         Shape(30, (150, 60, 15), est + " (a wallet of four pens)", _box(150, 60, 15, r=5)),
         Shape(31, (95, 80, 80), est + " (a plastic drinking cup)", _cup(55, 80, 95)),
         Shape(32, (190, 80, 80), est + " (a wine glass)", _wine_glass()),
-        Shape(33, (55, 24, 3), est + " (a house key)", _key()),
+        Shape(33, (66, 24, 3), est + " (a house key)", _key()),
         Shape(34, (100, 9, 4), est + " (a 100 mm nail)", _nail()),
         Shape(35, (205, 56, 13), ycb, _wrench()),
-        Shape(36, (250, 200, 55), est + " (a crumpled t-shirt)", _tshirt()),
+        Shape(36, (255, 210, 55), est + " (a crumpled t-shirt)", _tshirt()),
         Shape(37, (135, 110, 110), est + " (a mesh pencil cup)", _cup(100, 110, 135)),
-        Shape(38, (240, 110, 20), est + " (a work glove)", _glove()),
+        Shape(38, (250, 145, 20), est + " (a work glove)", _glove()),
         Shape(39, (178, 128, 10), est + " (a paperback book)", _box(178, 128, 12)),
         Shape(40, (250, 75, 75), ycb, _can(75, 250)),
     )
