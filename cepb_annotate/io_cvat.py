@@ -72,6 +72,7 @@ def read_cvat_xml(
 
 def _root(data: bytes | str, source: str) -> ET.Element:
     raw = data.encode("utf-8") if isinstance(data, str) else data
+    raw = raw.removeprefix(b"\xef\xbb\xbf").lstrip()  # expat refuses blank lines before the declaration
     if _FORBIDDEN.search(raw):
         raise FormatError(source, "", "XML with a DOCTYPE or entity declarations is refused (CVAT never writes them)")
     try:

@@ -30,6 +30,8 @@ from cepb_annotate.model import Outline
 
 SIMPLIFY_TOLERANCE = 0.5
 """Pixels a simplified vertex may stray from the traced pixel boundary."""
+MAX_MASK_PIXELS = 200_000_000
+"""The largest mask decoded (twice the largest photo :mod:`cepb_annotate.io_image` accepts)."""
 
 
 def decode_coco_rle(segmentation: Any, height: int, width: int, *, source: str, location: str) -> np.ndarray:
@@ -76,6 +78,8 @@ def decode_cvat_rle(text: str, box_width: int, box_height: int, *, source: str, 
 
 def _expand_runs(runs: list[int], total: int, *, source: str, location: str) -> np.ndarray:
     """Alternating zero/one runs (starting with zeros) as a flat bool array of ``total`` values."""
+    if total > MAX_MASK_PIXELS:
+        raise FormatError(source, location, f"a mask of {total:,} pixels is larger than the limit of {MAX_MASK_PIXELS:,}")
     got = sum(runs)
     if got != total:
         raise FormatError(source, location, f"the RLE counts sum to {got:,}, not height x width = {total:,}", got)
