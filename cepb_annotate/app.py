@@ -1,0 +1,431 @@
+"""The browser app (viser): turns every browser event into a session call and redraws.
+
+:class:`AnnotateApp` is deliberately thin. It owns the viser handles, holds one lock
+around every :class:`~cepb_annotate.session.Session` call (viser runs plain callbacks on
+a thread pool), and after each call redraws what changed from
+:mod:`cepb_annotate.view`. No editing rule and no formula lives here. Everything is on
+``server.scene`` / ``server.gui``, shared by every open tab, so two tabs show the same
+state; only the camera belongs to each tab.
+
+Mouse (see ``web_assets/help.md``): a plain click adds a draft point, closes the draft
+on its first point, or selects what it hits; shift-click inserts a vertex on an edge,
+alt- (or ctrl-) click deletes a vertex; dragging a vertex handle moves it; a left-drag
+on the photo never orbits (a rectangle-select handler takes it); right-drag pans.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import logging
+import threading
+from typing import Any, Callable
+
+import numpy as np
+import viser
+
+from cepb_annotate import app_files, app_text, view
+from cepb_annotate.app_draw import SceneDrawer
+from cepb_annotate.app_panels import Panels, outcome_from_option, outcome_options, stage_from_option, stage_options
+from cepb_annotate.errors import CepbError
+from cepb_annotate.model import OUTCOME_TEXT, STAGE_TEXT
+
+log = logging.getLogger(__name__)
+
+CLICK_TOLERANCE = 9.0
+"""How near (in screen pixels) a click must be to a vertex or an edge to touch it."""
+
+
+def start_server(host: str, port: int) -> viser.ViserServer:
+    """A viser server (``port`` is a first choice: viser moves to the next free one)."""
+    server = viser.ViserServer(host=host, port=port, verbose=False)
+    server.scene.set_up_direction("+y")
+    server.scene.world_axes.visible = False
+    return server
+
+
+class AnnotateApp:
+    """The browser UI of one session (see the module docstring)."""
+
+    def __init__(self, server: viser.ViserServer, session: Any, *, catalog: Any,
+                 details: app_files.DetailsMemory | None = None, lock: Any = None) -> None:
+        self.server = server
+        self.session = session
+        self.catalog = catalog
+        self.lock = lock if lock is not None else threading.RLock()
+        """Held around every session call: viser runs plain callbacks on a thread pool."""
+        self.details = details if details is not None else app_files.DetailsMemory()
+        self._choices_subset: Any = object()
+        self._choices = app_text.object_choices(catalog, None)
+        self.panels = Panels(server.gui, object_options=tuple(self._choices),
+                             subset_options=app_text.SUBSET_OPTIONS)
+        self.drawer = SceneDrawer(server, self._on_drag)
+        self._vertex: tuple[str, int, int, int] | None = None
+        """The vertex last clicked or dragged (uid, part, ring, index): what Delete removes."""
+        self._drag_ids = itertools.count(1)
+        self._drag: tuple[int, str, tuple[int, int, int]] | None = None
+        self._drawn_version = -1
+        self._fits: dict[int, tuple[Any, float]] = {}
+        """Per tab: the camera position and aspect of the last automatic fit."""
+        self._wire_scene()
+        self._wire_panels()
+        self._wire_commands()
+        with self.lock:
+            self.refresh(force=True)
+
+    # --- plumbing -----------------------------------------------------------------------
+
+    def _guard(self, fn: Callable[..., Any], *, locked: bool = True) -> Callable[..., Any]:
+        """Run a callback (under the lock unless ``locked=False``: such a callback takes it
+        itself, for as short as it can); show user errors, log and show bugs, then redraw."""
+
+        @functools.wraps(fn)
+        def wrapped(event: Any = None, *args: Any) -> Any:
+            client = getattr(event, "client", None)
+            try:
+                if not locked:
+                    return fn(event, *args)
+                with self.lock:
+                    result = fn(event, *args)
+                    self.refresh()
+                return result
+            except CepbError as e:
+                self.notify(client, "Not possible", str(e), color="yellow")
+            except Exception as e:  # a bug: never swallowed, always logged and shown
+                log.exception("error in %s", fn.__name__)
+                self.notify(client, "Internal error", f"{type(e).__name__}: {e} (logged on the server)", color="red")
+            return None
+
+        return wrapped
+
+    def notify(self, client: Any, title: str, body: str, *, color: str = "blue", seconds: float | None = 8.0) -> Any:
+        """A notification for one tab (or every tab when the event came from the server)."""
+        targets = [client] if client is not None else list(self.server.get_clients().values())
+        handle = None
+        for c in targets:
+            handle = c.add_notification(title, body, color=color, with_close_button=True,
+                                        auto_close_seconds=seconds)
+        return handle
+
+    def _tolerance(self, client: Any) -> float:
+        return CLICK_TOLERANCE * self.drawer.frame.pixels_per_screen_pixel(client.camera)
+
+    # --- scene events -----------------------------------------------------------------
+
+    def _wire_scene(self) -> None:
+        scene = self.server.scene
+        scene.on_click()(self._guard(self._on_click))
+        scene.on_click(modifier="shift")(self._guard(self._on_shift_click))
+        scene.on_click(modifier="alt")(self._guard(self._on_delete_click))
+        scene.on_click(modifier="cmd/ctrl")(self._guard(self._on_delete_click))
+        # A left-drag on the photo would orbit the camera; with a rectangle-select
+        # handler registered the browser draws a rectangle instead. It selects nothing.
+        scene.on_rect_select()(lambda event: None)
+
+        @self.server.on_client_connect
+        def _(client: viser.ClientHandle) -> None:
+            self.fit(client)
+
+            @client.camera.on_update
+            def _(camera: Any) -> None:
+                # The canvas settles its size after connecting (the panel docks): fit again
+                # on a resize for as long as the user has not moved the view themselves.
+                fitted = self._fits.get(client.client_id)
+                if fitted is not None and abs(camera.aspect - fitted[1]) > 1e-3 and \
+                        float(np.abs(np.asarray(camera.position) - fitted[0]).max()) < 1e-6:
+                    self.fit(client)
+
+        @self.server.on_client_disconnect
+        def _(client: viser.ClientHandle) -> None:
+            self._fits.pop(client.client_id, None)
+
+    def fit(self, client: Any) -> None:
+        """Show a tab the whole photo."""
+        camera = client.camera
+        self.drawer.frame.fit(camera)
+        self._fits[client.client_id] = (np.asarray(camera.position, dtype=float).copy(), float(camera.aspect))
+
+    def _pixel(self, event: Any) -> tuple[float, float] | None:
+        return self.drawer.frame.ray_to_pixel(event.ray_origin, event.ray_direction)
+
+    def _on_click(self, event: Any) -> None:
+        p = self._pixel(event)
+        if p is None or not self._has_run():
+            return
+        s, tol = self.session, self._tolerance(event.client)
+        if s.draft is not None:
+            if s.draft_closes_at(*p, tolerance=tol):
+                s.close_draft()
+            else:
+                s.add_draft_point(*p)
+            return
+        hit = s.select_at(*p, tolerance=tol)
+        self._vertex = (hit.uid, hit.part, hit.ring, hit.index) if hit.kind == "vertex" else None
+
+    def _on_shift_click(self, event: Any) -> None:
+        p = self._pixel(event)
+        if p is None or not self._has_run() or self.session.draft is not None:
+            return
+        hit = self.session.hit_test(*p, tolerance=self._tolerance(event.client))
+        if hit.kind == "edge":
+            self.session.insert_vertex(hit.uid, hit.part, hit.ring, hit.index, *hit.point)
+            self._vertex = (hit.uid, hit.part, hit.ring, hit.index + 1)
+
+    def _on_delete_click(self, event: Any) -> None:
+        p = self._pixel(event)
+        if p is None or not self._has_run() or self.session.draft is not None:
+            return
+        hit = self.session.hit_test(*p, tolerance=self._tolerance(event.client))
+        if hit.kind == "vertex":
+            self.session.delete_vertex(hit.uid, hit.part, hit.ring, hit.index)
+            self._vertex = None
+
+    async def _on_drag(self, event: Any) -> None:
+        # async: drag phases then arrive in order on the event loop. The lock is held
+        # only for one vertex move and its redraw, well under the 50 ms between updates.
+        with self.lock:
+            try:
+                if event.phase == "start":
+                    index, where = event.instance_index, self.drawer.handle_map
+                    if index is None or self.drawer.handle_owner is None or not 0 <= index < len(where):
+                        self._drag = None
+                        return
+                    self._drag = (next(self._drag_ids), self.drawer.handle_owner, where[index])
+                if self._drag is None:
+                    return
+                drag_id, uid, (part, ring, index) = self._drag
+                p = self.drawer.frame.drag_to_pixel(event.client.camera.position, event.end_position)
+                if p is not None:
+                    self.session.move_vertex(uid, part, ring, index, *p, drag_id=drag_id)
+                    self._vertex = (uid, part, ring, index)
+                if event.phase == "end":
+                    self._drag = None
+                self.refresh()
+            except CepbError as e:
+                self._drag = None
+                self.notify(event.client, "Not possible", str(e), color="yellow")
+            except Exception as e:
+                self._drag = None
+                log.exception("error while dragging a vertex")
+                self.notify(event.client, "Internal error", f"{type(e).__name__}: {e}", color="red")
+
+    # --- panel events -----------------------------------------------------------------
+
+    def _wire_panels(self) -> None:
+        p = self.panels
+
+        def on(handle: Any, fn: Callable[..., Any], kind: str = "update", *, locked: bool = True) -> None:
+            def user_only(event: Any) -> Any:
+                # Assigning a widget from Python calls its callbacks too (client None): skip.
+                if event is not None and getattr(event, "client", None) is None and kind == "update":
+                    return None
+                return fn(event)
+
+            user_only.__name__ = getattr(fn, "__name__", "callback")
+            getattr(handle, "on_click" if kind == "click" else "on_upload" if kind == "upload" else "on_update")(
+                self._guard(user_only, locked=locked))
+
+        on(p.find, lambda e: self._filter_objects(p.find.value))
+        on(p.object, lambda e: self._choose(p.object.value))
+        on(p.new_outline, lambda e: self.session.begin_outline(), "click")
+        on(p.close_outline, lambda e: self.session.close_draft(), "click")
+        on(p.cancel_outline, lambda e: self.session.cancel_draft(), "click")
+        on(p.add_hidden, lambda e: self.session.add_hidden(self._chosen_id()), "click")
+        on(p.hidden, lambda e: self.session.set_hidden(self._need_selected(), bool(p.hidden.value)))
+        on(p.set_object, lambda e: self.session.set_object(self._need_selected(), self._chosen_id()), "click")
+        on(p.delete, lambda e: self._delete_selected(), "click")
+        on(p.history, lambda e: self.session.undo() if p.history.value.startswith("Undo") else self.session.redo(),
+           "click")
+        on(p.depth_moves, lambda e: self.session.move_depth(self._need_selected(), p.depth_moves.value.lower()),
+           "click")
+        on(p.set_rank, lambda e: self.session.set_depth(self._need_selected(), int(p.rank.value)), "click")
+        on(p.trial, lambda e: self.session.switch_run(app_text.trial_index(p.trial.value)))
+        on(p.subset, lambda e: self.session.set_subset(app_text.subset_from_option(p.subset.value)))
+        on(p.stage, lambda e: self.session.set_stage(stage_from_option(p.stage.value)))
+        on(p.elapsed, lambda e: self.session.set_elapsed(app_files.parse_seconds(p.elapsed.value)))
+        on(p.outcome, lambda e: self.session.set_outcome(self._need_selected(), outcome_from_option(p.outcome.value)))
+        on(p.remove_trial, lambda e: self.session.remove_run(self.session.current), "click")
+        on(p.upload, lambda e: app_files.open_upload(self, e, p.upload.value), "upload", locked=False)
+        on(p.upload_trial, lambda e: app_files.add_trial_photo(self, e, p.upload_trial.value), "upload", locked=False)
+        on(p.download_scene, lambda e: app_files.download(self, e, "scene"), "click", locked=False)
+        on(p.download_coco, lambda e: app_files.download(self, e, "coco"), "click", locked=False)
+        on(p.download_xml, lambda e: app_files.download(self, e, "xml"), "click", locked=False)
+        on(p.download_bundle, lambda e: app_files.download(self, e, "bundle"), "click", locked=False)
+        on(p.download_draft, lambda e: app_files.download(self, e, "draft"), "click", locked=False)
+        for key, handle in p.details.items():
+            on(handle, functools.partial(self._set_detail, key, handle))
+
+    def _wire_commands(self) -> None:
+        gui = self.server.gui
+        table: tuple[tuple[str, str, Any, Callable[[Any], Any]], ...] = (
+            ("New outline", "N", None, lambda e: self.session.begin_outline()),
+            ("Close outline", "C", None, lambda e: self.session.close_draft()),
+            ("Close outline (Enter)", "enter", None, lambda e: self.session.close_draft()),
+            ("Cancel outline", "escape", None, lambda e: self.session.cancel_draft()),
+            ("Remove last point", "backspace", None, lambda e: self._backspace()),
+            ("Delete point or object", "delete", None, lambda e: self._delete_key()),
+            ("Undo", "Z", None, lambda e: self.session.undo()),
+            ("Redo", "Y", None, lambda e: self.session.redo()),
+            ("Undo (Ctrl+Z)", "Z", "cmd/ctrl", lambda e: self.session.undo()),
+            ("Redo (Ctrl+Shift+Z)", "Z", "cmd/ctrl+shift", lambda e: self.session.redo()),
+            ("Fit photo", "F", None, lambda e: self.fit(e.client)),
+            ("Hidden on/off", "H", None, lambda e: self._toggle_hidden()),
+            ("Move forward", "pageup", None, lambda e: self.session.move_depth(self._need_selected(), "forward")),
+            ("Move backward", "pagedown", None, lambda e: self.session.move_depth(self._need_selected(), "backward")),
+        )
+        for label, key, modifier, fn in table:
+            command = gui.add_command(label, hotkey=key, modifier=modifier)
+            fn.__name__ = label
+            command.on_trigger(self._guard(fn))
+
+    # --- small helpers behind the events ------------------------------------------------------
+
+    def _has_run(self) -> bool:
+        return bool(self.session.scene_file.runs)
+
+    def _need_selected(self) -> str:
+        if self.session.selected is None:
+            raise CepbError("select an object first: click inside its outline")
+        return self.session.selected
+
+    def _chosen_id(self) -> int:
+        chosen = self._choices.get(self.panels.object.value)
+        if chosen is None:
+            raise CepbError("choose an object in the Object list first")
+        return chosen
+
+    def _choose(self, option: str) -> None:
+        object_id = self._choices.get(option)
+        if object_id is None:
+            return
+        if self.session.draft is None:
+            self.session.begin_outline(object_id)
+        else:
+            self.session.choose_object(object_id)
+
+    def _filter_objects(self, text: str) -> None:
+        options = app_text.filter_choices(self._choices, text, self.catalog)
+        self.panels.object.options = options or ("(no match)",)
+        if len(options) == 1 and text.strip():
+            self._choose(options[0])  # one match: choosing it is what the user typed for
+
+    def _delete_selected(self) -> None:
+        self.session.delete_instance(self._need_selected())
+        self._vertex = None
+
+    def _backspace(self) -> None:
+        if self.session.draft is not None:
+            self.session.remove_last_draft_point()
+        else:
+            self._delete_key()
+
+    def _delete_key(self) -> None:
+        s = self.session
+        if s.draft is not None:
+            s.remove_last_draft_point()
+        elif self._vertex is not None and self._vertex[0] == s.selected:
+            uid, part, ring, index = self._vertex
+            self._vertex = None
+            s.delete_vertex(uid, part, ring, index)
+        else:
+            self._delete_selected()
+
+    def _toggle_hidden(self) -> None:
+        inst = self.session.selected_instance
+        if inst is None:
+            raise CepbError("select an object first: click inside its outline")
+        self.session.set_hidden(inst.uid, not inst.hidden)
+
+    def _set_detail(self, key: str, handle: Any, event: Any) -> None:
+        self.session.set_detail(key, handle.value)
+        self.details.remember(self.session.scene_file.details)
+
+
+    # --- drawing ----------------------------------------------------------------------
+
+    def refresh(self, *, force: bool = False) -> None:
+        """Redraw what changed since the last redraw (call with the lock held)."""
+        s = self.session
+        if not force and s.version == self._drawn_version:
+            return
+        with self.server.atomic():
+            run = s.run if self._has_run() else None
+            if self.drawer.photo(run.image if run else None, s.photo(run.image.id) if run else None):
+                self.drawer.frame.fit(self.server.initial_camera)
+                for client in self.server.get_clients().values():
+                    self.fit(client)
+            if run is not None:
+                drawing = view.session_drawing(s)
+                self.drawer.objects(drawing.instances)
+                active = self._vertex[1:] if self._vertex and self._vertex[0] == s.selected else None
+                self.drawer.handles(drawing.handles, active)
+                self.drawer.draft(drawing.draft)
+            else:
+                self.drawer.objects(())
+                self.drawer.handles(None, None)
+                self.drawer.draft(None)
+            self._fill_panels()
+        self._drawn_version = s.version
+
+    def _fill_panels(self) -> None:
+        p, s = self.panels, self.session
+        has_run = self._has_run()
+        p.status.content = app_text.status_markdown(s, self.catalog, photo_missing=self.drawer.photo_problem is not None)
+        p.trial.options = app_text.trial_options(s)
+        p.details_missing.content = app_text.details_markdown(s.scene_file.details)
+        for key, handle in p.details.items():
+            value = s.scene_file.details.get(key)
+            typed = handle.value.strip() or None
+            # Write back only a real difference: rewriting while someone types would eat spaces.
+            if typed != (None if value is None else str(value)) and not _same_number(typed, value):
+                handle.value = "" if value is None else str(value)
+        if not has_run:
+            for h in (p.scene_numbers, p.objects_table, p.depth_list, p.trials_table, p.scores):
+                h.content = ""
+            p.selected.content = app_text.selected_markdown(s)
+            p.warnings.content = ""
+            return
+        run, report = s.run, s.report
+        self._set_choices(run.subset)
+        tables = view.tables(s)
+        p.scene_numbers.content = tables.numbers_html
+        p.objects_table.content = tables.objects_html
+        p.warnings.content = tables.warnings_html
+        p.depth_list.content = tables.depth_html
+        p.trials_table.content = app_text.trials_html(s.summary, s.current)
+        p.scores.content = tables.numbers_html
+        p.selected.content = app_text.selected_markdown(s)
+        p.chart.data = tables.chart.data
+        p.trial.value = app_text.trial_options(s)[s.current]
+        p.subset.value = app_text.subset_option(run.subset)
+        p.stage.value = STAGE_TEXT[run.stage] if run.stage else stage_options()[0]
+        inst = s.selected_instance
+        p.hidden.value = bool(inst and inst.hidden)
+        outcome = run.outcome_of(inst.uid) if inst is not None else None
+        p.outcome.value = OUTCOME_TEXT[outcome] if outcome else outcome_options()[0]
+        if app_files.parse_seconds_or_none(p.elapsed.value) != run.elapsed_s:
+            p.elapsed.value = "" if run.elapsed_s is None else f"{run.elapsed_s:g}"
+        chosen = app_text.choice_label(self._choices, s.draft_object)
+        if chosen is not None and chosen in p.object.options:
+            p.object.value = chosen
+        p.rank.value = inst.depth if inst is not None else p.rank.value
+        for handle in (p.set_rank, p.delete, p.set_object, p.hidden, p.outcome):
+            handle.disabled = inst is None
+        p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None
+
+    def _set_choices(self, subset: Any) -> None:
+        if subset == self._choices_subset:
+            return
+        self._choices_subset = subset
+        self._choices = app_text.object_choices(self.catalog, subset, self.session.scene_file.convention.weights)
+        self._filter_objects(self.panels.find.value)
+
+
+def _same_number(text: str | None, value: Any) -> bool:
+    """A typed number equal to the stored one (``"12"`` and ``12.0``)."""
+    if text is None or not isinstance(value, (int, float)):
+        return False
+    try:
+        return float(text) == float(value)
+    except ValueError:
+        return False
