@@ -317,8 +317,8 @@ def scene_file_to_bytes(scene_file: SceneFile) -> bytes:
 def _json(value: Any) -> str:
     try:
         return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(", ", ": "))
-    except ValueError as e:
-        raise ExportError(f"scene file: cannot write a number that is not finite ({e})") from None
+    except ValueError:
+        raise ExportError("scene file: cannot write a number that is not finite (NaN or infinity)") from None
 
 
 def scene_file_to_dict(scene_file: SceneFile) -> dict[str, Any]:
@@ -357,6 +357,11 @@ def scene_file_to_dict(scene_file: SceneFile) -> dict[str, Any]:
         if not isinstance(doc[key], kind):
             raise ExportError(f"scene file: COCO {key} must be a {'mapping' if kind is dict else 'list'}, got {doc[key]!r}")
     doc.update(extra)
+    try:
+        # The writer never writes a file its reader refuses (an outcome "picked", a width 0).
+        check_against_schema(doc, SCHEMA, source="")
+    except FormatError as e:
+        raise ExportError(f"scene file: cannot be written: {e}") from None
     return doc
 
 
@@ -412,10 +417,10 @@ def _annotation(inst: Instance, ann_id: int, image_id: int, category_id: int) ->
         "id": ann_id,
         "image_id": image_id,
         "category_id": category_id,
-        "segmentation": [_flat(part[0]) for part in inst.outline],
+        "segmentation": [_flat(part[0], inst.uid) for part in inst.outline],
     }
     if any(len(part) > 1 for part in inst.outline):
-        ann["cepb_holes"] = [[_flat(hole) for hole in part[1:]] for part in inst.outline]
+        ann["cepb_holes"] = [[_flat(hole, inst.uid) for hole in part[1:]] for part in inst.outline]
     ann["area"] = float(outline_area(inst.outline)) if inst.outline else 0
     ann["bbox"] = _bbox(inst.outline)
     ann["iscrowd"] = 0
@@ -424,7 +429,9 @@ def _annotation(inst: Instance, ann_id: int, image_id: int, category_id: int) ->
     return ann
 
 
-def _flat(ring: Sequence[tuple[float, float]]) -> list[float]:
+def _flat(ring: Sequence[tuple[float, float]], uid: str) -> list[float]:
+    if len(ring) < 3:
+        raise ExportError(f"scene file: instance {uid}: a polygon needs >= 3 points, got {len(ring)}")
     # Always floats, so a coordinate is written the same way whether it was built as 3 or 3.0.
     return [float(c) for point in ring for c in point]
 
