@@ -12,7 +12,7 @@ import pytest
 from cepb_annotate import cli
 from cepb_annotate.commands import score as score_command
 from cepb_annotate.io_scene import scene_file_to_bytes
-from cepb_annotate.model import Image, Instance, Run, SceneFile
+from cepb_annotate.model import Convention, Image, Instance, Run, SceneFile
 from cepb_annotate.resources import sample
 
 SPEC_SAMPLE = sample("spec_vector_subset1.json")
@@ -112,13 +112,13 @@ def test_standing_sentence_is_printed_when_the_study_provides_one(
 ) -> None:
     seen = []
 
-    def standing(gamma: float, subset: object) -> str:
-        seen.append((gamma, subset))
+    def standing(gamma: float, subset: object, convention: Convention) -> str:
+        seen.append((gamma, subset, convention.name))
         return f"gamma = {gamma:.2f}: more cluttered than 71 % of random subset-{subset} scenes"
 
     monkeypatch.setattr(score_command, "_standing_function", lambda: standing)
     code, out, _ = score(capsys, SPEC_SAMPLE)
-    assert code == 0 and seen == [(0.25, 1)]
+    assert code == 0 and seen == [(0.25, 1, "cepb-2024")]
     assert "  gamma = 0.25: more cluttered than 71 % of random subset-1 scenes" in out
 
 

@@ -21,7 +21,7 @@ from cepb_annotate.catalog import Catalog, load_catalog
 from cepb_annotate.checks import run_warnings
 from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, read_file
 from cepb_annotate.io_input import read_input
-from cepb_annotate.model import STAGE_TEXT, GammaAggregation, Run, SceneFile, SigmoidSign, TimeClamp, Weights
+from cepb_annotate.model import STAGE_TEXT, Convention, GammaAggregation, Run, SceneFile, SigmoidSign, TimeClamp, Weights
 from cepb_annotate.scoring import RunReport, ScoreSummary, score_scene_file
 
 HELP = (
@@ -29,6 +29,9 @@ HELP = (
     "the clutter factor gamma, the scene difficulty, the achievable maximum and, where outcomes are "
     "recorded, the isolated, clutter, normalised and timed scores."
 )
+
+Standing = Callable[[float, Any, Convention], "str | None"]
+"""``study.standing(gamma, subset, convention)``: a sentence placing gamma among random scenes."""
 
 _OVERRIDES = (
     ("sigmoid", SigmoidSign, "g(x) with the corrected x - 0.25 (default) or the paper's printed x + 0.25"),
@@ -94,7 +97,7 @@ def _import_notes(result: Any) -> list[str]:
     return notes
 
 
-def _standing_function() -> Callable[[float, Any], str | None] | None:
+def _standing_function() -> Standing | None:
     """``cepb_annotate.study.standing`` when the study of synthetic scenes is installed."""
     try:
         study = importlib.import_module("cepb_annotate.study")
@@ -134,7 +137,7 @@ def _trial_heading(n: int, report: RunReport, run: Run) -> str:
     return f"Trial {n}: {report.image}" + (f" ({', '.join(facts)})" if facts else "")
 
 
-def format_run(n: int, report: RunReport, run: Run, standing: Callable[[float, Any], str | None] | None) -> list[str]:
+def format_run(n: int, report: RunReport, run: Run, standing: Standing | None) -> list[str]:
     """One trial: the object table, the scene numbers, the scores when recorded, the warnings."""
     recorded = run.outcomes is not None
     header = ["#", "object", "difficulty", "depth", "occluded %", "g"] + (["outcome"] if recorded else []) + ["note"]
@@ -172,7 +175,7 @@ def format_run(n: int, report: RunReport, run: Run, standing: Callable[[float, A
         else:
             lines.append(f"  timed score          {report.timed_score:.2f} (time limit {report.time_limit_s:g} s)")
     if standing is not None and run.subset is not None and report.gamma is not None:
-        sentence = standing(report.gamma, run.subset)
+        sentence = standing(report.gamma, run.subset, report.convention)
         if sentence:
             lines.append(f"  {sentence}")
     if report.warnings:
@@ -186,7 +189,7 @@ def format_summary(
     scene_file: SceneFile,
     *,
     source: str,
-    standing: Callable[[float, Any], str | None] | None = None,
+    standing: Standing | None = None,
 ) -> str:
     """The whole text report: convention, one block per trial, the mean over trials."""
     convention = summary.convention
