@@ -18,7 +18,9 @@ What CVAT writes (see the research notes in the README's CVAT chapter):
 The writer emits the same shape, with ``depth`` as an attribute so a re-import into CVAT
 (with a ``depth`` number attribute on the labels) keeps the order, annotations written
 back to front like CVAT, and holes as **keyhole polygons** (each hole joined to its
-exterior by a zero-width cut), so CVAT and pycocotools fill them correctly.
+exterior by a zero-width cut), so CVAT and pycocotools fill them correctly. Catalog
+objects are written under their catalog name, so the file re-imports without a mapping;
+a hidden object is an empty segmentation with a zero ``bbox`` and ``attributes.hidden``.
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ import pycocotools.mask as coco_mask
 import shapely
 from shapely.geometry import Polygon
 
-from cepb_annotate.errors import FormatError
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.errors import CatalogError, FormatError
 from cepb_annotate.io_scene import ANNOTATION_EXTRA
 from cepb_annotate.io_mask import decode_coco_rle, mask_to_outline
 from cepb_annotate.io_shapes import ImportResult, RawImage, RawShape, build_import, truthy
@@ -282,12 +285,26 @@ def keyhole_rings(outline: Outline) -> list[Ring]:
     return rings
 
 
+def export_label(inst: Instance) -> str:
+    """The label an export writes: the catalog name for a catalog object (so a re-import needs
+    no mapping; an alias when the name is shared), else the label as written."""
+    if inst.catalog_id is None:
+        return inst.label
+    catalog = load_catalog()
+    try:
+        obj = catalog.get(inst.catalog_id)
+    except CatalogError:
+        return inst.label
+    names = (obj.name, *obj.aliases)
+    return next((n for n in names if catalog.match(n) is obj), inst.label)
+
+
 def category_table(scene_file: SceneFile) -> dict[str, int]:
-    """Label -> category id 1..K: catalog objects in catalog order first, then the other labels by name."""
+    """Export label -> category id 1..K: catalog objects in catalog order first, then the other labels by name."""
     first: dict[str, int | None] = {}
     for run in scene_file.runs:
         for inst in run.instances:
-            first.setdefault(inst.label, inst.catalog_id)
+            first.setdefault(export_label(inst), inst.catalog_id)
     order = sorted(first, key=lambda lb: (first[lb] is None, first[lb] or 0, lb))
     return {label: i + 1 for i, label in enumerate(order)}
 
@@ -317,7 +334,7 @@ def coco_bytes(scene_file: SceneFile) -> bytes:
         images.append({"id": im.id, "width": im.width, "height": im.height, "file_name": im.file_name,
                        **{k: v for k, v in {**defaults, **run.extra}.items() if k not in _IMAGE_KEYS}})
         for inst in back_to_front(run.instances):
-            annotations.append(_annotation(inst, ids[(im.id, inst.uid)], categories[inst.label], im))
+            annotations.append(_annotation(inst, ids[(im.id, inst.uid)], categories[export_label(inst)], im))
     top = {
         "licenses": scene_file.extra.get("licenses", [{"name": "", "id": 0, "url": ""}]),
         "info": scene_file.extra.get("info", _EMPTY_INFO),

@@ -25,8 +25,10 @@ What the file holds (CVAT's own XML format)::
 Parsing refuses any DOCTYPE or entity declaration (no entity expansion, no external
 resources). The writer puts ``z_order`` = the number of ranks + 1 - rank (front =
 highest), one ``<polygon>`` per part with a shared ``group_id``, holes as keyhole
-polygons, coordinates with 2 decimals, and declares every label and attribute in
-``<meta>`` so CVAT accepts the file.
+polygons, coordinates with 2 decimals, catalog objects under their catalog name, a
+hidden object as a zero-size box with the attribute ``hidden``, and declares every
+label and attribute in ``<meta>`` so CVAT accepts the file. The ``_coco`` attribute
+(COCO-level keys) has no place in XML and is not written.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from typing import Any, Mapping
 from shapely.geometry import Polygon
 
 from cepb_annotate.errors import FormatError
-from cepb_annotate.io_coco import back_to_front, box_corners, keyhole_rings
+from cepb_annotate.io_coco import back_to_front, box_corners, export_label, keyhole_rings
 from cepb_annotate.io_scene import ANNOTATION_EXTRA
 from cepb_annotate.io_mask import decode_cvat_rle, mask_to_outline
 from cepb_annotate.io_shapes import ImportResult, RawImage, RawShape, build_import, truthy
@@ -304,7 +306,7 @@ def _meta(scene_file: SceneFile, root: ET.Element) -> None:
     labels: dict[str, dict[str, Any]] = {}
     for run in scene_file.runs:
         for inst in run.instances:
-            attrs = labels.setdefault(inst.label, {})
+            attrs = labels.setdefault(export_label(inst), {})
             for k, v in inst.attributes.items():
                 if k not in _NOT_WRITTEN:
                     attrs.setdefault(k, v)
@@ -344,7 +346,7 @@ def cvat_xml_bytes(scene_file: SceneFile) -> bytes:
                                                  "width": str(im.width), "height": str(im.height)})
         top = max((inst.depth for inst in run.instances), default=0)
         for inst in back_to_front(run.instances):
-            common = {"label": inst.label, "source": "manual",
+            common = {"label": export_label(inst), "source": "manual",
                       "occluded": "1" if truthy(inst.attributes.get("occluded", False)) else "0",
                       "z_order": str(top + 1 - inst.depth)}
             rings = keyhole_rings(inst.outline)
