@@ -1,0 +1,146 @@
+"""``cepb-annotate serve [INPUT]``: the browser app on one photo, scene file or CVAT export.
+
+The work is kept in a session file (autosaved within half a second of every edit);
+serving the same input again continues where it stopped, undo history included.
+Without INPUT the bundled sample scene opens. The server binds 127.0.0.1 unless
+``--host`` says otherwise: anyone who can reach the port can edit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from cepb_annotate import autosave
+from cepb_annotate.app_files import DetailsMemory, looks_like_photo, photo_image
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, read_file
+from cepb_annotate.errors import FormatError
+from cepb_annotate.io_input import match_photos, read_input
+from cepb_annotate.model import Run, SceneFile
+from cepb_annotate.resources import sample
+
+HELP = "Open the browser app: outline objects on the photo, order them by depth, record the run, score it."
+SAMPLE = "subset1_scene.json"
+"""The bundled scene opened without INPUT (its photo lies beside it)."""
+FALLBACK_SAMPLE = "spec_vector_subset1.json"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", nargs="?", metavar="INPUT",
+                        help="a photo, a scene file, a CVAT COCO/XML export or a CVAT ZIP (default: the bundled sample)")
+    parser.add_argument("--subset", choices=["1", "2", "3", "4", "full"],
+                        help="the Table II subset of the run(s) that do not say (lists that subset first)")
+    parser.add_argument("--photo", action="append", default=[], metavar="PATH",
+                        help="a photo of the file's images, when it is not beside the file (repeatable)")
+    add_mapping_arguments(parser)
+    parser.add_argument("--session", type=Path, metavar="FILE",
+                        help="the session file to continue or create (default: one per input in "
+                             "~/.local/state/cepb-annotate/)")
+    parser.add_argument("--fresh", action="store_true",
+                        help="start afresh from INPUT; an existing session file is renamed, never deleted")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to listen on (default 127.0.0.1: this computer only)")
+    parser.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
+
+
+def _default_input() -> Path:
+    for name in (SAMPLE, FALLBACK_SAMPLE):
+        path = sample(name)
+        if path.exists():
+            return path
+    raise FormatError(str(sample(SAMPLE)), "", "the bundled sample is missing from the installation")
+
+
+def _photos_beside(path: Path, scene_file: SceneFile, given: list[str]) -> dict[str, bytes]:
+    """Photos for the file's images: the ``--photo`` files, else files of the same name
+    beside the input (or in an ``images/`` folder there)."""
+    if given:
+        return match_photos(scene_file, {p: read_file(p) for p in given}, source=path.name)
+    photos: dict[str, bytes] = {}
+    for run in scene_file.runs:
+        name = Path(run.image.file_name)
+        for candidate in (path.parent / name, path.parent / name.name, path.parent / "images" / name.name):
+            if candidate.is_file():
+                photos[run.image.file_name] = candidate.read_bytes()
+                break
+    return photos
+
+
+def open_input(path: Path, catalog: Any, args: argparse.Namespace) -> tuple[SceneFile, dict[Any, bytes], tuple[str, ...]]:
+    """The scene file, photos and import notes of an input file."""
+    data = read_file(str(path))
+    if looks_like_photo(data):
+        image = photo_image(path.name, data, 1)
+        return SceneFile(runs=(Run(image),)), {1: data}, ()
+    result = read_input(data, name=path.name, catalog=catalog, mapping=mapping_from(args), unmatched="keep")
+    photos: dict[Any, bytes] = dict(result.photos)
+    for name, photo in _photos_beside(path, result.scene_file, args.photo).items():
+        photos.setdefault(name, photo)
+    notes = tuple(result.file_notes) + tuple(n for ns in result.notes.values() for n in ns)
+    return result.scene_file, photos, notes
+
+
+def _with_subset(scene_file: SceneFile, subset: str | None) -> SceneFile:
+    if subset is None:
+        return scene_file
+    value: Any = int(subset) if subset.isdigit() else subset
+    runs = tuple(r if r.subset is not None else dataclasses.replace(r, subset=value) for r in scene_file.runs)
+    return dataclasses.replace(scene_file, runs=runs)
+
+
+def open_session(args: argparse.Namespace, catalog: Any, details: DetailsMemory) -> tuple[Any, str]:
+    """The session to serve, and one line saying where it came from."""
+    from cepb_annotate.session import Session
+
+    path = Path(args.input) if args.input else _default_input()
+    session_path = args.session or autosave.default_session_path(path)
+    if session_path.exists() and args.fresh:
+        moved = autosave.set_aside(session_path)
+        print(f"The earlier session was renamed to {moved}", file=sys.stderr)
+    if session_path.exists():
+        session = Session.restore(session_path, catalog=catalog, inputs=[path])
+        return session, f"Continuing {session_path} (--fresh starts over from {path.name})"
+    scene_file, photos, notes = open_input(path, catalog, args)
+    scene_file = details.fill(_with_subset(scene_file, args.subset))
+    session = Session(scene_file, catalog=catalog, photos=photos, path=session_path, inputs=[path])
+    for note in notes[:5]:
+        print(f"note: {note}", file=sys.stderr)
+    return session, f"Opened {path.name}; the work is saved in {session_path}"
+
+
+def run(args: argparse.Namespace) -> int:
+    from cepb_annotate.app import AnnotateApp, start_server
+
+    catalog = load_catalog()
+    details = DetailsMemory()
+    session, where = open_session(args, catalog, details)
+    lock = threading.RLock()
+    saver = autosave.Autosaver(session, lock).start()
+    server = start_server(args.host, args.port)
+    try:
+        AnnotateApp(server, session, catalog=catalog, details=details, lock=lock)
+        host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
+        print(where)
+        print(f"cepb-annotate is running: open http://{host}:{server.get_port()}/ (Ctrl-C stops it)", flush=True)
+        if args.host not in ("127.0.0.1", "localhost", "::1"):
+            print(f"warning: listening on {args.host}: anyone who can reach port {server.get_port()} "
+                  "can see and edit this session", file=sys.stderr)
+        while True:
+            time.sleep(1.0)
+            if saver.last_error is not None:
+                print(f"warning: autosave failed: {saver.last_error}", file=sys.stderr)
+                saver.last_error = None
+    except KeyboardInterrupt:
+        print("Stopping...", file=sys.stderr)
+    finally:
+        saver.stop()
+        server.stop()
+        if session.path is not None and not session.dirty:
+            print(f"Saved {session.path}", file=sys.stderr)
+    return 0
