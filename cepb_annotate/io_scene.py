@@ -33,7 +33,6 @@ numbers across the file are renumbered on writing.
 from __future__ import annotations
 
 import json
-import math
 from typing import Any, Mapping, Sequence
 
 from cepb_annotate.catalog import load_catalog
@@ -50,7 +49,7 @@ from cepb_annotate.model import (
     SubmissionDetails,
     thaw,
 )
-from cepb_annotate.schema_check import check_against_schema
+from cepb_annotate.schema_check import check_against_schema, parse_json
 
 SCENE_FILE_VERSION = 1
 SCHEMA = "scene.schema.json"
@@ -100,40 +99,6 @@ def read_scene_file_with_repairs(
         )  # fmt: skip
     check_against_schema(doc, SCHEMA, source=source)
     return _Reader(doc, source).scene_file()
-
-
-def parse_json(data: bytes | str, *, source: str) -> Any:
-    """Decode UTF-8 JSON strictly: located errors, no NaN or infinities."""
-    if isinstance(data, (bytes, bytearray)):
-        try:
-            text = bytes(data).decode("utf-8-sig")
-        except UnicodeDecodeError as e:
-            raise FormatError(source, f"byte {e.start}", "not UTF-8 text", bytes(data[e.start : e.start + 4]).hex())
-    else:
-        text = data
-    try:
-        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
-    except json.JSONDecodeError as e:
-        raise FormatError(source, f"line {e.lineno} column {e.colno}", f"not valid JSON: {e.msg}") from None
-    except _NotFinite as e:
-        raise FormatError(source, "", "numbers must be finite (NaN and infinity are not JSON)", e.text) from None
-
-
-class _NotFinite(ValueError):
-    def __init__(self, text: str):
-        super().__init__(text)
-        self.text = text
-
-
-def _reject_constant(text: str) -> Any:
-    raise _NotFinite(text)
-
-
-def _finite_float(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value):
-        raise _NotFinite(text)
-    return value
 
 
 def _whole(value: Any) -> Any:

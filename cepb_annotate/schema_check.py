@@ -1,4 +1,6 @@
-"""Validating JSON documents against the shipped JSON Schemas, with errors for humans.
+"""JSON documents in: strict parsing, and validation against the shipped JSON Schemas.
+
+:func:`parse_json` decodes UTF-8 JSON with located errors and refuses NaN and infinity.
 
 The schemas live in ``cepb_annotate/schemas/`` and are loaded through
 :mod:`importlib.resources`, so they work however the package is installed. Of all the
@@ -15,6 +17,7 @@ from __future__ import annotations
 import difflib
 import functools
 import json
+import math
 from importlib import resources
 from typing import Any, Iterable, Mapping
 
@@ -40,6 +43,44 @@ def _validator(name: str) -> jsonschema.Draft202012Validator:
     schema = json.loads(text)
     jsonschema.Draft202012Validator.check_schema(schema)
     return jsonschema.Draft202012Validator(schema)
+
+
+def parse_json(data: bytes | str, *, source: str) -> Any:
+    """Decode UTF-8 JSON strictly: located errors, no NaN or infinities."""
+    if isinstance(data, (bytes, bytearray)):
+        try:
+            text = bytes(data).decode("utf-8-sig")
+        except UnicodeDecodeError as e:
+            raise FormatError(source, f"byte {e.start}", "not UTF-8 text", bytes(data[e.start : e.start + 4]).hex())
+    else:
+        text = data
+    try:
+        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
+    except json.JSONDecodeError as e:
+        raise FormatError(source, f"line {e.lineno} column {e.colno}", f"not valid JSON: {e.msg}") from None
+    except _NotFinite as e:
+        raise FormatError(source, "", "numbers must be finite (NaN and infinity are not JSON)", e.text) from None
+    except ValueError:  # Python refuses integers of more than 4300 digits
+        raise FormatError(source, "", "not valid JSON: a number with too many digits") from None
+    except RecursionError:
+        raise FormatError(source, "", "not valid JSON: nested too deeply") from None
+
+
+class _NotFinite(ValueError):
+    def __init__(self, text: str):
+        super().__init__(text)
+        self.text = text
+
+
+def _reject_constant(text: str) -> Any:
+    raise _NotFinite(text)
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise _NotFinite(text)
+    return value
 
 
 def load_schema(name: str) -> Mapping[str, Any]:

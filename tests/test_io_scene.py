@@ -258,6 +258,8 @@ MALFORMED = [
     ("not JSON", raw(b'{"images": [,]}'), "s.json: line 1 column 13: not valid JSON: Expecting value"),
     ("not UTF-8", raw(b'{"a": "\xff"}'), 's.json: byte 7: not UTF-8 text (got "ff227d")'),
     ("NaN", raw(b'{"cepb": NaN}'), 's.json: numbers must be finite (NaN and infinity are not JSON) (got "NaN")'),
+    ("nested too deeply", raw(b"[" * 100_000), "s.json: not valid JSON: nested too deeply"),
+    ("huge integer", raw(b'{"a": 1' + b"0" * 5000 + b"}"), "s.json: not valid JSON: a number with too many digits"),
     ("top level a list", raw(b"[]"), "s.json: a scene file is a JSON object (got [])"),
     ("no cepb block", mutate("cepb", delete=True),
      's.json: no top-level "cepb" block, so this is not a cepb-annotate scene file'
