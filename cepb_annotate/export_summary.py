@@ -11,7 +11,10 @@ from __future__ import annotations
 import re
 from typing import Any, Mapping
 
-_MD_PUNCTUATION = re.compile(r"([\\`*_{}\[\]()#+\-.!|~])")
+_MD_INLINE = re.compile(r"([\\`*_\[\]|~])")
+"""Characters with a Markdown meaning anywhere in a line (emphasis, code, links, table cells)."""
+_MD_LINE_START = re.compile(r"^(\d+)([.)])(?=\s|$)|^([#+\-])")
+"""What starts a block when it opens a line or a list item: headings, quotes, lists."""
 
 SECTION_VIII_LABELS: Mapping[str, str] = {  # one per model.SUBMISSION_FIELDS (a test keeps them equal)
     "team": "Team",
@@ -34,10 +37,11 @@ SECTION_VIII_LABELS: Mapping[str, str] = {  # one per model.SUBMISSION_FIELDS (a
 
 
 def md_escape(value: Any) -> str:
-    """Plain text safe in Markdown prose and table cells: one line, no markup, no HTML."""
+    """Plain text safe in Markdown prose, list items and table cells: one line, no markup, no HTML."""
     text = " ".join(str(value).split())
     text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
-    return _MD_PUNCTUATION.sub(r"\\\1", text)
+    text = _MD_INLINE.sub(r"\\\1", text)
+    return _MD_LINE_START.sub(lambda m: f"{m[1]}\\{m[2]}" if m[1] else f"\\{m[3]}", text)
 
 
 def _n(value: float | None, digits: int = 2) -> str:

@@ -20,11 +20,18 @@ from cepb_annotate.export import (
     bundle_paths,
     missing_details,
 )
-from cepb_annotate.export_summary import SECTION_VIII_LABELS, md_escape
+from cepb_annotate.export_summary import SECTION_VIII_LABELS, md_escape, summary_markdown
 from cepb_annotate.io_scene import read_scene_file, scene_file_to_bytes
-from cepb_annotate.model import REQUIRED_SUBMISSION_FIELDS, SUBMISSION_FIELDS, Image, SceneFile, SubmissionDetails
+from cepb_annotate.model import (
+    REQUIRED_SUBMISSION_FIELDS,
+    SUBMISSION_FIELDS,
+    Image,
+    Instance,
+    SceneFile,
+    SubmissionDetails,
+)
 from cepb_annotate.schema_check import load_schema
-from export_scenes import CATALOG, DETAILS, make_run, make_scene, photos_for, png, unzip
+from export_scenes import CATALOG, DETAILS, make_run, make_scene, photos_for, png, square, unzip
 
 # --- the submission's numbers and fields ------------------------------------------------------
 
@@ -236,10 +243,13 @@ def test_bundle_paths_are_unique_for_equal_stems_and_large_photos_get_jpeg_overl
 
 @pytest.mark.parametrize(
     "text, expected",
-    [("<img src=x onerror=alert(1)>", "&lt;img src=x onerror=alert\\(1\\)&gt;"), ("| pipes |", "\\| pipes \\|"),
-     ("**bold** _it_ `code` [l](u)", "\\*\\*bold\\*\\* \\_it\\_ \\`code\\` \\[l\\]\\(u\\)"),
-     ("two\nlines", "two lines"), ("a & b", "a &amp; b"), (2.5, "2\\.5")],
-    ids=["html", "table pipes", "markdown emphasis, code and links", "newlines", "ampersand", "numbers"],
+    [("<img src=x onerror=alert(1)>", "&lt;img src=x onerror=alert(1)&gt;"), ("| pipes |", "\\| pipes \\|"),
+     ("**bold** _it_ `code` [l](u) ~~s~~", "\\*\\*bold\\*\\* \\_it\\_ \\`code\\` \\[l\\](u) \\~\\~s\\~\\~"),
+     ("1. item", "1\\. item"), ("2) item", "2\\) item"), ("- item", "\\- item"), ("# title", "\\# title"),
+     ("RGB-D 0.5 m (fixed)", "RGB-D 0.5 m (fixed)"), ("two\nlines", "two lines"), ("a & b", "a &amp; b"),
+     ("back\\slash", "back\\\\slash"), (2.5, "2.5")],
+    ids=["html", "table pipes", "emphasis, code, links, strikethrough", "ordered list", "ordered list paren",
+         "bullet", "heading", "harmless punctuation kept", "newlines", "ampersand", "backslash", "numbers"],
 )
 def test_md_escape(text, expected):
     assert md_escape(text) == expected
@@ -258,9 +268,33 @@ def test_summary_escapes_every_string_from_the_file():
     scene = SceneFile(runs=(run,), details=SubmissionDetails({**DETAILS, "robot_model": nasty}))
     sub = build_submission(scene, CATALOG, draft=True)  # unmatched labels: a draft
     text = unzip(build_bundle(scene, photos_for(scene), CATALOG, draft=True))["summary.md"].decode()
-    assert "<img" not in text and "&lt;img src=x onerror=alert\\(1\\)&gt;" in text
+    assert "<img" not in text and "&lt;img src=x onerror=alert(1)&gt;" in text
     rows = [line for line in text.splitlines() if line.startswith("| ") and "pipes" in line]
     assert len(rows) == 1
     header = next(line for line in text.splitlines() if line.startswith("| depth rank"))
     assert len(_cells(rows[0])) == len(_cells(header)) == 6
     assert sub["trials"][0]["objects"][1]["label"] == "| pipes |"  # the JSON keeps the text as written
+
+
+def test_summary_renders_file_strings_as_text_in_a_commonmark_renderer():
+    markdown_it = pytest.importorskip("markdown_it")  # not a dependency: checked where it is installed
+    nasty = ["<img src=x onerror=alert(1)>", "| pipes |", "1. list", "# heading", "**bold**", "[link](javascript:x)"]
+    run = make_run(1)
+    run = dataclasses.replace(run, instances=tuple(
+        Instance(str(k), label, square(10 * k, 0, 10 * k + 5, 5), depth=1) for k, label in enumerate(nasty, 1)))
+    details = {**DETAILS, **{k: nasty[i % len(nasty)] for i, k in enumerate(REQUIRED_SUBMISSION_FIELDS)}}
+    scene = SceneFile(runs=(run,), details=SubmissionDetails(details))
+    text = summary_markdown(build_submission(scene, CATALOG, draft=True))
+    html = markdown_it.MarkdownIt("commonmark").enable("table").render(text)
+    assert "<img" not in html and "<strong>bold" not in html and "<a " not in html
+    assert html.count("<h1>") == 1 and "<ol" not in html
+    body = html[html.index("<th>depth rank</th>"):]
+    rows = body[:body.index("</table>")].split("<tr>")[1:]
+    assert len(rows) == len(nasty) and all(r.count("<td>") == 6 for r in rows)
+    for s in nasty:
+        assert html_text(s) in html
+
+
+def html_text(s: str) -> str:
+    """How a renderer writes plain text: &, <, > and quotes as entities."""
+    return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
