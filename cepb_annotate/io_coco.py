@@ -231,7 +231,7 @@ def _polygon_ring(poly: Any, *, source: str, location: str) -> Ring:
     if len(poly) % 2:
         raise FormatError(source, location, f"a polygon needs an even number of coordinates, got {len(poly)}", poly)
     if len(poly) < 6:
-        raise FormatError(source, location, f"a polygon needs >= 3 points, got {len(poly) // 2}", poly)
+        raise FormatError(source, location, f"a polygon needs >= 3 points, it has {len(poly) // 2}", poly)
     return tuple((float(poly[k]), float(poly[k + 1])) for k in range(0, len(poly), 2))
 
 

@@ -188,7 +188,7 @@ def _points(text: str | None, loc: str, source: str) -> Ring:
     if not all(math.isfinite(v) for p in pts for v in p):
         raise FormatError(source, f"{loc}.points", "points must be finite numbers", text)
     if len(pts) < 3:
-        raise FormatError(source, f"{loc}.points", f"a polygon needs >= 3 points, got {len(pts)}", text)
+        raise FormatError(source, f"{loc}.points", f"a polygon needs >= 3 points, it has {len(pts)}", text)
     return pts
 
 

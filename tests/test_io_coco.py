@@ -252,9 +252,9 @@ def _set(path, value):
 
 MUTATIONS = [
     ("4-value polygon", _set(("annotations", 0, "segmentation"), [[1, 2, 3, 4]]),
-     "annotations[0].segmentation[0]: a polygon needs >= 3 points, got 2"),
+     "annotations[0].segmentation[0]: a polygon needs >= 3 points, it has 2"),
     ("4-value part after a real one", _set(("annotations", 0, "segmentation"), [SQUARE, [1, 2, 3, 4]]),
-     "annotations[0].segmentation[1]: a polygon needs >= 3 points, got 2"),
+     "annotations[0].segmentation[1]: a polygon needs >= 3 points, it has 2"),
     ("odd coordinate count", _set(("annotations", 0, "segmentation"), [SQUARE + [1.0]]), "an even number of coordinates"),
     ("text coordinate", _set(("annotations", 0, "segmentation"), [["1", 2, 3, 4, 5, 6]]), "coordinates must be numbers"),
     ("flat polygon", _set(("annotations", 0, "segmentation"), SQUARE), "segmentation[0]: a polygon must be a flat list"),

@@ -143,7 +143,7 @@ BAD = [
     ("duplicate image", xml().replace("</annotations>", '<image id="0" name="b" width="9" height="9"/></annotations>'),
      "image[1].id: this image id is used twice"),
     ("no width", xml().replace('width="100"', ""), "image[0].width: must be an integer"),
-    ("two-point polygon", xml('<polygon label="Mug" points="1,1;5,5"/>'), "image[0].polygon[0].points: a polygon needs >= 3 points, got 2"),
+    ("two-point polygon", xml('<polygon label="Mug" points="1,1;5,5"/>'), "image[0].polygon[0].points: a polygon needs >= 3 points, it has 2"),
     ("garbled points", xml('<polygon label="Mug" points="1;2;3"/>'), "points must be 'x,y;x,y;...'"),
     ("infinite point", xml('<polygon label="Mug" points="1,1;inf,2;3,3"/>'), "finite numbers"),
     ("inverted box", xml('<box label="Dice" xtl="5" ytl="0" xbr="1" ybr="4"/>'), "image[0].box[0]: a box needs xtl <= xbr"),
