@@ -117,8 +117,9 @@ def _bar(p0: tuple[float, float], p1: tuple[float, float], w0: float, w1: float 
 
 # --- part helpers -----------------------------------------------------------------------
 
-_ROUND = ((0.0, 0.45), (0.146, 0.707), (0.5, 1.0), (0.854, 0.707), (1.0, 0.45))
-"""A circle's chord at five heights (fraction of the diameter, chord / diameter)."""
+_ROUND = ((0.0, 0.3), (0.067, 0.5), (0.25, 0.866), (0.5, 1.0), (0.75, 0.866), (0.933, 0.5), (1.0, 0.3))
+"""A circle's chord at seven heights (fraction of the diameter, chord / diameter); the
+ends are kept at 0.3 rather than 0 so every layer is a proper polygon."""
 
 
 def _prism(fp: Footprint, h: float, z0: float = 0.0) -> Part:
@@ -172,8 +173,9 @@ def _banana() -> tuple[Pose, ...]:
     # 190 mm along a gentle arc (radius ~150 mm), 36 mm thick, five convex segments.
     pts = [(150 * math.sin(t), 150 * (1 - math.cos(t))) for t in (-0.63, -0.35, -0.1, 0.1, 0.35, 0.63)]
     widths = (14, 30, 36, 36, 30, 18)
+    # Rounded across its length only, so the segments join without a pinch.
     parts = tuple(
-        _ball(_bar(pts[k], pts[k + 1], widths[k], widths[k + 1]), 36) for k in range(len(pts) - 1)
+        _lying(_bar(pts[k], pts[k + 1], widths[k], widths[k + 1]), 36) for k in range(len(pts) - 1)
     )
     return _flat(*parts)
 
