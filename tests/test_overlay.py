@@ -12,6 +12,7 @@ from cepb_annotate.model import Image, Instance, Run
 from cepb_annotate.overlay import (
     FILL_OPACITY,
     OCCLUSION_RAMP,
+    UNMEASURED_COLOR,
     occlusion_color,
     occlusion_colors,
     overlay_size,
@@ -53,8 +54,9 @@ def close(actual, expected, tol=2):
 
 @pytest.mark.parametrize(
     "x, expected",
-    [(0.0, (0, 158, 115)), (0.5, (240, 228, 66)), (1.0, (190, 30, 45)), (-0.3, (0, 158, 115)), (7.0, (190, 30, 45))],
-    ids=["0 % is green", "50 % is yellow", "100 % is red", "below 0 clamps", "above 1 clamps"],
+    [(0.0, (0, 158, 115)), (0.5, (240, 228, 66)), (1.0, (190, 30, 45)), (-0.3, (0, 158, 115)), (7.0, (190, 30, 45)),
+     (None, UNMEASURED_COLOR)],
+    ids=["0 % is green", "50 % is yellow", "100 % is red", "below 0 clamps", "above 1 clamps", "unmeasured is grey"],
 )
 def test_occlusion_color_hits_the_ramp_anchors(x, expected):
     assert occlusion_color(x) == expected
