@@ -9,8 +9,8 @@
 * **When.** :class:`Autosaver` polls the session's version every ``interval`` seconds
   (0.5 by default) on a daemon thread and writes when it changed, so a burst of edits
   (a drag at 20 Hz) costs one write per interval and a killed process loses at most
-  the last ``interval`` plus one write's time. The state is encoded under the app's
-  lock; the file is written outside it.
+  the last ``interval`` plus one write's time. Under the app's lock the saver only
+  takes the session's frozen values; encoding and writing happen outside it.
 * **How.** Temp file + ``os.replace`` (:func:`cepb_annotate.fileio.atomic_write`): a
   crash mid-write leaves the previous session file intact.
 * **Restore.** :func:`read_session` reads it back; a file that cannot be read raises a
@@ -69,43 +69,51 @@ def _photo_name(image_id: int, file_name: str) -> str:
 
 
 @dataclass(frozen=True)
-class Encoded:
-    """A session file ready to write: its bytes, the photos still to copy, its version."""
+class Captured:
+    """The session's state at one version, and the photos it still has to copy."""
 
-    data: bytes
+    state: session_file.SessionState
     photos: tuple[tuple[int, str, bytes], ...]
     version: int
 
 
-def encode_session(session: Any) -> Encoded:
-    """Snapshot the session (call under the app's lock): the file and the photos it needs."""
+def capture(session: Any) -> Captured:
+    """Take the session's frozen state (call under the app's lock: it only copies references)."""
     pending = []
     for run in session.scene_file.runs:
         image_id = run.image.id
         data = session.photo(image_id)
-        if data is None:
-            continue
-        written = session._photo_written.get(image_id)
-        if written is None or written is not data:
+        if data is not None and session._photo_written.get(image_id) is not data:
             pending.append((image_id, _photo_name(image_id, run.image.file_name), data))
     for image_id, name, _ in pending:
         session._photo_files[image_id] = name
     current = session.run.image.id if session.scene_file.runs else None
-    limits = {k: OTHER_TRIALS_HISTORY for k in session._histories if k != current}
-    doc = session_file.encode(session, history_limits=limits)
-    return Encoded(session_file.to_bytes(doc), tuple(pending), session.version)
+    ids = {r.image.id for r in session.scene_file.runs}
+    histories = {}
+    for image_id, hist in session._histories.items():
+        if image_id not in ids and not (len(hist) or hist.redo_steps):
+            continue
+        cap = hist.limit if image_id == current else OTHER_TRIALS_HISTORY
+        histories[image_id] = (hist.undo_steps[-cap:], hist.redo_steps[-cap:])
+    state = session_file.SessionState(
+        scene_file=session.scene_file, current=session.current, selected=session.selected, draft=session.draft,
+        draft_object=session.draft_object, uid_floor=session.uid_floor, photo_files=dict(session._photo_files),
+        notes=dict(session._notes), histories=histories,
+    )  # fmt: skip
+    return Captured(state, tuple(pending), session.version)
 
 
-def write_session(session: Any, encoded: Encoded) -> Path:
-    """Copy new photos, then write the session file atomically (never over an input)."""
+def write_session(session: Any, captured: Captured) -> Path:
+    """Encode (outside the lock), copy new photos, then write the session file atomically."""
+    data = session_file.to_bytes(session_file.encode(captured.state))
     path: Path = session.path
     inputs = tuple(session.inputs)
     folder = photos_dir(path)
-    for image_id, name, data in encoded.photos:
-        atomic_write(folder / name, data, inputs=inputs)
-        session._photo_written[image_id] = data
-    atomic_write(path, encoded.data, inputs=inputs)
-    session.saved_version = max(session.saved_version, encoded.version)
+    for image_id, name, photo in captured.photos:
+        atomic_write(folder / name, photo, inputs=inputs)
+        session._photo_written[image_id] = photo
+    atomic_write(path, data, inputs=inputs)
+    session.saved_version = max(session.saved_version, captured.version)
     return path
 
 
@@ -181,9 +189,9 @@ class Autosaver:
             with self.lock:
                 if self.session.path is None or not self.session.dirty:
                     return None
-                encoded = encode_session(self.session)
+                captured = capture(self.session)
             try:
-                path = write_session(self.session, encoded)
+                path = write_session(self.session, captured)
             except (CepbError, OSError) as e:
                 self.last_error = e
                 return None

@@ -440,7 +440,7 @@ class Session(RunOps, FieldOps):
         """Write the session file now (atomically); None when the session has no path."""
         if self.path is None:
             return None
-        autosave.write_session(self, autosave.encode_session(self))
+        autosave.write_session(self, autosave.capture(self))
         return self.path
 
     @classmethod
@@ -457,7 +457,7 @@ class Session(RunOps, FieldOps):
         session = cls(state.scene_file, catalog=catalog, photos=photos, path=path, inputs=inputs)
         if state.scene_file.runs:
             session.current = min(max(state.current, 0), len(state.scene_file.runs) - 1)
-        session._histories = dict(state.histories)
+        session._histories = {k: History(undo, redo) for k, (undo, redo) in state.histories.items()}
         session.uid_floor = state.uid_floor
         session.selected, session.draft, session.draft_object = state.selected, state.draft, state.draft_object
         if session.selected is not None and (not state.scene_file.runs or _find(session.run, session.selected) is None):

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from cepb_annotate.errors import CepbError, FormatError
-from cepb_annotate.history import History, Snapshot, Step
+from cepb_annotate.history import Snapshot, Step
 from cepb_annotate.model import Convention, Image, Instance, Point, Run, SceneFile, SubmissionDetails, thaw
 
 SESSION_FORMAT = 1
@@ -44,7 +44,8 @@ class SessionState:
     photo_files: Mapping[int, str] = field(default_factory=dict)
     """Image id -> file name inside the photos folder."""
     notes: Mapping[int, tuple[str, ...]] = field(default_factory=dict)
-    histories: Mapping[int, History] = field(default_factory=dict)
+    histories: Mapping[int, tuple[tuple[Step, ...], tuple[Step, ...]]] = field(default_factory=dict)
+    """Image id -> (undo steps oldest first, redo steps)."""
 
 
 class _Pools:
@@ -107,35 +108,22 @@ def _snapshot(s: Snapshot, pools: _Pools) -> dict[str, Any]:
     return out
 
 
-def encode(session: Any, *, history_limits: Mapping[int, int] | None = None) -> dict[str, Any]:
-    """The session file's content for a :class:`~cepb_annotate.session.Session`.
-
-    ``history_limits`` caps the steps written per image id (the newest are kept).
-    """
+def encode(state: SessionState) -> dict[str, Any]:
+    """The session file's content (pure: it only reads frozen values)."""
     from cepb_annotate.io_scene import scene_file_to_dict
 
     pools = _Pools()
-    scene: SceneFile = session.scene_file
-    histories = {}
-    for image_id, hist in session._histories.items():
-        if not any(r.image.id == image_id for r in scene.runs) and not (hist.undo_steps or hist.redo_steps):
-            continue
-        cap = (history_limits or {}).get(image_id, hist.limit)
-        steps = {
-            "undo": [_step(s, pools) for s in hist.undo_steps[-cap:]] if cap else [],
-            "redo": [_step(s, pools) for s in hist.redo_steps[-cap:]] if cap else [],
-        }
-        histories[str(image_id)] = steps
+    scene = state.scene_file
     doc = {
         "cepb_session": SESSION_FORMAT,
         "state": {
-            "current": session.current,
-            "selected": session.selected,
-            "draft": [list(p) for p in session.draft] if session.draft is not None else None,
-            "draft_object": session.draft_object,
-            "uid_floor": session.uid_floor,
-            "photos": {str(k): v for k, v in session._photo_files.items()},
-            "notes": {str(k): list(v) for k, v in session._notes.items()},
+            "current": state.current,
+            "selected": state.selected,
+            "draft": [list(p) for p in state.draft] if state.draft is not None else None,
+            "draft_object": state.draft_object,
+            "uid_floor": state.uid_floor,
+            "photos": {str(k): v for k, v in state.photo_files.items()},
+            "notes": {str(k): list(v) for k, v in state.notes.items()},
         },
         "scene": {
             "runs": [pools.run(r) for r in scene.runs],
@@ -143,7 +131,10 @@ def encode(session: Any, *, history_limits: Mapping[int, int] | None = None) -> 
             "details": thaw(scene.details.values),
             "extra": thaw(scene.extra),
         },
-        "history": histories,
+        "history": {
+            str(image_id): {"undo": [_step(s, pools) for s in undo], "redo": [_step(s, pools) for s in redo]}
+            for image_id, (undo, redo) in state.histories.items()
+        },
     }
     doc["runs"], doc["instances"] = pools.runs, pools.instances
     try:
@@ -244,7 +235,7 @@ class _Decoder:
                     )
                     for side in ("undo", "redo")
                 }
-                histories[int(key)] = History(steps["undo"], steps["redo"])
+                histories[int(key)] = (steps["undo"], steps["redo"])
             return SessionState(
                 scene_file=scene, current=int(st["current"]), selected=st["selected"], draft=_points(st["draft"]),
                 draft_object=st["draft_object"], uid_floor=int(st["uid_floor"]),

@@ -3,7 +3,7 @@
 :func:`scene_drawing` turns a run, its occluded fractions and report, the selection
 and the draft into arrays in photo pixels: per object a triangulated fill (holes
 included), its outline segments, its colour on the occluded-fraction scale
-(:func:`cepb_annotate.overlay.occlusion_color`, the same scale as the overlay picture),
+(:func:`cepb_annotate.overlay.occlusion_colors`, the same scale as the overlay picture),
 a label and where to put it, and a ``stack`` (larger = nearer the camera: draw the
 front-most object on top); the selected object's vertex handles; the draft polyline.
 The table functions return HTML for the control panel with every string that came
@@ -31,7 +31,7 @@ from shapely.ops import polylabel
 
 from cepb_annotate.geometry import outline_to_geometry
 from cepb_annotate.model import OUTCOME_TEXT, DEFAULT_CONVENTION, Outline, Point, Run
-from cepb_annotate.overlay import occlusion_color
+from cepb_annotate.overlay import occlusion_colors
 from cepb_annotate.scoring import g
 
 UNMEASURED_COLOR = (150, 150, 150)
@@ -158,11 +158,16 @@ def label_anchor(outline: Outline) -> Point:
     return (float(p.x), float(p.y))
 
 
+@lru_cache(maxsize=4096)
 def _segments(outline: Outline) -> np.ndarray:
     rings = [np.asarray(ring, dtype=float) for part in outline for ring in part if len(ring) >= 2]
-    if not rings:
-        return np.zeros((0, 2, 2))
-    return np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], axis=1) for r in rings])
+    segments = (
+        np.concatenate([np.stack([r, np.concatenate([r[1:], r[:1]])], axis=1) for r in rings])
+        if rings
+        else np.zeros((0, 2, 2))
+    )
+    segments.setflags(write=False)
+    return segments
 
 
 def percent(x: float | None) -> str:
@@ -181,9 +186,11 @@ def scene_drawing(
     names = {o.uid: o.name for o in report.objects} if report is not None else {}
     # Back to front: the larger rank first; within a tie, the list order.
     order = sorted((i for i in run.instances if i.outline), key=lambda i: -i.depth)
+    xs = [1.0 if inst.hidden else fractions.get(inst.uid) for inst in order]
+    ramp = occlusion_colors([0.0 if x is None else x for x in xs]) if order else ()  # one call: it is not cheap
     drawings = []
-    for stack, inst in enumerate(order):
-        x = 1.0 if inst.hidden else fractions.get(inst.uid)
+    for stack, (inst, x) in enumerate(zip(order, xs)):
+        color = UNMEASURED_COLOR if x is None else (int(ramp[stack][0]), int(ramp[stack][1]), int(ramp[stack][2]))
         state = "hidden" if inst.hidden else percent(x)
         fill_v, fill_f = triangulate(inst.outline)
         chosen = inst.uid == selected
@@ -192,12 +199,12 @@ def scene_drawing(
                 uid=inst.uid,
                 label=f"#{inst.depth} {names.get(inst.uid) or inst.label} {state}",
                 label_at=label_anchor(inst.outline),
-                color=UNMEASURED_COLOR if x is None else occlusion_color(x),
+                color=color,
                 opacity=HIDDEN_OPACITY if inst.hidden else FILL_OPACITY,
                 fill_vertices=fill_v,
                 fill_faces=fill_f,
                 segments=_segments(inst.outline),
-                outline_color=SELECTED_OUTLINE if chosen else (UNMEASURED_COLOR if x is None else occlusion_color(x)),
+                outline_color=SELECTED_OUTLINE if chosen else color,
                 line_width=SELECTED_LINE_WIDTH if chosen else LINE_WIDTH,
                 rank=inst.depth,
                 stack=stack,
