@@ -147,8 +147,17 @@ def load_photos(path: Path, state: session_file.SessionState) -> tuple[dict[int,
 
 
 def set_aside(path: Path) -> Path:
-    """Rename an unreadable session file out of the way (``<name>.broken-<time>``); returns the new path."""
-    target = path.with_name(f"{path.name}.broken-{time.strftime('%Y%m%dT%H%M%S')}")
+    """Rename a session file out of the way (``<name>.bak-<time>``), never over an earlier one.
+
+    For a file that cannot be read, or one that ``serve --fresh`` starts over from.
+    Returns the new path.
+    """
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    target = path.with_name(f"{path.name}.bak-{stamp}")
+    n = 1
+    while target.exists():
+        n += 1
+        target = path.with_name(f"{path.name}.bak-{stamp}-{n}")
     os.replace(path, target)
     return target
 

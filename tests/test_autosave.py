@@ -247,7 +247,10 @@ def test_set_aside_moves_a_broken_file_out_of_the_way(tmp_path):
     path = tmp_path / "x.session.json"
     path.write_bytes(b"garbage")
     moved = autosave.set_aside(path)
-    assert not path.exists() and moved.read_bytes() == b"garbage" and ".broken-" in moved.name
+    assert not path.exists() and moved.read_bytes() == b"garbage" and ".bak-" in moved.name
+    path.write_bytes(b"second")
+    again = autosave.set_aside(path)  # within the same second: no earlier copy is replaced
+    assert again != moved and moved.read_bytes() == b"garbage" and again.read_bytes() == b"second"
 
 
 def test_a_missing_session_file_is_a_format_error(tmp_path):
