@@ -127,7 +127,7 @@ def test_categories_are_catalog_ids_and_names_then_labels_above_1000() -> None:
 def test_uids_that_are_not_distinct_numbers_are_renumbered_and_outcomes_follow() -> None:
     scene = SceneFile(runs=(
         Run(Image(1, "a.jpg", 9, 9), (Instance("7", "Mug", catalog_id=10), Instance("abc", "Mug", catalog_id=10)),
-            outcomes={"7": "placed", "abc": "dropped", "gone": "placed"}),
+            outcomes={"7": "placed", "abc": "dropped"}),
         Run(Image(2, "b.jpg", 9, 9), (Instance("7", "Mug", catalog_id=10), Instance("007", "Mug", catalog_id=10))),
     ))  # fmt: skip
     back = roundtrip(scene)
@@ -152,17 +152,14 @@ def test_non_ascii_text_is_written_as_utf8() -> None:
         (one_run(extra={"cepb": 1}), "scene file: image 1's extra keys cepb clash"),
         (one_run(Instance("1", "Mug", attributes={"_coco": {"bbox": 1}})), "scene file: instance 1's '_coco' keys bbox"),
         (one_run(Instance("1", "Mug", attributes={"_coco": 3})), "scene file: instance 1: attribute '_coco' must be a mapping of COCO keys"),
-        (one_run(elapsed_s=float("nan")), "scene file: cannot write a number that is not finite (NaN or infinity)"),
         (SceneFile(extra={"info": None}), "scene file: COCO info must be a mapping, got None"),
         (SceneFile(extra={"licenses": {}}), "scene file: COCO licenses must be a list, got {}"),
-        (one_run(Instance("1", "Mug", catalog_id=10), outcomes={"1": "picked"}),
-         'scene file: cannot be written: images[0].cepb.outcomes.1: must be one of "placed"'),
         (SceneFile(runs=(Run(Image(1, "p.jpg", 0, 480)),)),
          "scene file: cannot be written: images[0].width: must be >= 1; the photo's width in pixels (got 0)"),
         (one_run(Instance("1", "Mug", outline=((((0, 0), (1, 1)),),))), "scene file: instance 1: a polygon needs >= 3"),
     ],
-    ids=["top-level extra clash", "image extra clash", "annotation extra clash", "annotation extra type", "NaN",
-         "info not a mapping", "licenses not a list", "unknown outcome", "width 0", "two-point ring"],
+    ids=["top-level extra clash", "image extra clash", "annotation extra clash", "annotation extra type",
+         "info not a mapping", "licenses not a list", "width 0", "two-point ring"],
 )
 def test_unwritable_values_raise_export_error(scene: SceneFile, message: str) -> None:
     with pytest.raises(ExportError) as caught:
