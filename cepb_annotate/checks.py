@@ -92,11 +92,7 @@ def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> 
     measured = [fractions[i.uid] for i in members if not i.hidden and i.uid in fractions]
     if len(measured) >= MIN_OBJECTS_FOR_OVERLAP_CHECK and all(x == 0 for x in measured):
         out.append("no outline overlaps another: outline whole objects, hidden parts included")
-
-    known = {i.uid for i in run.instances}
-    stray = sorted(u for u in (run.outcomes or {}) if u not in known)
-    if stray:
-        out.append(f"outcomes recorded for objects not in the trial: uid {', '.join(stray)}")
+    # Outcomes for uids that are not in the run cannot exist: model.Run refuses them.
     return tuple(out)
 
 

@@ -53,6 +53,15 @@ class FormatError(CepbError):
         super().__init__(text)
 
 
+class InvalidValue(CepbError, ValueError):
+    """A domain value that breaks an invariant of :mod:`cepb_annotate.model`.
+
+    Readers validate first and raise :class:`FormatError` with a location; this is the
+    last line of defence, so that a value that slipped through is still reported as a
+    user error rather than a traceback.
+    """
+
+
 class GeometryError(CepbError):
     """An outline that cannot be used, even after the stated repair policy."""
 

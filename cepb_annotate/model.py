@@ -15,9 +15,12 @@ outlined on it, and the outcome); a *Scene file* holds one or more runs plus the
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Literal, Mapping, get_args
+
+from cepb_annotate.errors import InvalidValue
 
 Point = tuple[float, float]
 Ring = tuple[Point, ...]
@@ -117,7 +120,7 @@ class Convention:
             ("time_clamp", get_args(TimeClamp)),
         ):
             if getattr(self, f) not in allowed:
-                raise ValueError(f"convention {f} must be one of {', '.join(allowed)}, got {getattr(self, f)!r}")
+                raise InvalidValue(f"convention {f} must be one of {', '.join(allowed)}, got {getattr(self, f)!r}")
 
     @property
     def name(self) -> str:
@@ -169,7 +172,7 @@ class Instance:
     def __post_init__(self) -> None:
         object.__setattr__(self, "attributes", _frozen_mapping(self.attributes))
         if isinstance(self.depth, bool) or not isinstance(self.depth, int) or self.depth < 1:
-            raise ValueError(f"depth rank must be an integer >= 1, got {self.depth!r}")
+            raise InvalidValue(f"depth rank must be an integer >= 1, got {self.depth!r}")
 
 
 @dataclass(frozen=True)
@@ -194,10 +197,30 @@ class Run:
         if self.outcomes is not None:
             object.__setattr__(self, "outcomes", _frozen_mapping(self.outcomes))
         object.__setattr__(self, "extra", _frozen_mapping(self.extra))
+        where = f"image {self.image.file_name!r}"
         uids = [i.uid for i in self.instances]
         if len(set(uids)) != len(uids):
             dup = sorted({u for u in uids if uids.count(u) > 1})
-            raise ValueError(f"instance uids must be unique within a run, repeated: {', '.join(dup)}")
+            raise InvalidValue(f"{where}: instance uids must be unique within a run, repeated: {', '.join(dup)}")
+        if self.outcomes is not None:
+            # A mistyped uid would silently turn the real object into "not attempted".
+            unknown = sorted(set(self.outcomes) - set(uids))
+            if unknown:
+                raise InvalidValue(f"{where}: outcomes name objects that are not in the run: {', '.join(unknown)}")
+            bad = sorted({str(v) for v in self.outcomes.values() if v not in OUTCOMES})
+            if bad:
+                raise InvalidValue(f"{where}: unknown outcome {', '.join(bad)}; use one of {', '.join(OUTCOMES)}")
+        if self.elapsed_s is not None and (
+            isinstance(self.elapsed_s, bool)
+            or not isinstance(self.elapsed_s, (int, float))
+            or not math.isfinite(self.elapsed_s)
+            or self.elapsed_s < 0
+        ):
+            raise InvalidValue(f"{where}: elapsed time must be a finite number of seconds >= 0, got {self.elapsed_s!r}")
+        if self.stage is not None and self.stage not in STAGES:
+            raise InvalidValue(f"{where}: stage must be one of {', '.join(STAGES)}, got {self.stage!r}")
+        if self.subset is not None and (isinstance(self.subset, bool) or self.subset not in SUBSETS):
+            raise InvalidValue(f"{where}: subset must be 1, 2, 3, 4 or 'full', got {self.subset!r}")
 
     def instance(self, uid: str) -> Instance:
         for inst in self.instances:
@@ -283,4 +306,5 @@ class SceneFile:
         object.__setattr__(self, "extra", _frozen_mapping(self.extra))
         ids = [r.image.id for r in self.runs]
         if len(set(ids)) != len(ids):
-            raise ValueError("image ids must be unique within a scene file")
+            dup = sorted({i for i in ids if ids.count(i) > 1})
+            raise InvalidValue(f"image ids must be unique within a scene file, repeated: {', '.join(map(str, dup))}")

@@ -58,8 +58,6 @@ CASES = [
      ["label 'zzz' (uid 1, 2) is not in the catalog"]),
     ("a catalog id outside Table I", [inst("1", 77, square(0), label="thing")], {},
      ["'thing' (uid 1) has catalog id 77, not a Table I object"]),
-    ("outcomes for unknown objects", [inst("1", 10, square(0))], dict(outcomes={"1": "placed", "9": "dropped"}),
-     ["outcomes recorded for objects not in the trial: uid 9"]),
     ("equipment is neither missing nor outside the subset",
      overlapping_subset_1() + [inst("12", 42, square(0, size=200), depth=12)], dict(subset=1), []),
 ]

@@ -1,0 +1,42 @@
+"""The domain values refuse what would make a number silently wrong."""
+
+from __future__ import annotations
+
+import pytest
+
+from cepb_annotate.errors import CepbError
+from cepb_annotate.model import Convention, Image, Instance, Run, SceneFile
+
+IMG = Image(1, "p.jpg", 640, 480)
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: Run(IMG, (Instance("1", "Mug"),), outcomes={"2": "placed"}),
+         "image 'p.jpg': outcomes name objects that are not in the run: 2"),
+        (lambda: Run(IMG, (Instance("1", "Mug"),), outcomes={"1": "picked"}),
+         "image 'p.jpg': unknown outcome picked; use one of placed"),
+        (lambda: Run(IMG, elapsed_s=float("nan")), "image 'p.jpg': elapsed time must be a finite number"),
+        (lambda: Run(IMG, elapsed_s=-1.0), "image 'p.jpg': elapsed time must be a finite number"),
+        (lambda: Run(IMG, stage="final"), "image 'p.jpg': stage must be one of clutter"),
+        (lambda: Run(IMG, subset=5), "image 'p.jpg': subset must be 1, 2, 3, 4 or 'full'"),
+        (lambda: Run(IMG, subset=True), "image 'p.jpg': subset must be 1, 2, 3, 4 or 'full'"),
+        (lambda: Run(IMG, (Instance("1", "Mug"), Instance("1", "Bowl"))),
+         "image 'p.jpg': instance uids must be unique within a run, repeated: 1"),
+        (lambda: Instance("1", "Mug", depth=0), "depth rank must be an integer >= 1, got 0"),
+        (lambda: SceneFile((Run(IMG), Run(IMG))), "image ids must be unique within a scene file, repeated: 1"),
+        (lambda: Convention(sigmoid="flipped"), "convention sigmoid must be one of corrected, printed"),
+    ],
+    ids=["outcome for unknown uid", "unknown outcome", "NaN time", "negative time", "bad stage", "bad subset",
+         "bool subset", "duplicate uid", "rank 0", "duplicate image id", "bad convention"],
+)
+def test_invalid_values_are_user_errors(make, message: str) -> None:
+    with pytest.raises(CepbError) as caught:
+        make()
+    assert str(caught.value).startswith(message)
+
+
+def test_convention_names_the_changed_options() -> None:
+    assert Convention().name == "cepb-2024"
+    assert Convention(weights="suction", time_clamp="none").name == "cepb-2024+weights=suction,time_clamp=none"
