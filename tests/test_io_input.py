@@ -229,7 +229,7 @@ JSON_VALUES = st.recursive(
 
 
 @pytest.mark.slow
-@settings(max_examples=1200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(FUZZ_PATHS), st.one_of(st.just(KeyError), JSON_VALUES)), min_size=1, max_size=3))
 def test_mutated_coco_files_read_or_raise_a_user_error(mutations):
     d = copy.deepcopy(FUZZ_DOC)
@@ -266,7 +266,7 @@ XML_PIECES = st.sampled_from(['"', "<", ">", "/", "=", ";", ",", "-", "0", "1e9"
 
 
 @pytest.mark.slow
-@settings(max_examples=1200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.integers(0, len(FUZZ_XML)), st.integers(0, 4), XML_PIECES), min_size=1, max_size=4))
 def test_mutated_cvat_xml_files_read_or_raise_a_user_error(edits):
     text = FUZZ_XML

@@ -137,4 +137,8 @@ def render_text(report: dict[str, Any], name: str) -> str:
                          f"normalised {_num(trial.get('normalized_score'), 3)}, timed {_num(trial.get('timed_score'))}")
         for warning in trial.get("warnings", []):
             lines.append(f"  warning: {warning}")
+    lines.append("")
+    lines.append(f"over {len(report['trials'])} trial(s): mean score {_num(report.get('mean_score'))}, "
+                 f"mean achievable maximum {_num(report.get('mean_max_score'))}")
+    lines += [f"  warning: {w}" for w in report.get("warnings", [])]
     return "\n".join(lines) + "\n"
