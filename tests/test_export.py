@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import html
 import io
 import json
 import re
@@ -11,6 +12,8 @@ import jsonschema
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from PIL import Image as PILImage
 
 from cepb_annotate.errors import ExportError
@@ -298,3 +301,16 @@ def test_summary_renders_file_strings_as_text_in_a_commonmark_renderer():
 def html_text(s: str) -> str:
     """How a renderer writes plain text: &, <, > and quotes as entities."""
     return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
+
+
+@given(st.text(alphabet=st.characters(codec="utf-8", exclude_categories=("Cs", "Cc")), max_size=30))
+@settings(max_examples=200, deadline=None)
+def test_md_escape_renders_exactly_as_the_text_in_list_items_and_table_cells(text):
+    markdown_it = pytest.importorskip("markdown_it")
+    plain = " ".join(text.split())
+    renderer = markdown_it.MarkdownIt("commonmark").enable("table")
+    expected = html.escape(plain).replace("&#x27;", "'")
+    assert renderer.render(f"- {md_escape(text)}\n") == (f"<ul>\n<li>{expected}</li>\n</ul>\n" if plain else
+                                                          "<ul>\n<li></li>\n</ul>\n")
+    if plain:
+        assert f"<td>{expected}</td>" in renderer.render(f"| a |\n| --- |\n| {md_escape(text)} |\n")
