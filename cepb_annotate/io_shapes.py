@@ -19,12 +19,12 @@ attributes, the XML ``z_order``); :func:`build_import` then does, once for both 
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Literal, Mapping, Sequence
 
 from cepb_annotate import geometry
+from cepb_annotate.catalog import as_object_id, lookup_key
 from cepb_annotate.errors import CatalogError, FormatError, GeometryError
 from cepb_annotate.model import Image, Instance, Outline, Run, SceneFile
 
@@ -84,7 +84,7 @@ class ImportResult:
 
 
 def _norm(text: str) -> str:
-    return re.sub(r"[^0-9a-z]+", "", text.casefold())
+    return lookup_key(text) or text.strip()  # a label of punctuation only still keys by itself
 
 
 def _resolve_mapping(mapping: Mapping[str, str | int] | None, catalog: Any) -> dict[str, Any]:
@@ -108,10 +108,13 @@ def _match(label: str, mapping: dict[str, Any], catalog: Any) -> tuple[Any, str]
         return mapping[key], "mapping"
     obj = catalog.match(label.strip()) if label.strip() else None
     if obj is None:
+        # a name several objects share (the two Clear Boxes) matches none, but is still equipment
+        if any(o.equipment and catalog.is_name_of(label, o.id) for o in catalog.objects):
+            return IGNORE, "catalog name"
         return None, "unmatched"
-    if label.strip().isdigit():
+    if as_object_id(label.strip()) is not None:
         return obj, "catalog id"
-    return obj, ("catalog name" if _norm(obj.name) == key else "alias")
+    return obj, ("catalog name" if lookup_key(obj.name) == key else "alias")
 
 
 def _unmatched_error(source: str, labels: Sequence[str], catalog: Any) -> CatalogError:

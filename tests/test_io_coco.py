@@ -200,6 +200,7 @@ MATCHES = [
     ("canonical name", "Mug", None, "catalog name", 10),
     ("alias, any case", "BANANA", None, "alias", 8),
     ("catalog id", "4", None, "catalog id", 4),
+    ("catalog id with a prefix", "obj #8", None, "catalog id", 8),
     ("mapping by name", "obj_a", {"obj_a": "Scissors"}, "mapping", 4),
     ("mapping by id", "obj_a", {"obj_a": 8}, "mapping", 8),
 ]
@@ -215,11 +216,12 @@ def test_labels_match_catalog_objects(label, mapping, how, catalog_id):
 
 
 def test_equipment_and_ignored_labels_are_left_out_with_a_note():
-    d = doc(ann(1, [SQUARE], cat=1), ann(2, [SHIFTED], cat=2), ann(3, [SHIFTED], cat=5))
-    d["categories"] = [{"id": 1, "name": "Timer"}, {"id": 2, "name": "background"}, {"id": 5, "name": "Dice"}]
+    d = doc(ann(1, [SQUARE], cat=1), ann(2, [SHIFTED], cat=2), ann(3, [SHIFTED], cat=5), ann(4, [SQUARE], cat=6))
+    d["categories"] = [{"id": 1, "name": "Timer"}, {"id": 2, "name": "background"}, {"id": 5, "name": "Dice"},
+                       {"id": 6, "name": "clear box"}]  # a name two catalog rows share, both equipment
     result = read(d, mapping={"background": "ignore"})
     assert [i.label for i in result.scene_file.runs[0].instances] == ["Dice"]
-    assert any("'Timer'" in n and "'background'" in n for n in result.file_notes)
+    assert any("'Timer'" in n and "'background'" in n and "'clear box'" in n for n in result.file_notes)
 
 
 def test_a_bad_mapping_target_names_the_entry():
