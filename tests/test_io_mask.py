@@ -13,8 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from cepb_annotate.catalog import load_catalog
 from cepb_annotate.errors import FormatError
-from cepb_annotate.geometry import occluded_fractions
+from cepb_annotate.geometry import occluded_fractions, outline_area
 from cepb_annotate.io_coco import read_coco
 from cepb_annotate.io_mask import (
     decode_coco_rle,
@@ -23,8 +24,6 @@ from cepb_annotate.io_mask import (
     mask_to_geometry,
     mask_to_outline,
 )
-from cepb_annotate.geometry import outline_area
-from cepb_annotate.catalog import load_catalog
 
 
 def _mask(h: int, w: int, *boxes: tuple[int, int, int, int], holes: tuple = ()) -> np.ndarray:
