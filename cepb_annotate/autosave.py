@@ -97,7 +97,8 @@ def capture(session: Any) -> Captured:
         histories[image_id] = (hist.undo_steps[-cap:], hist.redo_steps[-cap:])
     state = session_file.SessionState(
         scene_file=session.scene_file, current=session.current, selected=session.selected, draft=session.draft,
-        draft_object=session.draft_object, uid_floor=session.uid_floor, photo_files=dict(session._photo_files),
+        draft_object=session.draft_object, uid_floor=session.uid_floor,
+        image_floor=session.image_floor, photo_files=dict(session._photo_files),
         notes=dict(session._notes), histories=histories,
     )  # fmt: skip
     return Captured(state, tuple(pending), session.version)

@@ -100,6 +100,10 @@ class History:
         self._undo.append(step)
         return step
 
+    def amend_last(self, step: Step) -> None:
+        """Replace the newest undo step (a redo that had to record what it really changed)."""
+        self._undo[-1] = step
+
     def __len__(self) -> int:
         return len(self._undo)
 

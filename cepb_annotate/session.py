@@ -92,8 +92,11 @@ class Session(RunOps, FieldOps):
         self.draft: tuple[Point, ...] | None = None
         self.draft_object: int | None = None
         self._histories: dict[int, History] = {}
-        self.uid_floor = 0
-        """The largest uid handed out so far: never handed out again in this session."""
+        self.uid_floor = _max_uid(scene_file.runs)
+        """The largest uid the session has seen or handed out: new uids are above it."""
+        self.image_floor = max((r.image.id for r in scene_file.runs), default=0)
+        """The largest image id the session has used: a new trial never takes the id of a
+        removed one (whose removal may still be undone)."""
         self._notes: dict[int, tuple[str, ...]] = {}
         self._photo_missing: dict[int, str] = {}
         self._photo_files: dict[int, str] = {}  # image id -> name in the photos folder (autosave)
@@ -312,6 +315,12 @@ class Session(RunOps, FieldOps):
         step = self._history().pop_redo() if self._scene.runs else None
         if step is None:
             return False
+        if step.after.drop_run is not None:
+            # The trial may have been edited since its removal was undone: undoing this
+            # redo must bring it back as it is now, not as it was first removed.
+            live = [(k, r) for k, r in enumerate(self._scene.runs) if r.image.id == step.after.drop_run]
+            if live:
+                self._history().amend_last(dataclasses.replace(step, before=dataclasses.replace(step.before, insert_run=live[0])))
         self._apply(step.after)
         return True
 
@@ -341,10 +350,11 @@ class Session(RunOps, FieldOps):
     def add_run(self, image: Image, photo: bytes | None = None) -> int:
         """A new trial for a photo; it becomes current. Returns its index.
 
-        An image id already used is replaced by the next free one.
+        An image id the session has used (even by a removed trial) is replaced by the next one.
         """
-        if any(r.image.id == image.id for r in self._scene.runs):
-            image = dataclasses.replace(image, id=max(r.image.id for r in self._scene.runs) + 1)
+        if image.id <= self.image_floor:
+            image = dataclasses.replace(image, id=self.image_floor + 1)
+        self.image_floor = image.id
         self._leave_trial()
         self._scene = dataclasses.replace(self._scene, runs=(*self._scene.runs, Run(image)))
         if photo is not None:
@@ -386,7 +396,7 @@ class Session(RunOps, FieldOps):
     def import_result(self, result: Any, photos: Mapping[str, bytes] | None = None, *, replace: bool = False) -> int:
         """Add the trials of an :class:`~cepb_annotate.io_input.ImportResult`; the first becomes current.
 
-        Image ids already used are renumbered. The session's convention is kept and
+        An image id the session has used (even by a removed trial) is renumbered. The session's convention is kept and
         only empty submission details are filled in; the import's notes show in the
         trials' warnings. Photos come from the result (a ZIP's ``images/``) and from
         ``photos`` (keyed by file name). ``replace=True`` opens the import instead (convention and
@@ -401,20 +411,19 @@ class Session(RunOps, FieldOps):
             self._notes.update({k: v for k, v in notes.items() if v})
             return 0
         by_id = _photos_by_id(imported, photos)
-        used = {r.image.id for r in self._scene.runs}
-        next_id = max(used | {r.image.id for r in imported.runs}, default=0) + 1
         new_runs = []
         for run in imported.runs:
             original = image_id = run.image.id
-            if image_id in used:
-                image_id, next_id = next_id, next_id + 1
+            if image_id <= self.image_floor:
+                image_id = self.image_floor + 1
                 run = dataclasses.replace(run, image=dataclasses.replace(run.image, id=image_id))
-            used.add(image_id)
+            self.image_floor = image_id
             if original in by_id:
                 self._photos[image_id] = by_id[original]
             if notes[original]:
                 self._notes[image_id] = notes[original]
             new_runs.append(run)
+        self.uid_floor = max(self.uid_floor, _max_uid(imported.runs))
         if not new_runs:
             raise EditError("the file holds no trial to import")
         self._leave_trial()
@@ -458,7 +467,8 @@ class Session(RunOps, FieldOps):
         if state.scene_file.runs:
             session.current = min(max(state.current, 0), len(state.scene_file.runs) - 1)
         session._histories = {k: History(undo, redo) for k, (undo, redo) in state.histories.items()}
-        session.uid_floor = state.uid_floor
+        session.uid_floor = max(session.uid_floor, state.uid_floor)
+        session.image_floor = max(session.image_floor, state.image_floor)
         session.selected, session.draft, session.draft_object = state.selected, state.draft, state.draft_object
         if session.selected is not None and (not state.scene_file.runs or _find(session.run, session.selected) is None):
             session.selected = None
@@ -468,6 +478,10 @@ class Session(RunOps, FieldOps):
         session._photo_written = dict(photos)
         session.saved_version = session.version
         return session
+
+
+def _max_uid(runs: Sequence[Run]) -> int:
+    return max((int(i.uid) for r in runs for i in r.instances if i.uid.isdigit() and i.uid.isascii()), default=0)
 
 
 def _find(run: Run, uid: str | None) -> Instance | None:

@@ -3,7 +3,7 @@
 Layout (``"cepb_session": 1``)::
 
     {"cepb_session": 1,
-     "state": {"current", "selected", "draft", "draft_object", "uid_floor",
+     "state": {"current", "selected", "draft", "draft_object", "uid_floor", "image_floor",
                "photos": {"<image id>": "<file in the photos folder>"}, "notes": {...}},
      "scene": {"runs": [run index...], "convention": {...}, "details": {...}, "extra": {...}},
      "runs": [...], "instances": [...],          # pools: each frozen value written once
@@ -41,6 +41,7 @@ class SessionState:
     draft: tuple[Point, ...] | None = None
     draft_object: int | None = None
     uid_floor: int = 0
+    image_floor: int = 0
     photo_files: Mapping[int, str] = field(default_factory=dict)
     """Image id -> file name inside the photos folder."""
     notes: Mapping[int, tuple[str, ...]] = field(default_factory=dict)
@@ -122,6 +123,7 @@ def encode(state: SessionState) -> dict[str, Any]:
             "draft": [list(p) for p in state.draft] if state.draft is not None else None,
             "draft_object": state.draft_object,
             "uid_floor": state.uid_floor,
+            "image_floor": state.image_floor,
             "photos": {str(k): v for k, v in state.photo_files.items()},
             "notes": {str(k): list(v) for k, v in state.notes.items()},
         },
@@ -238,7 +240,7 @@ class _Decoder:
                 histories[int(key)] = (steps["undo"], steps["redo"])
             return SessionState(
                 scene_file=scene, current=int(st["current"]), selected=st["selected"], draft=_points(st["draft"]),
-                draft_object=st["draft_object"], uid_floor=int(st["uid_floor"]),
+                draft_object=st["draft_object"], uid_floor=int(st["uid_floor"]), image_floor=int(st["image_floor"]),
                 photo_files={int(k): str(v) for k, v in st["photos"].items()},
                 notes={int(k): tuple(str(t) for t in v) for k, v in st["notes"].items()},
                 histories=histories,

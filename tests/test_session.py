@@ -390,6 +390,30 @@ def test_removing_a_trial_is_undone_from_the_trial_shown_next():
     assert len(s.run.instances) == 2
 
 
+def test_a_new_trial_never_takes_the_image_id_of_a_removed_one():
+    s, a, b = two_squares()
+    s.add_run(Image(2, "t2.jpg", 10, 10))
+    s.remove_run(1)  # trial 2 gone; undo from trial 1 may bring it back
+    assert s.add_run(Image(2, "t3.jpg", 10, 10)) == 1 and s.run.image.id == 3
+    s.switch_run(0)
+    s.undo()
+    assert [r.image.id for r in s.scene_file.runs] == [1, 2, 3]
+
+
+def test_redoing_a_removal_then_undoing_it_keeps_edits_made_in_between():
+    s, a, b = two_squares()
+    s.add_run(Image(2, "t2.jpg", 10, 10))
+    s.switch_run(0)
+    s.remove_run(1)
+    s.undo()  # trial 2 is back
+    s.switch_run(1)
+    s.set_elapsed(42)
+    s.switch_run(0)
+    s.redo()  # removed again, with its elapsed time
+    s.undo()
+    assert s.scene_file.runs[1].elapsed_s == 42
+
+
 def test_import_renumbers_clashing_images_and_shows_its_notes():
     s, a, b = two_squares()
     run = Run(Image(1, "cvat.jpg", 640, 480), (Instance("1", "Scissors", (((square(0, 0)),),), catalog_id=7),))
