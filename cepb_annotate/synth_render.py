@@ -57,17 +57,42 @@ def _hull(pts: np.ndarray) -> np.ndarray:
     return cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2).astype(float)
 
 
-def geometry_mask(geom, shape: tuple[int, int], offset=(0, 0)) -> np.ndarray:
-    """A shapely (Multi)Polygon rasterised (pixel centres inside), bool."""
-    mask = np.zeros(shape, np.uint8)
+def geometry_mask(geom, shape: tuple[int, int]) -> np.ndarray:
+    """A shapely (Multi)Polygon rasterised exactly: pixel ``(row, col)`` is in when its
+    centre ``(col + 0.5, row + 0.5)`` is inside (even-odd over all rings, so holes stay
+    open). Unbiased, unlike cv2's boundary-inclusive fill, so pixel counts estimate areas."""
+    h, w = shape
+    diff = np.zeros((h, w + 1), np.int32)
     for poly in getattr(geom, "geoms", [geom]):
         if poly.is_empty or poly.geom_type != "Polygon":
             continue
-        _fill(mask, [np.asarray(poly.exterior.coords)], 1, offset)
-        holes = [np.asarray(h.coords) for h in poly.interiors]
-        if holes:
-            _fill(mask, holes, 0, offset)
-    return mask.astype(bool)
+        rows_all, xs_all = [], []
+        for ring in (poly.exterior, *poly.interiors):
+            pts = np.asarray(ring.coords)
+            x0, y0, x1, y1 = pts[:-1, 0], pts[:-1, 1], pts[1:, 0], pts[1:, 1]
+            lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+            r0 = np.clip(np.ceil(lo - 0.5), 0, h).astype(int)
+            r1 = np.clip(np.ceil(hi - 0.5), 0, h).astype(int)  # rows with lo <= centre < hi
+            count = r1 - r0
+            keep = count > 0
+            if not keep.any():
+                continue
+            edge = np.repeat(np.nonzero(keep)[0], count[keep])
+            offs = np.arange(len(edge)) - np.repeat(np.cumsum(count[keep]) - count[keep], count[keep])
+            rows = r0[edge] + offs
+            t = (rows + 0.5 - y0[edge]) / (y1[edge] - y0[edge])
+            rows_all.append(rows)
+            xs_all.append(x0[edge] + t * (x1[edge] - x0[edge]))
+        if not rows_all:
+            continue
+        rows, xs = np.concatenate(rows_all), np.concatenate(xs_all)
+        order = np.lexsort((xs, rows))
+        rows, xs = rows[order], xs[order]
+        cols = np.clip(np.ceil(xs - 0.5), 0, w).astype(int)
+        # Consecutive crossings on a row pair up (even-odd): fill [start, end).
+        np.add.at(diff, (rows[0::2], cols[0::2]), 1)
+        np.add.at(diff, (rows[1::2], cols[1::2]), -1)
+    return np.cumsum(diff, axis=1)[:, :w] > 0
 
 
 def _table(h: int, w: int, rng: np.random.Generator) -> np.ndarray:

@@ -1,0 +1,242 @@
+"""The synthetic clutter generator, its renderer and the ``synth`` command."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cepb_annotate import cli
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.geometry import occluded_fractions
+from cepb_annotate.io_scene import read_scene_file, scene_file_to_bytes
+from cepb_annotate.synth import (
+    FULL_SETUP,
+    SUBSET_SETUP,
+    Camera,
+    generate_scene,
+    scene_file,
+    scene_outlines,
+    scene_run,
+)
+from cepb_annotate.synth_render import depth_png, render_scene
+from cepb_annotate.synth_shapes import SHAPES
+
+CATALOG = load_catalog()
+
+
+@pytest.fixture(scope="module")
+def rendered():
+    """Two rendered subset scenes (rendering is the slow part: do it once)."""
+    scenes = [generate_scene(1, 3, 0, catalog=CATALOG), generate_scene(3, 8, 2, catalog=CATALOG)]
+    return [(s, render_scene(s)) for s in scenes]
+
+
+# --- the camera ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "xyz, expected",
+    [
+        ((0, 0, 0), (640.0, 360.0)),
+        ((100, 0, 0), (640 + 910 * 100 / 600, 360.0)),
+        ((100, 0, 100), (640 + 910 * 100 / 500, 360.0)),
+        ((0, -60, 300), (640.0, 360 - 910 * 60 / 300)),
+    ],
+    ids=["principal-point", "floor-100mm-right", "same-point-100mm-up-lands-further-out", "300mm-up-above"],
+)
+def test_camera_projects_with_perspective(xyz, expected):
+    got = Camera(above_floor_mm=600.0).project(np.array([xyz], float))[0]
+    assert got == pytest.approx(expected, abs=1e-9)
+
+
+def test_box_fills_the_photo_and_fits_in_it():
+    for setup in (SUBSET_SETUP, FULL_SETUP):
+        w, h = setup.box.rim
+        corners = np.array([[-w / 2, -h / 2, setup.box.wall_mm], [w / 2, h / 2, setup.box.wall_mm]])
+        (x0, y0), (x1, y1) = setup.camera.project(corners)
+        assert 0 < x0 and x1 < 1280 and 0 < y0 and y1 < 720
+        assert (x1 - x0) > 0.6 * 1280 and (y1 - y0) > 0.8 * 720
+
+
+# --- the shapes ------------------------------------------------------------------------
+
+
+def test_every_catalog_object_has_a_real_size_shape():
+    assert sorted(SHAPES) == [o.id for o in CATALOG.subset("full")]
+    for cid, shape in SHAPES.items():
+        for pose in shape.poses:
+            union = shapely.union_all([shapely.Polygon(p.footprint) for p in pose.parts])
+            x0, y0, x1, y1 = union.bounds
+            largest = max(x1 - x0, y1 - y0, pose.height)
+            assert largest == pytest.approx(shape.size_mm[0], rel=0.12), (cid, pose.name)
+            assert union.geom_type == "Polygon", f"object {cid} pose {pose.name} falls apart"
+            assert pose.weight > 0
+
+
+# --- scenes ----------------------------------------------------------------------------
+
+
+def test_same_seed_same_scene_other_seed_other_scene():
+    a, b = (generate_scene(2, 11, 4, catalog=CATALOG) for _ in range(2))
+    c = generate_scene(2, 12, 4, catalog=CATALOG)
+    assert a.objects == b.objects
+    assert [g.wkb for g in a.silhouettes] == [g.wkb for g in b.silhouettes]
+    assert a.objects != c.objects
+
+
+@pytest.mark.parametrize("subset", [1, 2, 3, 4, "full"], ids=lambda s: f"subset-{s}")
+def test_every_object_of_the_subset_is_thrown_in_once(subset):
+    scene = generate_scene(subset, 0, 1, catalog=CATALOG)
+    assert sorted(o.catalog_id for o in scene.objects) == [o.id for o in CATALOG.subset(subset)]
+    run = scene_run(scene, CATALOG)
+    assert {i.label for i in run.instances} == {o.name for o in CATALOG.subset(subset)}
+
+
+def test_objects_land_inside_the_box_floor():
+    for index in range(5):
+        scene = generate_scene(1, 2, index, catalog=CATALOG)
+        fw, fh = scene.setup.box.floor
+        for obj in scene.objects:
+            for part in obj.pose.parts:
+                pts = obj.footprint_world(part.footprint)
+                assert np.all(np.abs(pts[:, 0]) <= fw / 2 + 1e-6) and np.all(np.abs(pts[:, 1]) <= fh / 2 + 1e-6)
+
+
+def test_an_objects_top_looks_larger_than_its_footprint():
+    scene = generate_scene(1, 0, 0, catalog=CATALOG)
+    cam = scene.setup.camera
+    for obj in scene.objects:
+        part = obj.pose.parts[0]
+        pts = obj.part_points(part)
+        bottom, top = cam.project(pts[0]), cam.project(pts[-1])
+        size_bottom = np.ptp(bottom, axis=0).max() / max(part.layers[0][1], part.layers[0][2])
+        size_top = np.ptp(top, axis=0).max() / max(part.layers[-1][1], part.layers[-1][2])
+        assert size_top > size_bottom
+
+
+def test_depth_ranks_follow_the_height_of_the_tops():
+    for index in range(4):
+        scene = generate_scene(4, 1, index, catalog=CATALOG)
+        ranks, tops = scene.ranks, [o.top for o in scene.objects]
+        assert sorted(ranks) == list(range(1, len(ranks) + 1))
+        for i in range(len(ranks)):
+            for j in range(len(ranks)):
+                if tops[i] > tops[j]:
+                    assert ranks[i] < ranks[j]
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), subset=st.sampled_from([1, 2, 3, 4]))
+def test_front_most_object_is_never_occluded(seed, subset):
+    scene = generate_scene(subset, seed, 0, catalog=CATALOG)
+    fractions = occluded_fractions(scene_outlines(scene))
+    front = scene.ranks.index(1)
+    assert fractions[str(front + 1)] == 0.0
+    assert all(0.0 <= x <= 1.0 for x in fractions.values())
+
+
+def test_ground_truth_run_is_a_valid_scene_file_round_trip():
+    scene = generate_scene(1, 4, 0, catalog=CATALOG)
+    run = scene_run(scene, CATALOG, image_id=3, file_name="trial.jpg")
+    assert run.subset == 1 and run.stage == "clutter" and run.outcomes is None
+    assert (run.image.width, run.image.height, run.image.file_name) == (1280, 720, "trial.jpg")
+    for inst in run.instances:
+        assert inst.catalog_id == CATALOG.match(inst.label).id
+        assert bool(inst.outline) != inst.hidden
+        for part in inst.outline:
+            for x, y in part[0]:
+                assert 0 <= x <= 1280 and 0 <= y <= 720
+    sf = scene_file([run])
+    again = read_scene_file(scene_file_to_bytes(sf))
+    assert again.runs[0].instances == run.instances
+
+
+# --- rendering -------------------------------------------------------------------------
+
+
+def test_ground_truth_matches_a_raster_count_of_the_rendered_masks(rendered):
+    checked = 0
+    for scene, pictures in rendered:
+        fractions = occluded_fractions(scene_outlines(scene))
+        for i, mask in enumerate(pictures.masks):
+            area = int(mask.sum())
+            if area < 5000:
+                continue
+            seen = int(((pictures.visible == i) & mask).sum())
+            assert 1 - seen / area == pytest.approx(fractions[str(i + 1)], abs=0.005), scene.objects[i].catalog_id
+            checked += 1
+    assert checked >= 10
+
+
+def test_rendered_masks_are_the_silhouettes(rendered):
+    scene, pictures = rendered[0]
+    for mask, geom in zip(pictures.masks, scene.silhouettes):
+        if geom.area > 5000:
+            assert mask.sum() == pytest.approx(geom.area, rel=0.003)
+
+
+def test_photo_and_depth_have_the_cameras_format(rendered):
+    scene, pictures = rendered[0]
+    assert pictures.rgb.shape == (720, 1280, 3) and pictures.rgb.dtype == np.uint8
+    assert pictures.depth_mm.shape == (720, 1280) and pictures.depth_mm.dtype == np.uint16
+    free = (pictures.visible < 0) & (pictures.depth_mm > 0)
+    assert np.median(pictures.depth_mm[free]) == pytest.approx(scene.setup.camera.above_floor_mm, abs=3)
+    on_top = pictures.visible == scene.ranks.index(1)
+    top = scene.objects[scene.ranks.index(1)].top
+    readings = pictures.depth_mm[on_top & (pictures.depth_mm > 0)]
+    assert np.percentile(readings, 1) >= scene.setup.camera.above_floor_mm - top - 5
+    decoded = cv2.imdecode(np.frombuffer(depth_png(pictures.depth_mm), np.uint8), cv2.IMREAD_UNCHANGED)
+    assert decoded.dtype == np.uint16 and np.array_equal(decoded, pictures.depth_mm)
+
+
+def test_rendering_is_deterministic():
+    scene = generate_scene(2, 0, 0, catalog=CATALOG)
+    assert np.array_equal(render_scene(scene).rgb, render_scene(scene).rgb)
+
+
+# --- layering and the command ----------------------------------------------------------
+
+
+def test_generator_is_pure_core():
+    code = ("import sys, json, cepb_annotate.synth, cepb_annotate.synth_shapes, cepb_annotate.study\n"
+            "print(json.dumps([m for m in ('cv2', 'viser', 'pycocotools', 'PIL') if m in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout) == []
+
+
+def test_synth_command_writes_photo_depth_and_ground_truth(tmp_path, capsys):
+    assert cli.main(["synth", "--subset", "2", "--seed", "5", "-o", str(tmp_path)]) == 0
+    stem = tmp_path / "subset2_seed5_000"
+    photo = cv2.imread(str(stem) + ".jpg")
+    depth = cv2.imread(str(stem) + "_depth.png", cv2.IMREAD_UNCHANGED)
+    assert photo.shape == (720, 1280, 3) and depth.dtype == np.uint16
+    sf = read_scene_file((tmp_path / "subset2_seed5_000.json").read_bytes())
+    assert sf.runs[0].image.file_name == "subset2_seed5_000.jpg" and len(sf.runs[0].instances) == 10
+    assert sf.runs[0].instances == scene_run(generate_scene(2, 5, 0, catalog=CATALOG), CATALOG,
+                                             file_name="subset2_seed5_000.jpg").instances
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--subset", "2", "--count", "0"], "--count must be between 1 and 10000, got 0"),
+        (["--subset", "7"], "a subset is 1, 2, 3, 4 or full, got '7'"),
+    ],
+    ids=["count-zero", "unknown-subset"],
+)
+def test_synth_command_refuses_bad_arguments(tmp_path, capsys, argv, message):
+    try:
+        code = cli.main(["synth", *argv, "-o", str(tmp_path)])
+    except SystemExit as e:  # argparse's usage errors
+        code = e.code
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
