@@ -312,7 +312,7 @@ def overlay_bytes(run: Run, report, photo: bytes | None, *, path: str) -> bytes:
     picture = render_overlay(pixels, run, report, note=note)
     if path.endswith(".jpg"):
         return encode_jpeg(picture, quality=90)
-    # zlib level 6 without PNG "optimize": about as small, several times faster on photos.
+    # zlib level 6 without Pillow's "optimize": 1-2 % larger, a third of the time (benchmarks/export.py).
     buf = io.BytesIO()
     PILImage.fromarray(picture).save(buf, format="PNG", compress_level=6)
     return buf.getvalue()

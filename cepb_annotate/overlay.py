@@ -24,6 +24,7 @@ from PIL import Image as PILImage
 from PIL import ImageDraw, ImageFont
 from shapely import affinity
 from shapely import ops as shapely_ops
+from shapely.errors import ShapelyError
 from shapely.geometry import MultiPolygon, Polygon, box
 
 from cepb_annotate.geometry import outline_to_geometry
@@ -172,27 +173,33 @@ def render_overlay(
     return np.asarray(PILImage.alpha_composite(base.convert("RGBA"), layer).convert("RGB"))
 
 
-def _rings(outline: Outline, sx: float, sy: float) -> Iterable[tuple[bool, list[tuple[float, float]]]]:
+def _rings(outline: Outline, sx: float, sy: float) -> Iterable[list[tuple[float, float]]]:
+    """Every ring (exteriors and holes) in picture pixels."""
     for part in outline:
-        for k, ring in enumerate(part):
-            yield k == 0, [(x * sx, y * sy) for x, y in ring]
+        for ring in part:
+            yield [(x * sx, y * sy) for x, y in ring]
 
 
 def _fill_and_outline(base: PILImage.Image, outline: Outline, sx: float, sy: float,
                       color: tuple[int, int, int], unit: float) -> None:
-    # The fill is a mask (exteriors on, holes off) pasted through the object's colour.
-    mask = PILImage.new("L", base.size, 0)
-    mdraw = ImageDraw.Draw(mask)
-    alpha = round(255 * FILL_OPACITY)
-    for part in outline:
-        mdraw.polygon([(x * sx, y * sy) for x, y in part[0]], fill=alpha)
-        for hole in part[1:]:
-            mdraw.polygon([(x * sx, y * sy) for x, y in hole], fill=0)
-    base.paste(color, (0, 0), mask)
+    rings = list(_rings(outline, sx, sy))
+    xs = [x for ring in rings for x, _ in ring]
+    ys = [y for ring in rings for _, y in ring]
+    x0, y0 = max(0, math.floor(min(xs))), max(0, math.floor(min(ys)))
+    x1, y1 = min(base.width, math.ceil(max(xs)) + 1), min(base.height, math.ceil(max(ys)) + 1)
+    if x1 > x0 and y1 > y0:
+        # The fill: a mask over the outline's box (exteriors on, holes off) pasted through the colour.
+        mask = PILImage.new("L", (x1 - x0, y1 - y0), 0)
+        mdraw = ImageDraw.Draw(mask)
+        alpha = round(255 * FILL_OPACITY)
+        for part in outline:
+            for k, ring in enumerate(part):
+                mdraw.polygon([(x * sx - x0, y * sy - y0) for x, y in ring], fill=alpha if k == 0 else 0)
+        base.paste(color, (x0, y0, x1, y1), mask)
     draw = ImageDraw.Draw(base)
     width = max(2, round(2.5 * unit))
     halo = width + 2 * max(1, round(unit))
-    for _, pts in _rings(outline, sx, sy):
+    for pts in rings:
         closed = pts + pts[:1]
         # A dark halo under the coloured line keeps it visible on any background.
         draw.line(closed, fill=(20, 20, 20), width=halo, joint="curve")
@@ -223,7 +230,7 @@ def _visible_anchor(uid: str, depth: int, drawn, shapes) -> tuple[float, float] 
     largest = max(polys, key=lambda p: p.area)
     try:
         p = shapely_ops.polylabel(largest, tolerance=max(1.0, math.sqrt(largest.area) / 50))
-    except Exception:  # polylabel rejects some degenerate shapes; any interior point will do
+    except (ValueError, ShapelyError):  # polylabel rejects some degenerate shapes; any interior point will do
         p = largest.representative_point()
     return p.x, p.y
 
