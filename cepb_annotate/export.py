@@ -15,8 +15,10 @@ and a human-readable ``summary.md``. Layout of the bundle::
 
 A submission is refused (:class:`ExportError` naming every gap) while anything the
 benchmark requires is missing: a required system detail, the stage or the subset,
-a trial's outcomes or photo, or, in the category with time, the time details. With
-``draft=True`` it is written anyway, says ``"draft": true`` and lists the gaps.
+a trial's outcomes or photo, an object that keeps a trial from being scored (neither
+outlined nor hidden, or not matched to the catalog), or, in the category with time,
+the time details. With ``draft=True`` it is written anyway, says ``"draft": true`` and
+lists the gaps.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import yaml
 from PIL import Image as PILImage
 
 from cepb_annotate import __version__
+from cepb_annotate.catalog import Catalog
 from cepb_annotate.errors import ExportError
 from cepb_annotate.export_summary import summary_markdown
 from cepb_annotate.io_image import encode_jpeg, read_photo
@@ -54,7 +57,7 @@ SCHEMA_VERSION = 1
 SCHEMA = "submission.schema.json"
 TIME_FIELDS = ("time_vision_s", "time_planning_s", "time_execution_s", "time_overall_s")
 JPEG_OVERLAY_PIXELS = 2_000_000
-"""Overlays larger than this are written as JPEG (a PNG of a photo would be many megabytes)."""
+"""Photos with more pixels than this get a JPEG overlay (a PNG of a photo would be many megabytes)."""
 NEUTRAL_BACKGROUND = (128, 128, 128)
 """What an overlay is drawn on when its photo is missing (drafts only)."""
 _FIXED_ZIP_TIME = (2024, 1, 1, 0, 0, 0)  # the same scene gives byte-identical bundles
@@ -84,7 +87,7 @@ def _category(scene_file: SceneFile) -> str:
 
 
 def missing_details(
-    scene_file: SceneFile, catalog, *, photos: Mapping[str, bytes] | None = None
+    scene_file: SceneFile, catalog: Catalog, *, photos: Mapping[str, bytes] | None = None
 ) -> tuple[Missing, ...]:
     """Everything a complete submission needs that is missing, in submission order.
 
@@ -211,7 +214,7 @@ def _trial(i: int, run: Run, report, paths: tuple[str, str], stage) -> dict[str,
 
 def build_submission(
     scene_file: SceneFile,
-    catalog,
+    catalog: Catalog,
     *,
     draft: bool = False,
     photos: Mapping[str, bytes] | None = None,
@@ -332,7 +335,7 @@ def _check_photo_size(run: Run, pixels: np.ndarray) -> None:
 def build_bundle(
     scene_file: SceneFile,
     photos: Mapping[str, bytes],
-    catalog,
+    catalog: Catalog,
     *,
     draft: bool = False,
 ) -> bytes:
