@@ -64,10 +64,21 @@ class CocoAnnotation(TypedDict, total=False):
     image_id: int
     category_id: int
     segmentation: Any
+    """``[[x, y, ...], ...]`` polygons, ``{"counts", "size"}`` a mask, ``[]`` a box."""
     area: float
     bbox: list[float]
     iscrowd: int
     attributes: dict[str, Any]
+
+
+class CocoFile(TypedDict, total=False):
+    """The top level, in CVAT's key order; unknown keys are kept in ``SceneFile.extra``."""
+
+    licenses: list[dict[str, Any]]
+    info: dict[str, Any]
+    categories: list[CocoCategory]
+    images: list[CocoImage]
+    annotations: list[CocoAnnotation]
 
 
 _IMAGE_KEYS = ("id", "width", "height", "file_name")
@@ -140,8 +151,8 @@ def parse_coco(top: Any, *, source: str) -> tuple[list[RawImage], list[str], dic
     if not isinstance(top, dict):
         raise FormatError(source, "", "not a COCO instances file: the top level must be an object", type(top).__name__)
     categories = _categories(_list_of_records(top, "categories", source=source), source=source)
-    raw_images = _list_of_records(top, "images", source=source)
-    annotations = _list_of_records(top, "annotations", source=source)
+    raw_images: list[CocoImage] = _list_of_records(top, "images", source=source)
+    annotations: list[CocoAnnotation] = _list_of_records(top, "annotations", source=source)
     images: dict[int, tuple[Image, str, dict[str, Any]]] = {}
     for i, rec in enumerate(raw_images):
         loc = f"images[{i}]"
@@ -181,7 +192,7 @@ def parse_coco(top: Any, *, source: str) -> tuple[list[RawImage], list[str], dic
     return result, notes, extra_top
 
 
-def _categories(records: list[dict[str, Any]], *, source: str) -> dict[int, str]:
+def _categories(records: list[CocoCategory], *, source: str) -> dict[int, str]:
     out: dict[int, str] = {}
     for i, rec in enumerate(records):
         loc = f"categories[{i}]"
@@ -192,7 +203,7 @@ def _categories(records: list[dict[str, Any]], *, source: str) -> dict[int, str]
     return out
 
 
-def _shape(rec: dict[str, Any], loc: str, ann_id: int, label: str, image: Image, *, source: str) -> RawShape:
+def _shape(rec: CocoAnnotation, loc: str, ann_id: int, label: str, image: Image, *, source: str) -> RawShape:
     attributes = rec.get("attributes", {})
     if not isinstance(attributes, dict):
         raise FormatError(source, f"{loc}.attributes", "must be an object", attributes)
@@ -244,7 +255,7 @@ def box_corners(x: float, y: float, w: float, h: float, rotation_deg: float) -> 
     return tuple((cx + (px - cx) * c - (py - cy) * s, cy + (px - cx) * s + (py - cy) * c) for px, py in corners)
 
 
-def _box(rec: dict[str, Any], attributes: dict[str, Any], loc: str, hidden: bool, *, source: str) -> Outline:
+def _box(rec: CocoAnnotation, attributes: dict[str, Any], loc: str, hidden: bool, *, source: str) -> Outline:
     bbox = rec.get("bbox")
     if not (isinstance(bbox, list) and len(bbox) == 4 and all(_is_number(v) for v in bbox)):
         raise FormatError(source, f"{loc}.bbox", "a box (empty segmentation) needs bbox [x, y, width, height]", bbox)
@@ -335,7 +346,7 @@ def coco_bytes(scene_file: SceneFile) -> bytes:
                        **{k: v for k, v in {**defaults, **run.extra}.items() if k not in _IMAGE_KEYS}})
         for inst in back_to_front(run.instances):
             annotations.append(_annotation(inst, ids[(im.id, inst.uid)], categories[export_label(inst)], im))
-    top = {
+    top: CocoFile = {
         "licenses": scene_file.extra.get("licenses", [{"name": "", "id": 0, "url": ""}]),
         "info": scene_file.extra.get("info", _EMPTY_INFO),
         "categories": [{"id": cid, "name": label, "supercategory": ""} for label, cid in categories.items()],
@@ -345,7 +356,7 @@ def coco_bytes(scene_file: SceneFile) -> bytes:
     return json.dumps(thaw(top), ensure_ascii=False, separators=(",", ":")).encode("utf-8")
 
 
-def _annotation(inst: Instance, ann_id: int, category_id: int, image: Image) -> dict[str, Any]:
+def _annotation(inst: Instance, ann_id: int, category_id: int, image: Image) -> CocoAnnotation:
     attributes = {k: v for k, v in thaw(inst.attributes).items() if k != ANNOTATION_EXTRA}
     attributes = {**attributes, "occluded": truthy(inst.attributes.get("occluded", False)), "depth": inst.depth}
     if inst.hidden:

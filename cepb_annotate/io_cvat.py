@@ -21,6 +21,10 @@ What the file holds (CVAT's own XML format)::
   CVAT's COCO export numbers images, so both exports of one task give the same scene.
 * Ellipses become 64-gons; polylines, points, cuboids, skeletons and tags are no
   outlines and are ignored with a note.
+* Attributes: ``occluded`` (the built-in flag wins over a label attribute of that name,
+  as in CVAT's COCO export), a box's ``rotation``, and every ``<attribute>`` typed by the
+  ``<meta>`` declaration (checkbox -> bool, number -> float, others text). ``source``
+  and the image's ``subset``/``task_id`` are CVAT bookkeeping and are not kept.
 
 Parsing refuses any DOCTYPE or entity declaration (no entity expansion, no external
 resources). The writer puts ``z_order`` = the number of ranks + 1 - rank (front =
