@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import zipfile
@@ -10,7 +11,7 @@ import pytest
 
 from cepb_annotate.cli import main
 from cepb_annotate.io_scene import scene_file_to_bytes
-from export_scenes import DETAILS, make_scene, photos_for
+from export_scenes import DETAILS, make_scene, photos_for, png
 
 
 @pytest.fixture
@@ -74,6 +75,19 @@ def test_photos_are_found_in_the_photos_folder(tmp_path):
     out = tmp_path / "s.zip"
     assert main(["export", str(tmp_path / "scene.json"), "-o", str(out), "--photos", str(tmp_path / "pics")]) == 0
     assert "trial_3.png" in members(out)
+
+
+def test_photos_are_found_by_base_name_when_the_file_name_has_folders(tmp_path):
+    scene = make_scene(n_runs=3)
+    scene = dataclasses.replace(scene, runs=tuple(
+        dataclasses.replace(r, image=dataclasses.replace(r.image, file_name=f"images/default/{r.image.file_name}"))
+        for r in scene.runs))
+    (tmp_path / "scene.json").write_bytes(scene_file_to_bytes(scene))
+    for run in make_scene(n_runs=3).runs:
+        (tmp_path / run.image.file_name).write_bytes(png())
+    out = tmp_path / "s.zip"
+    assert main(["export", str(tmp_path / "scene.json"), "-o", str(out)]) == 0
+    assert "images/default/trial_1.png" in members(out)  # kept at the path the scene file names
 
 
 @pytest.mark.parametrize("target", ["scene.json", "trial_1.png"], ids=["the scene file", "a photo"])

@@ -95,6 +95,28 @@ def test_fewer_than_three_trials_is_a_warning():
     assert sub["draft"] is False
 
 
+@pytest.mark.parametrize(
+    "make, expected",
+    [(lambda: SceneFile(runs=(make_run(1, outcomes={"1": "placed", "2": "sequence_not_respected"}),
+                              make_run(2), make_run(3)), details=SubmissionDetails(DETAILS)),
+      "trial_1.png: 'sequence not respected' is a Stage 3 (Sequential) failure cause"),
+     (lambda: SceneFile(runs=(make_run(1, outcomes={"1": "wrong_detection"}), make_run(2), make_run(3)),
+                        details=SubmissionDetails(DETAILS)),
+      "trial_1.png: 'wrong detection' is a Stage 2 (UnknownClutter) failure cause")],
+    ids=["stage 3 cause in stage 1", "stage 2 cause in stage 1"],
+)
+def test_failure_causes_of_another_stage_are_trial_warnings(make, expected):
+    sub = build_submission(make(), CATALOG)
+    assert expected in sub["trials"][0]["warnings"]
+
+
+def test_times_on_some_trials_only_is_a_warning_and_the_category_without_time():
+    scene = SceneFile(runs=(make_run(1, elapsed=300.0), make_run(2), make_run(3)), details=SubmissionDetails(DETAILS))
+    sub = build_submission(scene, CATALOG)
+    assert sub["benchmark"]["category"] == "without_time"
+    assert "some trials record an elapsed time and some do not: submitted in the category without time" in sub["warnings"]
+
+
 # --- refusals and drafts -------------------------------------------------------------------
 
 
