@@ -26,6 +26,7 @@ from typing import Any, Mapping
 
 from cepb_annotate.errors import CepbError, FormatError
 from cepb_annotate.history import Snapshot, Step
+from cepb_annotate.io_scene import scene_file_to_dict
 from cepb_annotate.model import Convention, Image, Instance, Point, Run, SceneFile, SubmissionDetails, thaw
 
 SESSION_FORMAT = 1
@@ -111,8 +112,6 @@ def _snapshot(s: Snapshot, pools: _Pools) -> dict[str, Any]:
 
 def encode(state: SessionState) -> dict[str, Any]:
     """The session file's content (pure: it only reads frozen values)."""
-    from cepb_annotate.io_scene import scene_file_to_dict
-
     pools = _Pools()
     scene = state.scene_file
     doc = {

@@ -238,9 +238,12 @@ def draft_drawing(draft: Sequence[Point]) -> DraftDrawing:
 # --- panels -------------------------------------------------------------------------------
 
 
+_MARKDOWN = str.maketrans({c: f"&#{ord(c)};" for c in "|`[]*_~\\"})
+
+
 def esc(value: Any) -> str:
-    """Text from a file (or anything), safe inside HTML and Markdown."""
-    return html.escape(str(value), quote=True).replace("|", "&#124;").replace("`", "&#96;")
+    """Text from a file (or anything), safe inside HTML and Markdown: no tag, no link, no emphasis."""
+    return html.escape(str(value), quote=True).translate(_MARKDOWN)
 
 
 def _num(value: float | None, digits: int = 2) -> str:

@@ -186,3 +186,16 @@ def test_the_numbers_show_the_scene_and_the_mean_over_trials():
     assert t.warnings_html and t.depth_html.startswith("<small>front</small>")
     assert view.instance_drawables(s)[0].label.startswith("#1 Cheez-it")
     assert view.vertex_handles(s).uid == s.selected and view.draft_drawable(s) is None
+
+
+ESCAPES = [
+    (XSS, "&lt;img src=x onerror=alert(1)&gt;"),
+    ("[click](javascript:alert(1))", "&#91;click&#93;(javascript:alert(1))"),
+    ("**bold** _it_ a|b `code`", "&#42;&#42;bold&#42;&#42; &#95;it&#95; a&#124;b &#96;code&#96;"),
+    ('say "hi" & \'bye\'', "say &quot;hi&quot; &amp; &#x27;bye&#x27;"),
+]
+
+
+@pytest.mark.parametrize("text,escaped", ESCAPES, ids=[t for t, _ in ESCAPES])
+def test_escaping_leaves_no_tag_link_or_markup(text, escaped):
+    assert view.esc(text) == escaped
