@@ -336,3 +336,15 @@ def test_md_escape_renders_exactly_as_the_text_in_list_items_and_table_cells(tex
                                                           "<ul>\n<li></li>\n</ul>\n")
     if plain:
         assert f"<td>{expected}</td>" in renderer.render(f"| a |\n| --- |\n| {md_escape(text)} |\n")
+
+
+def test_exif_rotated_photo_is_measured_upright_and_kept_as_given():
+    # Stored 120 x 200 with "rotate 90" in EXIF: upright it is the 200 x 120 the scene records.
+    buf = io.BytesIO()
+    exif = PILImage.Exif()
+    exif[0x0112] = 6
+    PILImage.fromarray(np.full((200, 120, 3), 90, np.uint8)).save(buf, format="JPEG", exif=exif.tobytes())
+    scene = make_scene(n_runs=1)
+    files = unzip(build_bundle(scene, {"trial_1.png": buf.getvalue()}, CATALOG))
+    assert files["trial_1.png"] == buf.getvalue()
+    assert PILImage.open(io.BytesIO(files["overlays/overlay_trial_1.png"])).size == (1024, 614)
