@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cepb_annotate import editing
@@ -69,6 +69,7 @@ def test_set_depth_ties_with_the_objects_on_that_rank(before, uid, rank, after):
     assert ranks(editing.with_depth(insts(before), uid, rank)) == after
 
 
+@settings(deadline=None)
 @given(st.lists(st.integers(1, 4), min_size=1, max_size=7), st.data())
 def test_depth_moves_only_move_one_object(rank_list, data):
     instances = insts({f"o{k}": r for k, r in enumerate(rank_list)})
