@@ -82,7 +82,7 @@ def encode_jpeg(pixels: np.ndarray, *, quality: int = 90) -> bytes:
 
 def encode_png(pixels: np.ndarray) -> bytes:
     buf = io.BytesIO()
-    PILImage.fromarray(pixels).save(buf, format="PNG", optimize=True)
+    PILImage.fromarray(pixels).save(buf, format="PNG", compress_level=6)  # optimize=True is ~3x slower for ~2 % smaller files
     return buf.getvalue()
 
 
