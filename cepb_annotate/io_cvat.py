@@ -11,8 +11,8 @@ What the file holds (CVAT's own XML format)::
       </image></annotations>
 
 * ``z_order``: higher = nearer the front (CVAT's layers); it is the depth source unless
-  every shape carries a ``depth`` attribute. When every shape has the same ``z_order``
-  the layers were never set and the document order (back to front) is used instead.
+  every shape carries a ``depth`` attribute. When every shape is on layer 0 the layers
+  were never set and the document order (back to front) is used instead.
 * ``group_id``: shapes of one group are **one object** in several parts; the label,
   attributes and ``z_order`` come from the largest shape (CVAT's group leader), and
   groups follow the ungrouped shapes, as in CVAT's COCO export.

@@ -10,8 +10,8 @@ attributes, the XML ``z_order``); :func:`build_import` then does, once for both 
   each of them with its closest catalog names, or are kept unmatched (``unmatched="keep"``).
 * **depth order**, per image, by precedence: the attribute ``depth`` (1 = front) on every
   shape; else a ``z_order`` (the attribute, or the XML's; higher = nearer the front, ties
-  kept); else the annotation order (CVAT writes back to front), with a note that this
-  is only a hint.
+  kept; every shape on layer 0 means the layers were never set); else the annotation
+  order (CVAT writes back to front), with a note that this is only a hint.
 * **outline policy**: every outline goes through :func:`geometry.clean_outline`; its
   repairs become notes.
 """
@@ -173,7 +173,9 @@ def depth_ranks(shapes: Sequence[RawShape], *, source: str) -> tuple[list[int], 
         z = [int(s.z_order) for s in shapes]  # type: ignore[arg-type]
     else:
         z = []
-    if z and (len(set(z)) > 1 or len(shapes) == 1):
+    # CVAT puts every shape on layer 0 until the user moves one: all zero means "never set",
+    # while one shared non-zero layer (as the writers make for a single rank) is a deliberate tie.
+    if z and (len(set(z)) > 1 or len(shapes) == 1 or z[0] != 0):
         ranks = _ranks_from_z(z)
         shared = sum(1 for r in ranks if ranks.count(r) > 1)
         if shared:
@@ -182,7 +184,7 @@ def depth_ranks(shapes: Sequence[RawShape], *, source: str) -> tuple[list[int], 
             )
         return ranks, "z_order", tuple(notes)
     if z:
-        notes.append(f"every object has z_order {z[0]}, so the layers were never set")
+        notes.append("every object is on z_order 0, so the layers were never set")
     notes.append(
         "depth order taken from the annotation order (CVAT writes back to front); ties and groups make it"
         " only a hint: check the order"

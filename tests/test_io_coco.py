@@ -144,7 +144,8 @@ DEPTHS = [
     ("negative z_order", [{"z_order": -3}, {"z_order": -1}], [2, 1], "z_order"),
     ("no order: last written is the front", [{}, {}, {}], [3, 2, 1], "annotation order"),
     ("depth on some only falls back", [{"depth": 1}, {}], [2, 1], "annotation order"),
-    ("equal z_orders mean unset layers", [{"z_order": 0}, {"z_order": 0}], [2, 1], "annotation order"),
+    ("every z_order 0 means unset layers", [{"z_order": 0}, {"z_order": 0}], [2, 1], "annotation order"),
+    ("one shared non-zero layer is a tie", [{"z_order": 3}, {"z_order": 3}], [1, 1], "z_order"),
 ]
 
 

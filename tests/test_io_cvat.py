@@ -70,7 +70,7 @@ def test_z_order_gives_ranks_front_highest():
     assert result.depth_source[1] == "z_order"
 
 
-def test_equal_z_orders_fall_back_to_document_order_with_a_hint():
+def test_every_shape_on_layer_0_falls_back_to_document_order_with_a_hint():
     result = read(xml(SQUARE, SHIFTED.replace('z_order="1"', 'z_order="0"')))
     assert [i.depth for i in result.scene_file.runs[0].instances] == [2, 1]
     assert result.depth_source[1] == "annotation order"
@@ -261,3 +261,47 @@ def test_hand_made_coco_and_xml_exports_of_one_task_agree():
     assert_same_scene(a, b, 1e-9)
     bowl = next(i for i in a.runs[0].instances if i.label == "Bowl")
     assert outline_area(bowl.outline) == 20 and len(bowl.outline[0]) == 2
+
+
+# --- properties ------------------------------------------------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from cepb_annotate.io_shapes import RawShape, depth_ranks  # noqa: E402
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(-20, 20), min_size=2, max_size=12).filter(lambda z: len(set(z)) > 1))
+def test_z_order_ranks_put_higher_layers_in_front_and_keep_ties(z):
+    shapes = [RawShape(f"s[{k}]", str(k), "Mug", "polygon", (), {}, v) for k, v in enumerate(z)]
+    ranks, source, _ = depth_ranks(shapes, source="f")
+    assert source == "z_order"
+    assert sorted(set(ranks)) == list(range(1, len(set(z)) + 1))
+    for a in range(len(z)):
+        for b in range(len(z)):
+            assert (z[a] > z[b]) == (ranks[a] < ranks[b])
+
+
+BOXES = st.tuples(st.integers(0, 80), st.integers(0, 60), st.integers(2, 19), st.integers(2, 19), st.integers(1, 5))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(BOXES, min_size=1, max_size=6))
+def test_random_scenes_survive_both_writers(boxes):
+    names = [("Mug", 10), ("Dice", 18), ("Bowl", 13), ("Scissors", 4), ("Spoon", 27), ("Padlock", 11)]
+    instances = tuple(
+        Instance(str(k + 1), names[k][0], ((((x + 0.125, y), (x + w, y), (x + w, y + h), (x, y + h)),),), depth=d,
+                 catalog_id=names[k][1], attributes={"occluded": bool(k % 2)})
+        for k, (x, y, w, h, d) in enumerate(boxes)
+    )
+    scene = SceneFile(runs=(Run(image=Image(1, "p.jpg", 100, 80), instances=instances),))
+    for again in (read_coco(coco_bytes(scene), source="o.json", catalog=CATALOG).scene_file,
+                  read_cvat_xml(cvat_xml_bytes(scene), source="o.xml", catalog=CATALOG).scene_file):
+        by_label = {i.label: i for i in again.runs[0].instances}
+        for a in instances:
+            for b in instances:
+                assert (a.depth < b.depth) == (by_label[a.label].depth < by_label[b.label].depth)
+        for inst in instances:
+            got = outline_to_geometry(by_label[inst.label].outline)
+            assert got.symmetric_difference(outline_to_geometry(inst.outline)).area < 0.01 * got.length
