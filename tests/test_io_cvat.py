@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cepb_annotate.catalog import load_catalog
 from cepb_annotate.errors import FormatError
@@ -14,6 +16,7 @@ from cepb_annotate.geometry import outline_area, outline_to_geometry
 from cepb_annotate.io_coco import coco_bytes, read_coco
 from cepb_annotate.io_cvat import cvat_xml_bytes, read_cvat_xml
 from cepb_annotate.io_mask import encode_coco_rle
+from cepb_annotate.io_shapes import RawShape, depth_ranks
 from cepb_annotate.model import Image, Instance, Run, SceneFile
 
 EXTERNAL = Path(__file__).parents[2] / "shared" / "fixtures" / "external"
@@ -264,11 +267,6 @@ def test_hand_made_coco_and_xml_exports_of_one_task_agree():
 
 
 # --- properties ------------------------------------------------------------------------
-
-from hypothesis import given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-from cepb_annotate.io_shapes import RawShape, depth_ranks  # noqa: E402
 
 
 @settings(max_examples=200, deadline=None)
