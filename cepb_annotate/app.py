@@ -225,7 +225,7 @@ class AnnotateApp:
             getattr(handle, "on_click" if kind == "click" else "on_upload" if kind == "upload" else "on_update")(
                 self._guard(user_only, locked=locked))
 
-        on(p.find, lambda e: self._filter_objects(p.find.value))
+        on(p.find, lambda e: self._filter_objects(p.find.value, choose=True))
         on(p.object, lambda e: self._choose(p.object.value))
         on(p.new_outline, lambda e: self.session.begin_outline(), "click")
         on(p.close_outline, lambda e: self.session.close_draft(), "click")
@@ -303,11 +303,12 @@ class AnnotateApp:
         else:
             self.session.choose_object(object_id)
 
-    def _filter_objects(self, text: str) -> None:
+    def _filter_objects(self, text: str, *, choose: bool = False) -> None:
+        """Narrow the Object list to what was typed; when the user's typing leaves one match, choose it."""
         options = app_text.filter_choices(self._choices, text, self.catalog)
         self.panels.object.options = options or ("(no match)",)
-        if len(options) == 1 and text.strip():
-            self._choose(options[0])  # one match: choosing it is what the user typed for
+        if choose and len(options) == 1 and text.strip():
+            self._choose(options[0])
 
     def _delete_selected(self) -> None:
         self.session.delete_instance(self._need_selected())

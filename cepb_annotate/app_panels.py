@@ -76,8 +76,8 @@ class Panels:
                 self.delete = gui.add_button("Delete object", color="red")
             self.history = gui.add_button_group("History", ("Undo (Z)", "Redo (Y)"))
             with gui.add_folder("Numbers"):
-                self.scene_numbers = gui.add_html("")
                 self.objects_table = gui.add_html("")
+                self.scene_numbers = gui.add_html("")
                 self.chart = gui.add_uplot(
                     data=(np.array([0.0, 1.0]), np.array([0.0, 0.5]), np.array([np.nan, np.nan])),
                     series=(

@@ -1,0 +1,269 @@
+"""The browser app in headless Chromium, as a user drives it: one server and one browser for
+the whole module, the tests run in order as one annotation session.
+
+Every request leaving 127.0.0.1 is aborted and recorded; the last test asserts there was
+none. A screenshot of each step goes to ``tests/artifacts/``. Run this file on its own
+worker (``pytest -n ... --dist loadfile``): its tests share one session.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import threading
+import time
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import browser_harness as bh
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+ARTIFACTS = Path(__file__).parent / "artifacts"
+FIXTURES = Path(__file__).parents[2] / "shared" / "fixtures" / "external"
+W, H = 1600, 1200
+FIRST = [(300, 300), (800, 300), (800, 700), (300, 700)]
+SECOND = [(600, 500), (1100, 500), (1100, 900), (600, 900)]
+
+
+class Env:
+    """The server side of the module's session, and helpers to act on one page."""
+
+    def __init__(self, tmp: Path) -> None:
+        from cepb_annotate.app import AnnotateApp, start_server
+        from cepb_annotate.app_files import DetailsMemory
+        from cepb_annotate.catalog import load_catalog
+        from cepb_annotate.io_image import encode_jpeg
+        from cepb_annotate.model import Image, Run, SceneFile
+        from cepb_annotate.session import Session
+
+        self.catalog = load_catalog()
+        pixels = np.full((H, W, 3), 185, np.uint8)
+        pixels[::50, :] = 120
+        pixels[:, ::50] = 120
+        scene = SceneFile(runs=(Run(Image(1, "trial1.jpg", W, H), subset=1),))
+        self.session = Session(scene, catalog=self.catalog, photos={1: encode_jpeg(pixels)})
+        self.lock = threading.RLock()
+        self.server = start_server("127.0.0.1", 0)
+        self.app = AnnotateApp(self.server, self.session, catalog=self.catalog, lock=self.lock,
+                               details=DetailsMemory(tmp / "details.json"))
+        self.url = f"http://127.0.0.1:{self.server.get_port()}/"
+        self.clients: dict[int, int] = {}
+
+    def open(self, context: Any) -> Any:
+        """A new tab on the app; remembers which viser client it is."""
+        before = set(self.server.get_clients())
+        page = bh.open_app(context, self.url)
+        deadline = time.monotonic() + 10
+        while not set(self.server.get_clients()) - before and time.monotonic() < deadline:
+            time.sleep(0.1)
+        self.clients[id(page)] = max(set(self.server.get_clients()) - before)
+        time.sleep(1.0)  # the software-rendering notice comes a moment after the canvas
+        bh.close_notices(page)
+        return page
+
+    def screen(self, page: Any, x: float, y: float) -> tuple[float, float]:
+        """Where photo pixel (x, y) is on this page."""
+        camera = bh.settled_camera(self.server, self.clients[id(page)])
+        box = page.locator("canvas").first.bounding_box()
+        return bh.pixel_to_screen(camera, self.app.drawer.frame.to_world([(x, y)])[0], box)
+
+    def click(self, page: Any, x: float, y: float, *, modifier: str | None = None) -> None:
+        version = self.session.version
+        sx, sy = self.screen(page, x, y)
+        if modifier:
+            page.keyboard.down(modifier)
+        page.mouse.click(sx, sy)
+        if modifier:
+            page.keyboard.up(modifier)
+        self.wait(lambda: self.session.version != version)
+
+    def wait(self, condition: Any, timeout_s: float = 10.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self.lock:
+                if condition():
+                    return
+            time.sleep(0.05)
+        raise AssertionError("the app did not react in time")
+
+    def occluded(self, page: Any, name: str) -> str:
+        """The occluded column of one object in the page's objects table."""
+        return page.evaluate(
+            """name => { for (const row of document.querySelectorAll('tr')) {
+                   const cells = [...row.querySelectorAll('td')].map(c => c.innerText.trim());
+                   if (cells.length === 6 && cells[1] === name) return cells[3]; }
+                 return null; }""", name)
+
+    def shot(self, page: Any, name: str, *, keep_notices: bool = False) -> None:
+        """Save a screenshot (a background tab renders no frames: bring it to the front first)."""
+        page.bring_to_front()
+        if not keep_notices:
+            bh.close_notices(page)
+        time.sleep(0.5)
+        ARTIFACTS.mkdir(exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / f"browser_{name}.png"))
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    bh.require_browser()
+    e = Env(tmp_path_factory.mktemp("app"))
+    yield e
+    e.server.stop()
+
+
+@pytest.fixture(scope="module")
+def browser(env: Env) -> Any:
+    with bh.chromium() as b:
+        yield b
+
+
+@pytest.fixture(scope="module")
+def offline(browser: Any) -> Any:
+    ctx = bh.OfflineContext(browser)
+    yield ctx
+    ctx.close()
+
+
+@pytest.fixture(scope="module")
+def page(env: Env, offline: Any) -> Any:
+    return env.open(offline.context)
+
+
+def outline(env: Env, page: Any, find: str, points: list[tuple[int, int]]) -> None:
+    """Pick an object by typing in the filter, click its points, close on the first one."""
+    box = bh.gui_input(page, "Find object")
+    box.fill("")
+    box.fill(find)
+    env.wait(lambda: env.session.draft == ())
+    for x, y in points:
+        env.click(page, x, y)
+    env.click(page, *points[0])
+    env.wait(lambda: env.session.draft is None)
+
+
+def test_page_opens_with_the_photo_and_the_panel(env: Env, page: Any) -> None:
+    bh.wait_for_text(page, "Choose the object to outline")
+    assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/photo'] != null")
+    env.shot(page, "01_open")
+
+
+def test_four_clicks_outline_an_object_listed_with_its_numbers(env: Env, page: Any) -> None:
+    outline(env, page, "tomato", FIRST)
+    bh.wait_for_text(page, "Tomato Soup can")
+    assert env.occluded(page, "Tomato Soup can") == "0 %"
+    assert [i.label for i in env.session.run.instances] == ["Tomato Soup can"]
+    (ring,) = env.session.run.instances[0].outline[0]
+    assert np.allclose(ring, FIRST, atol=3.0)  # clicks land within a few photo pixels
+    env.shot(page, "02_first_outline")
+
+
+def test_second_overlapping_outline_goes_behind_and_is_occluded(env: Env, page: Any) -> None:
+    outline(env, page, "banana", SECOND)
+    # New objects go behind the others: the banana is a quarter under the soup can.
+    page.wait_for_function("() => document.body.innerText.includes('Plastic banana')")
+    env.wait(lambda: len(env.session.run.instances) == 2)
+    assert env.occluded(page, "Plastic banana") == "20 %"  # 200 x 200 of 500 x 400
+    assert env.occluded(page, "Tomato Soup can") == "0 %"
+    env.shot(page, "03_second_outline")
+
+
+def test_reordering_depth_flips_the_order_and_the_first_objects_fraction(env: Env, page: Any) -> None:
+    page.get_by_role("tab", name="Depth").click()
+    page.get_by_role("button", name="Front").click()  # the banana is selected after closing it
+    env.wait(lambda: env.session.run.instance(env.session.selected).depth == 1)
+    page.wait_for_function(
+        "() => { const t = document.body.innerText; return t.indexOf('Plastic banana') < t.indexOf('Tomato Soup can'); }")
+    page.get_by_role("tab", name="Annotate").click()
+    page.wait_for_function("() => document.body.innerText.includes('20 %')")
+    assert env.occluded(page, "Tomato Soup can") == "20 %"  # 200 x 200 of 500 x 400
+    assert env.occluded(page, "Plastic banana") == "0 %"
+    env.shot(page, "04_depth_flipped")
+
+
+def test_dragging_a_vertex_changes_the_numbers_live(env: Env, page: Any) -> None:
+    env.click(page, 500, 400)  # inside the soup can only: select it
+    assert env.session.selected_instance.label == "Tomato Soup can"
+    sx, sy = env.screen(page, 800, 700)
+    tx, ty = env.screen(page, 1000, 900)
+    page.mouse.move(sx, sy)
+    page.mouse.down()
+    page.mouse.move(tx, ty, steps=10)
+    page.mouse.up()
+    env.wait(lambda: env.session.run.instance("1").outline[0][0][2][0] > 950)
+    corner = env.session.run.instance("1").outline[0][0][2]
+    assert np.allclose(corner, (1000, 900), atol=6.0)
+    page.wait_for_function("() => !document.body.innerText.includes('20 %')")
+    assert env.occluded(page, "Tomato Soup can") != "20 %"
+    assert env.session.can_undo
+    env.shot(page, "05_dragged")
+
+
+def test_uploading_a_cvat_export_shows_its_objects(env: Env, page: Any) -> None:
+    path = FIXTURES / "a0v1_street_image_instances_default.json"
+    if not path.exists():
+        pytest.skip(f"the shared CVAT fixtures are not here ({path})")
+    page.get_by_role("tab", name="Files").click()
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": path.name, "mimeType": "application/json", "buffer": path.read_bytes()}])
+    env.wait(lambda: len(env.session.scene_file.runs) == 2)
+    bh.wait_for_text(page, "Opened " + path.name)
+    page.get_by_role("tab", name="Annotate").click()
+    page.wait_for_function("() => document.body.innerText.includes('person (not in the catalog)')")
+    assert len(env.session.run.instances) == 16
+    assert env.session.draft is None  # opening a file starts no outline by itself
+    env.shot(page, "06_cvat_upload", keep_notices=True)
+
+
+def test_downloading_the_bundle_refuses_gaps_then_validates(env: Env, page: Any) -> None:
+    from cepb_annotate.export import validate_submission
+    from cepb_annotate.model import REQUIRED_SUBMISSION_FIELDS
+
+    with env.lock:
+        env.session.switch_run(0)
+        env.session.remove_run(1)
+        env.app.refresh()
+    page.get_by_role("tab", name="Files").click()
+    page.get_by_role("button", name="Download submission bundle").click()
+    bh.wait_for_text(page, "Not possible")
+    env.shot(page, "07_bundle_refused", keep_notices=True)
+    bh.close_notices(page)
+    with env.lock:
+        for key in REQUIRED_SUBMISSION_FIELDS:
+            env.session.set_detail(key, "https://example.org/video.mp4" if key == "video" else f"our {key}")
+        env.session.set_stage("clutter")
+        for inst in env.session.run.instances:
+            env.session.set_outcome(inst.uid, "placed")
+        env.app.refresh()
+    with page.expect_download() as download:
+        page.get_by_role("button", name="Download submission bundle").click()
+    data = Path(download.value.path()).read_bytes()
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        names = zf.namelist()
+        submission = json.loads(zf.read("submission.json"))
+    validate_submission(submission)
+    assert "trial1.jpg" in names and "scene.json" in names
+    assert submission["system"]["robot_model"] == "our robot_model"
+    env.shot(page, "08_bundle_downloaded")
+
+
+def test_two_tabs_show_and_edit_the_same_session(env: Env, page: Any, offline: Any) -> None:
+    other = env.open(offline.context)
+    other.get_by_role("tab", name="Annotate").click()
+    page.get_by_role("tab", name="Annotate").click()
+    bh.wait_for_text(other, "Plastic banana")
+    assert env.occluded(other, "Tomato Soup can") == env.occluded(page, "Tomato Soup can")
+    outline(env, other, "scissors", [(1200, 200), (1500, 200), (1500, 450), (1200, 450)])
+    bh.wait_for_text(page, "Scissors")  # drawn in the second tab, listed in the first
+    env.shot(page, "09_first_tab_sees_second")
+    env.shot(other, "09_second_tab")
+    other.close()
+
+
+def test_no_request_left_the_machine(offline: Any) -> None:
+    assert offline.external == []
