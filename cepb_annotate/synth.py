@@ -69,7 +69,7 @@ class Camera:
     fy: float = 910.0
     cx: float = 640.0
     cy: float = 360.0
-    above_floor_mm: float = 650.0
+    above_floor_mm: float = 600.0
 
     def project(self, xyz: np.ndarray) -> np.ndarray:
         """World points (mm; x right, y towards the photo's bottom, z up from the floor's
@@ -212,10 +212,9 @@ class _HeightMap:
             j0, j1 = int(np.floor(poly[:, 1].min() / self.cell)), int(np.ceil(poly[:, 1].max() / self.cell))
             gx = ((np.arange(i0, i1) + 0.5) * self.cell)[None, :]
             gy = ((np.arange(j0, j1) + 0.5) * self.cell)[:, None]
-            inside = np.ones((j1 - j0, i1 - i0), dtype=bool)
-            for (ax, ay), (bx, by) in zip(poly, np.roll(poly, -1, axis=0)):
-                inside &= (bx - ax) * (gy - ay) - (by - ay) * (gx - ax) >= 0
-            out.append((i0, j0, inside))
+            a, b = poly[:, None, None, :], np.roll(poly, -1, axis=0)[:, None, None, :]
+            cross = (b[..., 0] - a[..., 0]) * (gy - a[..., 1]) - (b[..., 1] - a[..., 1]) * (gx - a[..., 0])
+            out.append((i0, j0, np.all(cross >= 0, axis=0)))
         return out
 
     def _views(self, fp, x: float, y: float):

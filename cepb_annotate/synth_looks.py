@@ -14,7 +14,7 @@ from typing import Literal, Mapping
 import cv2
 import numpy as np
 
-Material = Literal["print", "bands", "plain", "metal", "foam", "fabric", "glass", "ball", "mesh", "paper"]
+Material = Literal["print", "bands", "plain", "metal", "lid", "foam", "fabric", "glass", "ball", "mesh", "paper"]
 
 TEXTURE_PX_PER_MM = 2.5
 
@@ -107,6 +107,8 @@ def texture(look: PartLook, size_mm: tuple[float, float], rng: np.random.Generat
             base[-h // 6 :] = accent
         elif m == "print":
             cv2.rectangle(base, (0, int(h * 0.62)), (w, int(h * 0.78)), accent.tolist(), -1)
+            if w > 300 and h > 300:  # a big box also shows a picture of its contents
+                _picture(base, (int(w * 0.6), int(h * 0.08), int(w * 0.95), int(h * 0.3)), accent, rng)
         else:  # a bottle's label band around the middle
             base[:, int(w * 0.3) : int(w * 0.62)] = accent
         light = float(np.dot(np.array(look.color) / 255, (0.3, 0.59, 0.11))) > 0.6
@@ -114,6 +116,12 @@ def texture(look: PartLook, size_mm: tuple[float, float], rng: np.random.Generat
     elif m == "metal":
         streaks = cv2.GaussianBlur(rng.normal(0, 1, (h, w)).astype(np.float32), (0, 0), sigmaX=12, sigmaY=0.6)
         base *= (1 + 0.06 * streaks / (streaks.std() + 1e-6))[..., None]
+    elif m == "lid":
+        # A can's lid: a rolled rim and pressed concentric rings, with a brushed sheen.
+        yy, xx = np.mgrid[0:h, 0:w]
+        r = np.hypot((xx - w / 2) / (w / 2), (yy - h / 2) / (h / 2))
+        relief = 0.05 * np.sin(r * 2 * np.pi * 5) * (r < 0.8) - 0.12 * ((r > 0.86) & (r < 0.93))
+        base *= (1 + relief)[..., None].astype(np.float32)
     elif m == "foam":
         pores = rng.random((h, w)) < 0.04
         base[pores] *= 0.7
@@ -140,6 +148,18 @@ def texture(look: PartLook, size_mm: tuple[float, float], rng: np.random.Generat
         base[emboss] *= 0.94
     grain = rng.normal(0, 0.015, (h, w, 1)).astype(np.float32)
     return np.clip(base + grain, 0, 1)
+
+
+def _picture(img: np.ndarray, box: tuple[int, int, int, int], colour: np.ndarray, rng: np.random.Generator) -> None:
+    """A printed product photo: a few rounded tiles in the accent colour."""
+    x0, y0, x1, y1 = box
+    size = max((y1 - y0) // 2, 4)
+    for k in range(6):
+        cx = x0 + int((k % 3 + 0.5) * (x1 - x0) / 3 + rng.normal(0, 2))
+        cy = y0 + int((k // 3 + 0.5) * (y1 - y0) / 2 + rng.normal(0, 2))
+        tile = (colour * (0.85 + 0.1 * rng.random())).tolist()
+        cv2.rectangle(img, (cx - size // 2, cy - size // 2), (cx + size // 2, cy + size // 2), tile, -1)
+        cv2.circle(img, (cx, cy), max(size // 10, 1), (colour * 0.6).tolist(), -1)
 
 
 def _put_text(img: np.ndarray, text: str, color: tuple[float, float, float] | np.ndarray) -> None:

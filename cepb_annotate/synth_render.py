@@ -172,7 +172,7 @@ def _texture_part(obj, part, pl: PartLook, layers, px, ta, offset, rng) -> None:
     pl_top = pl
     if obj.pose.name == "upright" and pl.material in ("bands", "print", "glass"):
         # Seen from above a standing can or bottle shows its lid, not its label.
-        pl_top = PartLook(tuple(int(c * 0.5 + 90) for c in (168, 170, 172)), "metal", shiny=0.7)
+        pl_top = PartLook((174, 176, 178), "lid", shiny=0.7)
     tex = texture(pl_top, (float(size[0]), float(size[1])), rng)
     th_, tw_ = tex.shape[:2]
     # The footprint's bounding rectangle at the chosen layer, through the camera.

@@ -9,9 +9,9 @@ circle's chord, a ball is a circle whose radius does. The silhouette of a convex
 seen by a pinhole camera is the convex hull of its projected layers, so the generator
 only needs convex hulls (fast) and a union per object.
 
-Sizes: the YCB objects follow the YCB object-set paper (Calli et al., 2015) where it lists
-them; every other size is an estimate from the product (documented per row as
-``source``). ``docs/synthetic.md`` lists them all.
+Sizes: the YCB objects follow the YCB object-set paper (Calli et al., 2015), rounded (rows marked
+"approximate" are estimates of the objects, not the paper's table); every other size is an
+estimate from the product (documented per row as ``source``). ``docs/synthetic.md`` lists them all.
 
 Pose weights: a shaken, gently thrown object ends on a broad face far more often than on
 a narrow one; a pose's weight is its footprint area divided by its height squared
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Mapping, Sequence
 
 Footprint = tuple[tuple[float, float], ...]
@@ -39,7 +40,7 @@ class Part:
     open_top: bool = False
     """A container standing open side up (the camera looks into it)."""
 
-    @property
+    @cached_property
     def top(self) -> float:
         return max(z for z, _, _ in self.layers)
 
@@ -55,7 +56,7 @@ class Pose:
     """Convex through-holes (e.g. a tape roll lying flat): the floor shows through where
     the hole's projections at the bottom and at the top overlap."""
 
-    @property
+    @cached_property
     def height(self) -> float:
         return max(p.top for p in self.parts)
 
@@ -314,19 +315,20 @@ def _bag(length: float, width: float, thickness: float) -> tuple[Pose, ...]:
 
 def _rows() -> tuple[Shape, ...]:
     ycb = "YCB object-set paper"
+    ycb_approx = "YCB object, size approximate"
     est = "estimate from the product"
     return (
         Shape(1, (210, 158, 60), ycb, _box(210, 158, 60)),
         Shape(2, (190, 95, 58), "YCB model bounding box", _bottle(58, 190, 30, 45)),
         Shape(3, (101, 66, 66), ycb, _can(66, 101)),
-        Shape(4, (200, 87, 15), ycb, _scissors()),
+        Shape(4, (200, 87, 15), ycb_approx, _scissors()),
         Shape(5, (75, 50, 50), ycb, _box(75, 50, 50, r=4)),
-        Shape(6, (85, 65, 22), ycb, _clamp()),
+        Shape(6, (85, 65, 22), ycb_approx, _clamp()),
         Shape(7, (85, 85, 33), ycb, _can(85, 33)),
         Shape(8, (190, 36, 36), ycb, _banana()),
         Shape(9, (97, 82, 50), ycb, _box(97, 82, 50, r=10)),
         Shape(10, (117, 80, 82), ycb, _mug()),
-        Shape(11, (65, 50, 24), ycb, _padlock()),
+        Shape(11, (65, 50, 24), ycb_approx, _padlock()),
         Shape(12, (75, 75, 75), ycb, _flat(_ball(_circle(75), 75), name="any")),
         Shape(13, (159, 159, 53), ycb, _bowl()),
         Shape(14, (70, 55, 55), est + " (a plastic sleeve, d 55 mm x 70 mm)", _can(55, 70)),
@@ -338,11 +340,11 @@ def _rows() -> tuple[Shape, ...]:
         Shape(20, (100, 100, 48), est + " (a duct tape roll, core 76 mm)", _tape()),
         Shape(21, (200, 130, 30), est + " (a 100 g gummy bag)", _bag(200, 130, 30)),
         Shape(22, (110, 60, 20), est + " (a small plint board)", _box(110, 60, 20, r=3)),
-        Shape(23, (215, 31, 31), ycb, _screwdriver()),
+        Shape(23, (215, 31, 31), ycb_approx, _screwdriver()),
         Shape(24, (90, 45, 15), est + " (a metal clamping plate)", _box(90, 45, 15)),
         Shape(25, (205, 65, 65), est + " (a 0.5 l PET bottle)", _bottle(65, 205, 28, 60)),
         Shape(26, (140, 80, 65), est + " (a plush dog toy)", _duckie(140, 80, 65)),
-        Shape(27, (202, 44, 14), ycb, _spoon()),
+        Shape(27, (202, 44, 14), ycb_approx, _spoon()),
         Shape(28, (55, 44, 44), ycb, _flat(_ball(_ellipse(55, 44), 44), name="any")),
         Shape(29, (220, 110, 110), est + " (a kitchen paper roll)", _can(110, 220)),
         Shape(30, (150, 60, 15), est + " (a wallet of four pens)", _box(150, 60, 15, r=5)),
@@ -350,7 +352,7 @@ def _rows() -> tuple[Shape, ...]:
         Shape(32, (190, 80, 80), est + " (a wine glass)", _wine_glass()),
         Shape(33, (66, 24, 3), est + " (a house key)", _key()),
         Shape(34, (100, 9, 4), est + " (a 100 mm nail)", _nail()),
-        Shape(35, (205, 56, 13), ycb, _wrench()),
+        Shape(35, (205, 56, 13), ycb_approx, _wrench()),
         Shape(36, (255, 210, 55), est + " (a crumpled t-shirt)", _tshirt()),
         Shape(37, (135, 110, 110), est + " (a mesh pencil cup)", _cup(100, 110, 135)),
         Shape(38, (250, 145, 20), est + " (a work glove)", _glove()),
