@@ -359,10 +359,8 @@ def _annotation_ids(runs: Sequence[Run]) -> dict[tuple[int, str], int]:
 
 def _image(run: Run, ids: Mapping[tuple[int, str], int]) -> dict[str, Any]:
     outcomes = None
-    if run.outcomes is not None:
-        known = {inst.uid for inst in run.instances}
-        # An outcome of an instance no longer in the run refers to nothing: it is not written.
-        numbered = {ids[run.image.id, uid]: o for uid, o in run.outcomes.items() if uid in known}
+    if run.outcomes is not None:  # the model guarantees every key is an instance of the run
+        numbered = {ids[run.image.id, uid]: o for uid, o in run.outcomes.items()}
         outcomes = {str(k): numbered[k] for k in sorted(numbered)}
     image = {"id": run.image.id, "file_name": run.image.file_name, "width": run.image.width, "height": run.image.height}
     image.update(_sorted_json(thaw(run.extra)))
