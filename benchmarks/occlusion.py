@@ -6,10 +6,13 @@ box they lie in), with random depth ranks. For each (N, V) it times
 
 * **full**: every occluded fraction from scratch (``occluded_fractions``, a fresh engine,
   outlines converted to geometry included);
-* **edit**: ``OcclusionEngine.update`` after one object's outline moved;
+* **edit**: ``OcclusionEngine.update`` after one object's outline moved again (a drag:
+  the same object moved in the previous update too, the app's case);
+* **first edit**: the same on an engine whose previous update moved nothing (the drag
+  caches are built on this one);
 * **union_all**: ``shapely.union_all`` of the N polygons, already built (the reference);
 
-repeats each, takes medians, and prints the ratios full / union_all and edit / union_all.
+repeats each (interleaved), and prints the median ratios to union_all.
 
     python benchmarks/occlusion.py            # table
     python benchmarks/occlusion.py --json     # the ratios as JSON
@@ -64,44 +67,48 @@ def moved(inst: Instance, dx: float) -> Instance:
     return Instance(inst.uid, inst.label, ((ring,),), depth=inst.depth)
 
 
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def measure(n: int, v: int, repeats: int) -> dict:
+    """Times of union_all, a full recompute and a one-object edit, interleaved.
+
+    They are timed one after the other in every repeat, and each ratio is the median over
+    repeats of that repeat's ratio. Times are this thread's CPU time
+    (``time.thread_time``), so that other processes on a shared machine do not count.
+    """
     instances = scene(n, v)
     polygons = [shapely.Polygon(i.outline[0][0]) for i in instances]
-    reference = median_time(lambda: shapely.union_all(polygons), repeats)
-    full = median_time(lambda: occluded_fractions(instances), repeats)
-
     engine = OcclusionEngine(instances)
     k = n // 2
     variants = [list(instances), list(instances)]
     variants[1][k] = moved(instances[k], 7.0)
-    state = {"i": 0}
-
-    def edit():
-        state["i"] ^= 1
-        engine.update(variants[state["i"]])
-
-    edit_time = median_time(edit, repeats)
-    overlaps = sum(
-        1 for a in range(n) for b in range(a + 1, n) if polygons[a].intersects(polygons[b])
-    )
+    engine.update(variants[1])  # the first step of a drag fills the drag caches
+    first_edit = []
+    times: dict[str, list[float]] = {"union_all": [], "full": [], "edit": [], "first_edit": []}
+    for r in range(repeats):
+        t0 = time.thread_time()
+        shapely.union_all(polygons)
+        t1 = time.thread_time()
+        occluded_fractions(instances)
+        t2 = time.thread_time()
+        engine.update(variants[r % 2])
+        t3 = time.thread_time()
+        # A fresh engine's first edit: the drag caches are built on this one.
+        fresh = OcclusionEngine(instances)
+        fresh.update(instances)  # nothing moved in the previous update
+        t4 = time.thread_time()
+        fresh.update(variants[1])
+        t5 = time.thread_time()
+        for key, dt in (("union_all", t1 - t0), ("full", t2 - t1), ("edit", t3 - t2), ("first_edit", t5 - t4)):
+            times[key].append(dt)
+    ratio = {key: statistics.median(a / b for a, b in zip(times[key], times["union_all"])) for key in times}
+    overlaps = sum(1 for a in range(n) for b in range(a + 1, n) if polygons[a].intersects(polygons[b]))
     return {
         "n": n,
         "vertices": v,
         "overlapping_pairs": overlaps,
-        "union_all_s": reference,
-        "full_s": full,
-        "edit_s": edit_time,
-        "full_ratio": full / reference,
-        "edit_ratio": edit_time / reference,
+        "union_all_ms": 1e3 * statistics.median(times["union_all"]),
+        "full_ratio": ratio["full"],
+        "edit_ratio": ratio["edit"],
+        "first_edit_ratio": ratio["first_edit"],
     }
 
 
@@ -109,18 +116,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print the ratios as JSON")
     parser.add_argument("--quick", action="store_true", help="only N = 40, V = 200")
-    parser.add_argument("--repeats", type=int, default=7, help="timings per case (median taken)")
+    parser.add_argument("--repeats", type=int, default=15, help="timings per case (median taken)")
     args = parser.parse_args()
     sizes = [(40, 200)] if args.quick else SIZES
     rows = [measure(n, v, args.repeats) for n, v in sizes]
     if args.json:
-        print(json.dumps([{k: r[k] for k in ("n", "vertices", "full_ratio", "edit_ratio")} for r in rows], indent=2))
+        keys = ("n", "vertices", "full_ratio", "edit_ratio", "first_edit_ratio")
+        print(json.dumps([{k: r[k] for k in keys} for r in rows], indent=2))
         return
-    print(f"{'N':>4} {'V':>5} {'pairs':>6} {'union_all ms':>13} {'full ms':>9} {'edit ms':>9} {'full/union':>11} {'edit/union':>11}")
+    print(f"{'N':>4} {'V':>5} {'pairs':>6} {'union_all ms':>13} {'full/union':>11} {'edit/union':>11} {'first edit/union':>17}")
     for r in rows:
         print(
-            f"{r['n']:>4} {r['vertices']:>5} {r['overlapping_pairs']:>6} {r['union_all_s'] * 1e3:>13.2f} "
-            f"{r['full_s'] * 1e3:>9.2f} {r['edit_s'] * 1e3:>9.2f} {r['full_ratio']:>11.2f} {r['edit_ratio']:>11.2f}"
+            f"{r['n']:>4} {r['vertices']:>5} {r['overlapping_pairs']:>6} {r['union_all_ms']:>13.2f} "
+            f"{r['full_ratio']:>11.2f} {r['edit_ratio']:>11.2f} {r['first_edit_ratio']:>17.2f}"
         )
 
 

@@ -33,6 +33,7 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.model import Instance, Outline
+from cepb_annotate.sweep import sweep_fractions
 from cepb_annotate.outlines import (
     AREA_TOLERANCE,
     MIN_RING_AREA,
@@ -41,6 +42,7 @@ from cepb_annotate.outlines import (
     outline_area,
     outline_contains,
     outline_to_geometry,
+    outlines_to_geometries,
 )
 
 __all__ = [
@@ -53,6 +55,7 @@ __all__ = [
     "outline_area",
     "outline_contains",
     "outline_to_geometry",
+    "outlines_to_geometries",
 ]
 
 
@@ -85,13 +88,15 @@ class OcclusionEngine:
     depth rank and hidden flag, and recomputes only the objects whose own outline or
     rank changed or whose occluders (or one of their outlines) changed:
 
-    * many changes (a new scene): one front-to-back sweep over the ranks, keeping the
-      union ``U`` of everything in front, so that ``visible_i = area(U ∪ P_i) - area(U)``;
-    * a few changed objects: ``area(∪_j (P_i ∩ P_j)) / area(P_i)`` over the occluders;
-    * while one object is being dragged (changed in two updates in a row), each step
-      costs one overlay per affected object: the moved object is intersected with the
-      cached union of everything in front of it, and every object behind it has its
-      visible part without the moved object cached, so only ``area(V_i - P_k)`` is new.
+    * many changes (a new scene): one front-to-back sweep (:mod:`cepb_annotate.sweep`);
+    * an object whose only change is one occluder ``k`` (moved, added, removed,
+      re-ranked): its visible part without ``k``, ``V_i``, is cached, and
+      ``x_i = 1 - area(V_i - P_k) / area(P_i)``, one difference per update;
+    * an object moved in two updates in a row (a drag): intersected with the cached
+      union of everything level with or in front of it, one intersection per update;
+    * any other changed object: ``area(∪_j (P_i ∩ P_j)) / area(P_i)`` over its occluders.
+
+    So each step of a drag costs one overlay per object the dragged one overlaps.
 
     >>> sq = lambda x0: (((x0, 0.0), (x0 + 2, 0.0), (x0 + 2, 2.0), (x0, 2.0)),)
     >>> engine = OcclusionEngine([Instance("a", "A", (sq(0),), depth=1), Instance("b", "B", (sq(1),), depth=2)])
@@ -120,28 +125,35 @@ class OcclusionEngine:
         """The fractions of the last update (a copy)."""
         return dict(self._fractions)
 
-    def _shape(self, inst: Instance) -> _Shape | None:
-        old = self._shapes.get(inst.uid)
-        if old is not None and (old.outline is inst.outline or old.outline == inst.outline):
-            return old
-        geom = outline_to_geometry(inst.outline)
-        self._next_version += 1
-        if geom.is_empty:
-            return None
-        return _Shape(inst.outline, geom, float(geom.area), tuple(geom.bounds), self._next_version)
+    def _new_shapes(self, instances: Sequence[Instance]) -> dict[str, _Shape]:
+        """The shapes of the visible instances, reusing those whose outline did not change."""
+        shapes: dict[str, _Shape] = {}
+        fresh: list[Instance] = []
+        for inst in instances:
+            if inst.hidden:
+                continue
+            old = self._shapes.get(inst.uid)
+            if old is not None and (old.outline is inst.outline or old.outline == inst.outline):
+                shapes[inst.uid] = old
+            else:
+                fresh.append(inst)
+        if fresh:
+            geoms = np.array(outlines_to_geometries([i.outline for i in fresh]), dtype=object)
+            areas, bounds = shapely.area(geoms), shapely.bounds(geoms)
+            for inst, geom, area, box in zip(fresh, geoms, areas, bounds):
+                self._next_version += 1
+                if not geom.is_empty:
+                    shapes[inst.uid] = _Shape(inst.outline, geom, float(area), tuple(box), self._next_version)
+        return shapes
 
     def update(self, instances: Sequence[Instance]) -> dict[str, float]:
         """Recompute what the change from the previous list requires; returns uid -> fraction."""
         old_shapes = self._shapes
-        shapes: dict[str, _Shape] = {}
-        for inst in instances:
-            if not inst.hidden:
-                shape = self._shape(inst)
-                if shape is not None:
-                    shapes[inst.uid] = shape
+        shapes = self._new_shapes(instances)
         self._shapes = shapes
         live = [i for i in instances if i.uid in shapes]
-        occluder_lists = _occluder_lists(live, shapes)
+        front = _front_indices(live, shapes)
+        occluder_lists = [[live[j].uid for j in row] for row in front]
         moved = frozenset(u for u, s in shapes.items() if u not in old_shapes or old_shapes[u].version != s.version)
 
         results: dict[str, _Result] = {}
@@ -159,24 +171,33 @@ class OcclusionEngine:
         # Recomputing an object from its pieces costs about as much as a few steps of the
         # sweep; past a handful of them, one sweep over everything is cheaper.
         if sum(1 for *_, plan in plans if plan is None) > max(3, len(live) // 6):
-            xs = _sweep(live, shapes, occluder_lists)
+            xs = sweep_fractions(
+                [i.uid for i in live],
+                [i.depth for i in live],
+                [shapes[i.uid].geom for i in live],
+                [shapes[i.uid].area for i in live],
+                np.array([shapes[i.uid].bounds for i in live]),
+                front,
+            )
             for inst, sig in todo:
                 results[inst.uid] = _Result(shapes[inst.uid].version, inst.depth, sig, xs[inst.uid])
-        else:
-            for inst, sig, plan in plans:
-                me = shapes[inst.uid]
-                if plan is None:
-                    x = _covered_fraction(me, [shapes[u].geom for u in sig])
-                elif plan[0] == "dragged":
-                    x = self._dragged(inst, me, shapes, live)
-                else:
-                    x = self._behind_dragged(inst, me, sig, plan[1], shapes)
-                results[inst.uid] = _Result(me.version, inst.depth, sig, x)
+            plans = []
+        for inst, sig, plan in plans:
+            me = shapes[inst.uid]
+            if plan is None:
+                x = _covered_fraction(me, [shapes[u].geom for u in sig])
+            elif plan[0] == "dragged":
+                x = self._dragged(inst, me, shapes, live)
+            else:
+                x = self._behind_changed(inst, me, sig, plan[1], shapes)
+            results[inst.uid] = _Result(me.version, inst.depth, sig, x)
 
+        # Keep the caches this update used: the next update is likely the same drag.
+        used = {inst.uid: plan[0] for inst, _, plan in plans if plan is not None}
+        self._front = {u: v for u, v in self._front.items() if used.get(u) == "dragged"}
+        self._without = {u: v for u, v in self._without.items() if used.get(u) == "behind"}
         self._results = results
         self._moved = moved
-        self._front = {u: v for u, v in self._front.items() if u in moved}
-        self._without = {u: v for u, v in self._without.items() if u in results and v[0][1] in moved}
         self.recomputed = tuple(inst.uid for inst, _ in todo)
         fractions = {inst.uid: results[inst.uid].x for inst in live}
         for inst in instances:
@@ -186,7 +207,7 @@ class OcclusionEngine:
         return dict(fractions)
 
     def _plan(self, inst: Instance, sig: dict[str, int], shapes, dragging: frozenset[str]) -> tuple | None:
-        """``("dragged",)``, ``("behind", uid of the dragged occluder)``, or None (from pieces)."""
+        """``("dragged",)``, ``("behind", uid of the one changed occluder)``, or None (from pieces)."""
         old = self._results.get(inst.uid)
         if old is None:
             return None
@@ -194,7 +215,7 @@ class OcclusionEngine:
             return ("dragged",)
         if old.version == shapes[inst.uid].version:
             changed = {u for u in sig.keys() | old.occluders.keys() if sig.get(u) != old.occluders.get(u)}
-            if len(changed) == 1 and changed <= dragging:
+            if len(changed) == 1:
                 return ("behind", changed.pop())
         return None
 
@@ -213,8 +234,10 @@ class OcclusionEngine:
             return 0.0
         return _clamp(shapely.intersection(me.geom, union).area / me.area)
 
-    def _behind_dragged(self, inst: Instance, me: _Shape, sig: dict[str, int], moving: str, shapes) -> float:
-        """An object whose only changed occluder is being dragged: cache what it shows without it."""
+    def _behind_changed(self, inst: Instance, me: _Shape, sig: dict[str, int], moving: str, shapes) -> float:
+        """An object with one changed occluder (moved, added, removed or re-ranked): cache
+        what the object shows without that occluder, so that moving it again costs one
+        difference."""
         others = tuple(sorted((u, v) for u, v in sig.items() if u != moving))
         key = (me.version, moving, others)
         cached = self._without.get(inst.uid)
@@ -250,44 +273,8 @@ def _covered_fraction(me: _Shape, occluders: list[BaseGeometry]) -> float:
     return _clamp(covered / me.area)
 
 
-def _sweep(live: list[Instance], shapes: dict[str, _Shape], occluder_lists: list[list[str]]) -> dict[str, float]:
-    """All fractions in one pass from the front rank to the back, keeping the union in front."""
-    rank_of = {inst.uid: inst.depth for inst in live}
-    by_rank: dict[int, list[int]] = {}
-    for k, inst in enumerate(live):
-        by_rank.setdefault(inst.depth, []).append(k)
-    union: BaseGeometry = _EMPTY_POLYGON
-    union_area = 0.0
-    xs: dict[str, float] = {}
-    for rank in sorted(by_rank):
-        group = by_rank[rank]
-        if len(group) == 1:
-            inst = live[group[0]]
-            me = shapes[inst.uid]
-            if not occluder_lists[group[0]]:
-                xs[inst.uid] = 0.0
-                union = shapely.union(union, me.geom)
-                union_area = float(union.area)
-                continue
-            grown = shapely.union(union, me.geom)
-            grown_area = float(grown.area)
-            # visible = area(U ∪ P) - area(U); covered = area(P) - visible
-            xs[inst.uid] = _clamp((me.area + union_area - grown_area) / me.area)
-            union, union_area = grown, grown_area
-            continue
-        # Tied objects occlude each other as well as being occluded by the union in front.
-        for k in group:
-            inst = live[k]
-            me = shapes[inst.uid]
-            tied = [shapes[u].geom for u in occluder_lists[k] if rank_of[u] == rank]
-            xs[inst.uid] = _covered_fraction(me, ([union] if not union.is_empty else []) + tied)
-        union = shapely.union_all([union] + [shapes[live[k].uid].geom for k in group])
-        union_area = float(union.area)
-    return xs
-
-
-def _occluder_lists(live: list[Instance], shapes: dict[str, _Shape]) -> list[list[str]]:
-    """For each instance, the uids level with or in front of it whose boxes overlap its box."""
+def _front_indices(live: list[Instance], shapes: dict[str, _Shape]) -> list[np.ndarray]:
+    """For each instance, the indices of those level with or in front of it whose boxes overlap its box."""
     if not live:
         return []
     boxes = np.array([shapes[i.uid].bounds for i in live])
@@ -300,8 +287,7 @@ def _occluder_lists(live: list[Instance], shapes: dict[str, _Shape]) -> list[lis
     )
     mask = overlap & (ranks[None, :] <= ranks[:, None])
     np.fill_diagonal(mask, False)
-    uids = [i.uid for i in live]
-    return [[uids[j] for j in np.flatnonzero(row)] for row in mask]
+    return [np.flatnonzero(row) for row in mask]
 
 
 def occluded_fractions(instances: Sequence[Instance]) -> dict[str, float]:

@@ -33,6 +33,7 @@ import math
 import re
 from dataclasses import dataclass
 from typing import Sequence
+from typing import Sequence
 
 import numpy as np
 import shapely
@@ -332,6 +333,34 @@ def outline_to_geometry(outline: Outline) -> BaseGeometry:
         if fast is not None and fast.is_valid and math.isfinite(fast.area) and fast.area >= MIN_RING_AREA:
             return fast
     return _Policy("", strict=False).outline_region(outline)
+
+
+def outlines_to_geometries(outlines: Sequence[Outline]) -> list[BaseGeometry]:
+    """:func:`outline_to_geometry` of many outlines at once (the same results, faster).
+
+    Outlines of one simple ring, the usual case, are built and checked in single
+    vectorised shapely calls; the others, and any ring that fails the check, take the
+    policy path one by one.
+    """
+    out: list[BaseGeometry | None] = [None] * len(outlines)
+    simple = [k for k, o in enumerate(outlines) if len(o) == 1 and len(o[0]) == 1 and len(o[0][0]) >= 3]
+    if simple:
+        rings = [outlines[k][0][0] for k in simple]
+        lengths = np.fromiter(map(len, rings), int, len(rings))
+        try:
+            flat = np.fromiter(
+                itertools.chain.from_iterable(itertools.chain.from_iterable(rings)), float, 2 * int(lengths.sum())
+            ).reshape(-1, 2)
+            polys = shapely.polygons(shapely.linearrings(flat, indices=np.repeat(np.arange(len(rings)), lengths)))
+        except (ValueError, TypeError, shapely.errors.GEOSException):
+            polys = None  # a malformed point somewhere: every outline takes the policy path
+        if polys is not None:
+            areas = shapely.area(polys)
+            good = shapely.is_valid(polys) & np.isfinite(areas) & (areas >= MIN_RING_AREA)
+            for k, poly, ok in zip(simple, polys, good):
+                if ok:
+                    out[k] = poly
+    return [g if g is not None else outline_to_geometry(o) for g, o in zip(out, outlines)]
 
 
 def outline_area(outline: Outline) -> float:

@@ -1,0 +1,141 @@
+"""Every occluded fraction of a scene in one front-to-back pass (used by :mod:`.geometry`).
+
+Objects are taken rank by rank from the front, keeping ``U``, the union of everything
+already taken. For an object ``P`` whose rank no other object shares::
+
+    visible(P) = area(U ∪ P) - area(U),    x = 1 - visible(P) / area(P)
+
+so each object costs one union. A union's cost grows with the size of ``U``, so ``U``
+is kept per tile of a k × k grid over the scene (k grows with the square root of the
+number of objects, see :data:`OBJECTS_PER_TILE`): an object is cut along the tile edges and each piece is unioned
+with its own tile's part of ``U`` only; the visible areas of the pieces add up.
+
+Tied objects occlude each other too: for them ``visible(P) = area(P - U - ∪ tied)``
+is computed before any of the rank is added to ``U``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry.base import BaseGeometry
+
+OBJECTS_PER_TILE = 11.0
+"""A k x k grid with k = floor(sqrt(n / 11)): one tile up to 43 objects, 2 x 2 up to 98,
+3 x 3 up to 175. Below that a tile's union is not large enough for cutting objects
+along tile edges to pay (measured with ``benchmarks/occlusion.py``)."""
+
+
+def _polygonal(geom: BaseGeometry) -> BaseGeometry:
+    if isinstance(geom, (Polygon, MultiPolygon)):
+        return geom
+    polys = [g for g in shapely.get_parts(geom) if isinstance(g, Polygon) and not g.is_empty]
+    return MultiPolygon(polys) if polys else Polygon()
+
+
+class _Tiles:
+    """The union of the objects taken so far, one piece per tile."""
+
+    def __init__(self, bounds: np.ndarray, k: int):
+        self.k = k
+        self.xs = np.linspace(bounds[:, 0].min(), bounds[:, 2].max(), k + 1)
+        self.ys = np.linspace(bounds[:, 1].min(), bounds[:, 3].max(), k + 1)
+        self.union: dict[tuple[int, int], tuple[BaseGeometry, float]] = {}
+
+    def cells(self, box) -> list[tuple[int, int]]:
+        k = self.k
+        if k == 1:
+            return [(0, 0)]
+        i0 = max(int(np.searchsorted(self.xs, box[0], "right")) - 1, 0)
+        i1 = min(int(np.searchsorted(self.xs, box[2], "left")), k)
+        j0 = max(int(np.searchsorted(self.ys, box[1], "right")) - 1, 0)
+        j1 = min(int(np.searchsorted(self.ys, box[3], "left")), k)
+        return [(i, j) for i in range(i0, max(i1, i0 + 1)) for j in range(j0, max(j1, j0 + 1))]
+
+    def pieces(self, geom: BaseGeometry, box) -> list[tuple[tuple[int, int], BaseGeometry]]:
+        cells = self.cells(box)
+        if len(cells) == 1:
+            return [(cells[0], geom)]
+        out = []
+        for i, j in cells:
+            rect = (self.xs[i], self.ys[j], self.xs[i + 1], self.ys[j + 1])
+            piece = _polygonal(shapely.clip_by_rect(geom, *rect))
+            if piece.is_empty:
+                continue
+            if not piece.is_valid:  # clip_by_rect is fast but may leave slivers on the cut
+                piece = _polygonal(shapely.intersection(geom, shapely.box(*rect)))
+            out.append(((i, j), piece))
+        return out
+
+    def add(self, geom: BaseGeometry, box) -> float:
+        """Add an object to the union; returns the area it added (its visible area)."""
+        added = 0.0
+        for cell, piece in self.pieces(geom, box):
+            old = self.union.get(cell)
+            if old is None:
+                area = float(piece.area)
+                self.union[cell] = (piece, area)
+                added += area
+                continue
+            grown = shapely.union(old[0], piece)
+            area = float(grown.area)
+            added += area - old[1]
+            self.union[cell] = (grown, area)
+        return added
+
+    def subtract_from(self, geom: BaseGeometry, box) -> BaseGeometry:
+        """The part of ``geom`` outside the union."""
+        for cell in self.cells(box):
+            old = self.union.get(cell)
+            if old is not None and not geom.is_empty:
+                geom = shapely.difference(geom, old[0])
+        return geom
+
+
+def sweep_fractions(
+    uids: Sequence[str],
+    ranks: Sequence[int],
+    geoms: Sequence[BaseGeometry],
+    areas: Sequence[float],
+    bounds: np.ndarray,
+    front: Sequence[Sequence[int]],
+) -> Mapping[str, float]:
+    """Occluded fraction per uid.
+
+    Args:
+        uids, ranks, geoms, areas, bounds: one entry per measurable object (bounds as an
+            (n, 4) array of minx, miny, maxx, maxy).
+        front: per object, the indices of the objects in front of or level with it whose
+            boxes overlap its box (its candidate occluders).
+    """
+    n = len(uids)
+    if n == 0:
+        return {}
+    tiles = _Tiles(np.asarray(bounds), max(1, math.floor(math.sqrt(n / OBJECTS_PER_TILE))))
+    by_rank: dict[int, list[int]] = {}
+    for k, rank in enumerate(ranks):
+        by_rank.setdefault(rank, []).append(k)
+    xs: dict[str, float] = {}
+    for rank in sorted(by_rank):
+        group = by_rank[rank]
+        tied = {k: [j for j in front[k] if ranks[j] == rank] for k in group} if len(group) > 1 else {}
+        for k in group:
+            if len(tied.get(k, ())):
+                visible = tiles.subtract_from(geoms[k], bounds[k])
+                for j in tied[k]:
+                    if not visible.is_empty:
+                        visible = shapely.difference(visible, geoms[j])
+                xs[uids[k]] = _clamp(1.0 - visible.area / areas[k])
+        for k in group:
+            added = tiles.add(geoms[k], bounds[k])
+            if uids[k] not in xs:
+                xs[uids[k]] = 0.0 if len(front[k]) == 0 else _clamp(1.0 - added / areas[k])
+    return xs
+
+
+def _clamp(x: float) -> float:
+    return min(1.0, max(0.0, float(x)))
