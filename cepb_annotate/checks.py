@@ -59,21 +59,16 @@ def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> 
         did_you_mean = f" (did you mean {', '.join(repr(s) for s in hint)}?)" if hint else ""
         out.append(f"label {label!r} (uid {', '.join(uids)}) is not in the catalog{did_you_mean}")
 
-    if run.subset is not None:
-        try:
-            expected = catalog.subset(run.subset)
-        except CatalogError as e:
-            out.append(str(e))
-            expected = None
-        if expected is not None:
-            present = {objects[i.uid].id for i in members if objects[i.uid]}
-            missing = [o.name for o in expected if o.id not in present]
-            if missing:
-                out.append(f"subset {run.subset} objects not in the trial: {', '.join(missing)}")
-            ids = {o.id for o in expected}
-            outside = [_name(i, objects[i.uid]) for i in members if objects[i.uid] and objects[i.uid].id not in ids]
-            if outside:
-                out.append(f"not in subset {run.subset}: {', '.join(outside)}")
+    if run.subset is not None:  # model.Run guarantees 1-4 or "full"
+        expected = catalog.subset(run.subset)
+        present = {objects[i.uid].id for i in members if objects[i.uid]}
+        missing = [o.name for o in expected if o.id not in present]
+        if missing:
+            out.append(f"subset {run.subset} objects not in the trial: {', '.join(missing)}")
+        ids = {o.id for o in expected}
+        outside = [_name(i, objects[i.uid]) for i in members if objects[i.uid] and objects[i.uid].id not in ids]
+        if outside:
+            out.append(f"not in subset {run.subset}: {', '.join(outside)}")
 
     by_id: dict[int, list[str]] = defaultdict(list)
     for inst in members:

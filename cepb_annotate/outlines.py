@@ -196,6 +196,19 @@ class _Policy:
         return region
 
     def outline_region(self, outline: Outline) -> BaseGeometry:
+        region = self._merged_parts(outline)
+        if not self.changed or region.is_empty:
+            return region
+        # Repairs and overlays can leave slivers too small to pass the policy again.
+        region, specks = _drop_specks(region)
+        if specks:
+            self.repair(f"dropped {specks} sliver{'s' if specks > 1 else ''} under {_fmt(MIN_RING_AREA)} px² "
+                        "left by the repairs")
+            if region.is_empty:
+                self.reject("all parts", f"nothing of at least {_fmt(MIN_RING_AREA)} px² is left after the repairs")
+        return region
+
+    def _merged_parts(self, outline: Outline) -> BaseGeometry:
         regions = [self.part_region(part, p) for p, part in enumerate(outline)]
         kept = [(p, g) for p, g in enumerate(regions) if not g.is_empty]
         if not kept:

@@ -301,20 +301,16 @@ def _scores(objects: list[ObjectReport], gamma: float, run: Run, convention: Con
     isolated = placed / n
     score = (1.0 + gamma) * isolated
     out.update(isolated_score=isolated, score=score, normalized_score=placed / total)
-    if run.elapsed_s is not None:
+    if run.elapsed_s is not None:  # model.Run guarantees a finite time >= 0
         limit = SECONDS_PER_OBJECT * n
-        if run.elapsed_s < 0:
-            warnings.append(f"the elapsed time is negative ({run.elapsed_s:g} s); no timed score")
-        else:
-            factor = 1.0 - run.elapsed_s / limit
-            if convention.time_clamp == "zero":
-                factor = max(0.0, factor)
-            elif factor < 0:
-                warnings.append(
-                    f"time_clamp=none: {run.elapsed_s:g} s exceeds the limit of {limit:g} s, "
-                    "so the timed score is negative"
-                )
-            out["timed_score"] = score * factor
+        factor = 1.0 - run.elapsed_s / limit
+        if convention.time_clamp == "zero":
+            factor = max(0.0, factor)
+        elif factor < 0:
+            warnings.append(
+                f"time_clamp=none: {run.elapsed_s:g} s exceeds the limit of {limit:g} s, so the timed score is negative"
+            )
+        out["timed_score"] = score * factor
     return out
 
 

@@ -180,6 +180,24 @@ def test_validity_policy_rejections(outline, message):
     assert str(info.value) == message
 
 
+points = st.tuples(st.integers(0, 60), st.integers(0, 60))
+rings = st.lists(points, min_size=1, max_size=10).map(tuple)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.lists(rings, min_size=1, max_size=3).map(tuple), min_size=1, max_size=3).map(tuple))
+def test_any_drawing_is_repaired_to_a_stable_valid_outline_or_rejected(outline):
+    try:
+        cleaned, _ = clean_outline(outline, uid="p")
+    except GeometryError as e:
+        assert str(e).startswith(("p: part ", "p: all parts: "))
+        return
+    geom = outline_to_geometry(cleaned)
+    assert geom.is_valid and geom.area >= outlines.MIN_RING_AREA
+    assert geom.area == pytest.approx(outline_area(outline))
+    assert clean_outline(cleaned) == (cleaned, ())  # a repaired outline needs no further repair
+
+
 def test_rejected_rings_contribute_nothing_to_the_lenient_geometry():
     outline = ((rect(0, 0, 10, 10),), (((20, 20), (21, 21), (20, 20)),))
     assert outline_area(outline) == 100.0
@@ -211,8 +229,9 @@ def test_outline_contains(x, y, inside):
 
 
 def blob(rng: random.Random, cx, cy, radius, vertices):
-    """A star-shaped (hence simple) ring around (cx, cy)."""
-    angles = sorted(rng.uniform(0, 2 * math.pi) for _ in range(vertices))
+    """A ring star-shaped around (cx, cy), hence simple: the angles between consecutive
+    points stay below pi (each point jitters within the first half of its sector)."""
+    angles = [(k + rng.uniform(0, 0.5)) * 2 * math.pi / vertices for k in range(vertices)]
     return tuple((cx + r * math.cos(a), cy + r * math.sin(a)) for a, r in
                  ((a, radius * rng.uniform(0.5, 1.0)) for a in angles))
 

@@ -150,8 +150,6 @@ MISSING = [
      dict(max_score=None), ("gamma",), "not matched to the catalog, so the scene cannot be scored: 'thing' (uid 1)"),
     ("an empty trial", lambda: score_run(Run(PHOTO), CATALOG),
      dict(gamma=None, max_score=None, time_limit_s=None), (), "the trial has no objects"),
-    ("a negative elapsed time", lambda: score_run(subset_run(elapsed=-3.0), CATALOG),
-     dict(timed_score=None), ("score",), "the elapsed time is negative (-3 s); no timed score"),
 ]
 
 
