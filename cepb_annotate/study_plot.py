@@ -46,7 +46,7 @@ def histogram_png(
 ) -> bytes:
     """A PNG histogram (percent of scenes per bin) of one or more named series."""
     width, height = size
-    left, right, top, bottom = 86, 30, 56, 74
+    left, right, top, bottom = 86, 30, 84, 74
     img = Image.new("RGB", size, (255, 255, 255))
     font = ImageFont.load_default(size=16)
     small = ImageFont.load_default(size=14)
@@ -106,12 +106,13 @@ def histogram_png(
     ylabel = ylabel.rotate(90, expand=True)
     img.paste(ylabel, (8, int((top + height - bottom) / 2 - 150)), ylabel)
     draw.text((left, 18), title, font=big, fill=(20, 20, 20))
-    # Legend, top right.
-    lx, ly = width - right - 200, top + 8
+    # Legend: one row under the title, clear of the data.
+    lx = left
     for k, (name, _) in enumerate(series):
         colour = COLOURS[k % len(COLOURS)]
-        draw.rectangle([lx, ly + 24 * k + 3, lx + 22, ly + 24 * k + 17], fill=colour)
-        draw.text((lx + 30, ly + 24 * k + 10), name, font=font, fill=(30, 30, 30), anchor="lm")
+        draw.rectangle([lx, 52, lx + 22, 66], fill=colour)
+        draw.text((lx + 30, 59), name, font=font, fill=(30, 30, 30), anchor="lm")
+        lx += 30 + int(draw.textlength(name, font=font)) + 28
     buf = io.BytesIO()
     img.save(buf, format="PNG", optimize=True)
     return buf.getvalue()

@@ -3,7 +3,8 @@
 Generates N synthetic scenes per subset (geometry only), prints the mean, standard
 deviation and percentiles of γ and of the scene difficulty D per subset, and with
 ``-o`` writes ``study_stats.json`` (the format of the packaged statistics),
-``difficulty.png`` (D per subset, like the paper's Fig. 4) and ``gamma.png``.
+``scenes.csv`` (γ and D of every scene), ``difficulty.png`` (D per subset, like the
+paper's Fig. 4) and ``gamma.png``.
 
 Both cores are used (``--workers``); the scenes are split into chunks of consecutive
 indices, so the numbers are the same for any number of workers. Ctrl-C stops the
@@ -55,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="processes to use (default: one per core)")
     parser.add_argument("-o", "--output", type=Path, default=None,
-                        help="folder for study_stats.json, difficulty.png and gamma.png")
+                        help="folder for study_stats.json, scenes.csv, difficulty.png and gamma.png")
 
 
 class _Progress:
@@ -141,6 +142,10 @@ def write_outputs(result: StudyResult, folder: Path) -> list[Path]:
     named = [(("subset " + str(s.subset)) if s.subset != "full" else "full set", s) for s in result.subsets if s.gammas]
     written = [atomic_write(folder / "study_stats.json",
                             (json.dumps(result.as_dict(), indent=1) + "\n").encode("utf-8"))]
+    rows = ["subset,scene,gamma,difficulty"] + [
+        f"{s.subset},{i},{g!r},{d!r}" for s in result.subsets for i, (g, d) in enumerate(zip(s.gammas, s.difficulties))
+    ]
+    written.append(atomic_write(folder / "scenes.csv", ("\n".join(rows) + "\n").encode("utf-8")))
     subsets_only = [(n, s) for n, s in named if s.subset != "full"] or named
     count = max((len(s.gammas) for _, s in named), default=0)
     if subsets_only:
