@@ -168,9 +168,11 @@ class OcclusionEngine:
 
         dragging = moved & self._moved  # changed in this update and in the previous one
         plans = [(inst, sig, self._plan(inst, sig, shapes, dragging)) for inst, sig in todo]
-        # Recomputing an object from its pieces costs about as much as a few steps of the
-        # sweep; past a handful of them, one sweep over everything is cheaper.
-        if sum(1 for *_, plan in plans if plan is None) > max(3, len(live) // 6):
+        # Costs in overlays of two objects; a sweep step costs about 1.5 of them (its
+        # union grows), measured with benchmarks/occlusion.py. During a drag the caches
+        # are worth building even when this step alone would be cheaper as a sweep.
+        cost = sum(self._cost(inst, sig, plan, live) for inst, sig, plan in plans)
+        if not dragging and cost > SWEEP_STEP_COST * len(live):
             xs = sweep_fractions(
                 [i.uid for i in live],
                 [i.depth for i in live],
@@ -219,6 +221,15 @@ class OcclusionEngine:
                 return ("behind", changed.pop())
         return None
 
+    def _cost(self, inst: Instance, sig: dict[str, int], plan: tuple | None, live: list[Instance]) -> int:
+        """About how many two-object overlays a plan takes (a cache hit costs one)."""
+        if plan is None:
+            return len(sig)
+        if plan[0] == "dragged":
+            return 1 if inst.uid in self._front else sum(1 for i in live if i.depth <= inst.depth)
+        cached = self._without.get(inst.uid)
+        return 1 if cached is not None and cached[0][1] == plan[1] else len(sig)
+
     def _dragged(self, inst: Instance, me: _Shape, shapes, live) -> float:
         """The moved object itself: intersect it with the cached union of all in front."""
         front = [(i.uid, shapes[i.uid].version) for i in live if i.uid != inst.uid and i.depth <= inst.depth]
@@ -255,6 +266,8 @@ class OcclusionEngine:
 
 
 _EMPTY_POLYGON = shapely.Polygon()
+SWEEP_STEP_COST = 1.5
+"""A sweep step's cost in two-object overlays; more work than that per object takes the sweep."""
 
 
 def _clamp(x: float) -> float:
