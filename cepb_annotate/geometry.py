@@ -8,9 +8,9 @@ Pure shapely/numpy: no file access, no viser, no cv2. The validity policy lives 
 
     x_i = area(P_i ∩ U_i) / area(P_i),   U_i = ∪ { P_j : j ≠ i, rank_j <= rank_i }
 
-computed as ``area(∪_j (P_i ∩ P_j)) / area(P_i)`` over the occluders ``j`` whose
-bounding boxes overlap ``P_i``. Every piece lies inside ``P_i``, so each union is
-small, and each overlapping pair is intersected once, then cached.
+computed from scratch by one front-to-back sweep (:mod:`cepb_annotate.sweep`), and
+kept up to date under edits by :class:`OcclusionEngine`. ``docs/occlusion.md`` gives
+the algorithms and their measured speed.
 
 * A *hidden* instance has ``x = 1`` whatever its outline; its outline is ignored and
   occludes nothing (it cannot be seen, so it covers nothing that can be seen).
@@ -33,7 +33,6 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.model import Instance, Outline
-from cepb_annotate.sweep import sweep_fractions
 from cepb_annotate.outlines import (
     AREA_TOLERANCE,
     MIN_RING_AREA,
@@ -44,6 +43,7 @@ from cepb_annotate.outlines import (
     outline_to_geometry,
     outlines_to_geometries,
 )
+from cepb_annotate.sweep import sweep_fractions
 
 __all__ = [
     "AREA_TOLERANCE",
