@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -11,7 +12,7 @@ import pytest
 
 from cepb_annotate import cli
 from cepb_annotate.commands import score as score_command
-from cepb_annotate.io_scene import scene_file_to_bytes
+from cepb_annotate.io_scene import read_scene_file, scene_file_to_bytes
 from cepb_annotate.model import Convention, Image, Instance, Run, SceneFile
 from cepb_annotate.resources import sample
 
@@ -96,6 +97,21 @@ def test_trial_without_outcomes_reports_no_score(capsys: pytest.CaptureFixture[s
     assert trial["score"] is None and trial["timed_score"] is None
 
 
+def test_three_trials_are_averaged(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    spec = read_scene_file(SPEC_SAMPLE.read_bytes())
+    first = spec.runs[0]
+    faster = dataclasses.replace(first, image=Image(2, "b.png", 450, 60), elapsed_s=0)
+    unplaced = dataclasses.replace(first, image=Image(3, "c.png", 450, 60), outcomes={}, elapsed_s=None)
+    path = write_scene(tmp_path, dataclasses.replace(spec, runs=(first, faster, unplaced)))
+    code, out, _ = score(capsys, path)
+    assert code == 0 and out.count("Trial ") == 3
+    assert "Mean over 3 trials: clutter score 0.77 of 2.19 achievable" in out  # (1.15625 * 2 + 0) / 3
+    assert "at least 3 consecutive trials" not in out
+    code, out, _ = score(capsys, path, "--json")
+    report = json.loads(out)
+    assert report["mean_score"] == pytest.approx(1.15625 * 2 / 3) and report["mean_timed_score"] is None
+
+
 def test_checks_warnings_are_part_of_each_trials_report(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     doc = json.loads(SPEC_SAMPLE.read_bytes())
     doc["annotations"].pop()  # the Mug, the last object of subset 1
@@ -120,6 +136,13 @@ def test_standing_sentence_is_printed_when_the_study_provides_one(
     code, out, _ = score(capsys, SPEC_SAMPLE)
     assert code == 0 and seen == [(0.25, 1, "cepb-2024")]
     assert "  gamma = 0.25: more cluttered than 71 % of random subset-1 scenes" in out
+
+
+def test_packaged_study_places_gamma_only_under_its_own_convention(capsys: pytest.CaptureFixture[str]) -> None:
+    _, out, _ = score(capsys, SPEC_SAMPLE)
+    assert "  gamma = 0.25: more cluttered than " in out and "% of random subset-1 scenes" in out
+    _, out, _ = score(capsys, SPEC_SAMPLE, "--gamma", "sum")
+    assert "more cluttered than" not in out
 
 
 BAD_INPUTS = [
