@@ -132,7 +132,7 @@ def test_standing_sentence_is_printed_when_the_study_provides_one(
         seen.append((gamma, subset, convention.name))
         return f"gamma = {gamma:.2f}: more cluttered than 71 % of random subset-{subset} scenes"
 
-    monkeypatch.setattr(score_command, "_standing_function", lambda: standing)
+    monkeypatch.setattr(score_command, "standing", standing)
     code, out, _ = score(capsys, SPEC_SAMPLE)
     assert code == 0 and seen == [(0.25, 1, "cepb-2024")]
     assert "  gamma = 0.25: more cluttered than 71 % of random subset-1 scenes" in out

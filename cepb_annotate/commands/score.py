@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import json
 import sys
 from pathlib import Path
@@ -23,6 +22,7 @@ from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, re
 from cepb_annotate.io_input import read_input
 from cepb_annotate.model import STAGE_TEXT, Convention, GammaAggregation, Run, SceneFile, SigmoidSign, TimeClamp, Weights
 from cepb_annotate.scoring import RunReport, ScoreSummary, score_scene_file
+from cepb_annotate.study import standing
 
 HELP = (
     "Score the trials of a scene file (or a CVAT export): each object's occluded fraction and g, "
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary.as_dict(), indent=2, ensure_ascii=False))
     else:
-        print(format_summary(summary, scene_file, source=name, standing=_standing_function()))
+        print(format_summary(summary, scene_file, source=name, standing=standing))
     return 0
 
 
@@ -95,17 +95,6 @@ def _import_notes(result: Any) -> list[str]:
     for run in result.scene_file.runs:
         notes += [f"{run.image.file_name}: {n}" for n in result.notes.get(run.image.id, ())]
     return notes
-
-
-def _standing_function() -> Standing | None:
-    """``cepb_annotate.study.standing`` when the study of synthetic scenes is installed."""
-    try:
-        study = importlib.import_module("cepb_annotate.study")
-    except ModuleNotFoundError as e:
-        if e.name != "cepb_annotate.study":
-            raise
-        return None
-    return getattr(study, "standing", None)
 
 
 # ---------------------------------------------------------------------------- text
