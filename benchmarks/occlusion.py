@@ -81,7 +81,6 @@ def measure(n: int, v: int, repeats: int) -> dict:
     variants = [list(instances), list(instances)]
     variants[1][k] = moved(instances[k], 7.0)
     engine.update(variants[1])  # the first step of a drag fills the drag caches
-    first_edit = []
     times: dict[str, list[float]] = {"union_all": [], "full": [], "edit": [], "first_edit": []}
     for r in range(repeats):
         t0 = time.thread_time()
@@ -124,7 +123,8 @@ def main() -> None:
         keys = ("n", "vertices", "full_ratio", "edit_ratio", "first_edit_ratio")
         print(json.dumps([{k: r[k] for k in keys} for r in rows], indent=2))
         return
-    print(f"{'N':>4} {'V':>5} {'pairs':>6} {'union_all ms':>13} {'full/union':>11} {'edit/union':>11} {'first edit/union':>17}")
+    header = ("N", "V", "pairs", "union_all ms", "full/union", "edit/union", "first edit/union")
+    print(" ".join(f"{h:>{w}}" for h, w in zip(header, (4, 5, 6, 13, 11, 11, 17))))
     for r in rows:
         print(
             f"{r['n']:>4} {r['vertices']:>5} {r['overlapping_pairs']:>6} {r['union_all_ms']:>13.2f} "

@@ -33,7 +33,6 @@ import math
 import re
 from dataclasses import dataclass
 from typing import Sequence
-from typing import Sequence
 
 import numpy as np
 import shapely

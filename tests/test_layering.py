@@ -6,8 +6,15 @@ import json
 import subprocess
 import sys
 
-CORE = ["cepb_annotate.model", "cepb_annotate.geometry", "cepb_annotate.outlines", "cepb_annotate.sweep", "cepb_annotate.catalog",
-        "cepb_annotate.scoring", "cepb_annotate.checks"]
+CORE = [
+    "cepb_annotate.model",
+    "cepb_annotate.geometry",
+    "cepb_annotate.outlines",
+    "cepb_annotate.sweep",
+    "cepb_annotate.catalog",
+    "cepb_annotate.scoring",
+    "cepb_annotate.checks",
+]
 FORBIDDEN = ["viser", "cv2", "pycocotools"]
 
 
