@@ -123,6 +123,14 @@ def test_checks_warnings_are_part_of_each_trials_report(capsys: pytest.CaptureFi
     assert "subset 1 objects not in the trial: Mug" in json.loads(out)["trials"][0]["warnings"]
 
 
+def test_names_from_the_file_cannot_break_the_table(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    square = (((0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)),)
+    scene = SceneFile(runs=(Run(Image(1, "p\n.jpg", 50, 50), (Instance("1", "evil\n\x1b[31mred", outline=(square,)),)),))
+    code, out, _ = score(capsys, write_scene(tmp_path, scene), "--keep-unmatched")
+    assert code == 0 and "\x1b" not in out
+    assert "Trial 1: p\\x0a.jpg" in out and "evil\\x0a\\x1b[31mred" in out
+
+
 def test_standing_sentence_is_printed_when_the_study_provides_one(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:

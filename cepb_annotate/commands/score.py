@@ -104,6 +104,16 @@ def _num(value: float | None, digits: int) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def _seconds(value: float) -> str:
+    """``400``, ``412.25``: seconds without a float's noise or an exponent."""
+    return f"{value:.2f}".rstrip("0").rstrip(".")
+
+
+def _printable(text: str) -> str:
+    """A name from a file, safe for one terminal line (no newlines or escape sequences)."""
+    return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in text)
+
+
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]], right: set[int]) -> list[str]:
     """Aligned columns; the columns in ``right`` (numbers) are right-aligned."""
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
@@ -122,8 +132,8 @@ def _trial_heading(n: int, report: RunReport, run: Run) -> str:
     if run.subset is not None:
         facts.append(f"subset {run.subset}")
     if run.elapsed_s is not None:
-        facts.append(f"{run.elapsed_s:g} s")
-    return f"Trial {n}: {report.image}" + (f" ({', '.join(facts)})" if facts else "")
+        facts.append(f"{_seconds(run.elapsed_s)} s")
+    return f"Trial {n}: {_printable(report.image)}" + (f" ({', '.join(facts)})" if facts else "")
 
 
 def format_run(n: int, report: RunReport, run: Run, standing: Standing | None) -> list[str]:
@@ -136,7 +146,7 @@ def format_run(n: int, report: RunReport, run: Run, standing: Standing | None) -
         if obj.catalog_id is None:
             note = ", ".join(filter(None, [note, "not in the catalog"]))
         occluded = None if obj.occlusion is None else 100 * obj.occlusion
-        row = [obj.uid, obj.name or obj.label, _num(obj.difficulty, 2), str(obj.depth_rank),
+        row = [_printable(obj.uid), _printable(obj.name or obj.label), _num(obj.difficulty, 2), str(obj.depth_rank),
                _num(occluded, 1), _num(obj.g, 3)]  # fmt: skip
         if recorded:
             row.append((obj.outcome or "not_attempted").replace("_", " "))
@@ -162,7 +172,8 @@ def format_run(n: int, report: RunReport, run: Run, standing: Standing | None) -
         if report.timed_score is None:
             lines.append("  timed score          not computed (no elapsed time recorded)")
         else:
-            lines.append(f"  timed score          {report.timed_score:.2f} (time limit {report.time_limit_s:g} s)")
+            limit = _seconds(report.time_limit_s)
+            lines.append(f"  timed score          {report.timed_score:.2f} (time limit {limit} s)")
     if standing is not None and run.subset is not None and report.gamma is not None:
         sentence = standing(report.gamma, run.subset, report.convention)
         if sentence:
