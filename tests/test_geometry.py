@@ -23,6 +23,7 @@ from cepb_annotate.geometry import (
     outline_area,
     outline_contains,
     outline_to_geometry,
+    outlines_to_geometries,
 )
 from cepb_annotate.model import Instance
 
@@ -196,6 +197,16 @@ def test_any_drawing_is_repaired_to_a_stable_valid_outline_or_rejected(outline):
     assert geom.is_valid and geom.area >= outlines.MIN_RING_AREA
     assert geom.area == pytest.approx(outline_area(outline))
     assert clean_outline(cleaned) == (cleaned, ())  # a repaired outline needs no further repair
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.lists(rings, min_size=1, max_size=2).map(tuple), min_size=0, max_size=2).map(tuple),
+                max_size=6))
+def test_converting_many_outlines_at_once_gives_the_same_geometry(outlines_list):
+    one_by_one = [outline_to_geometry(o) for o in outlines_list]
+    at_once = outlines_to_geometries(outlines_list)
+    assert [g.area for g in at_once] == pytest.approx([g.area for g in one_by_one])
+    assert all(g.is_valid for g in at_once)
 
 
 def test_rejected_rings_contribute_nothing_to_the_lenient_geometry():
