@@ -167,6 +167,7 @@ def test_unwritable_values_raise_export_error(scene: SceneFile, message: str) ->
     assert str(caught.value).startswith(message)
 
 
+@pytest.mark.filterwarnings("ignore:__array__ implementation:DeprecationWarning")  # inside pycocotools
 def test_written_file_loads_in_pycocotools_with_matching_area() -> None:
     from pycocotools.coco import COCO
 
@@ -205,6 +206,12 @@ def test_documented_example_reads_and_is_written_back_byte_for_byte() -> None:
     scene = read_scene_file(example, source="scene-file.md")
     assert scene_file_to_bytes(scene).decode("utf-8") == example
     assert [i.outline[0][1:] for i in scene.runs[0].instances[1:2]] == [(square(180, 110, 20),)]
+
+
+def test_documented_outcomes_are_the_models_vocabulary_and_words() -> None:
+    page = (Path(__file__).resolve().parents[1] / "docs" / "scene-file.md").read_text(encoding="utf-8")
+    rows = dict(re.findall(r"^\| `([a-z_]+)` \| (.+?) \|$", page, re.M))
+    assert {k: v for k, v in rows.items() if k in model.OUTCOMES} == dict(model.OUTCOME_TEXT)
 
 
 def test_schema_vocabularies_match_the_model() -> None:
@@ -343,8 +350,7 @@ def test_malformed_scene_file_gives_located_error(change: Callable[[dict], Any],
     data = changed if isinstance(changed, bytes) else json.dumps(changed).encode()
     with pytest.raises(FormatError) as caught:
         read_scene_file(data, source="s.json")
-    assert str(caught.value).startswith(message)
-    assert "\n" not in str(caught.value)
+    assert str(caught.value) == message
 
 
 def test_valid_sample_of_the_mutation_table_reads() -> None:
