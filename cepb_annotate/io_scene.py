@@ -55,6 +55,9 @@ SCENE_FILE_VERSION = 1
 SCHEMA = "scene.schema.json"
 UNMATCHED_CATEGORY_BASE = 1000
 """Category ids above this are labels that are not catalog objects."""
+MAX_COORDINATE = 1e6
+"""Coordinates beyond a million pixels (ten times the largest photo accepted) are typos, and
+their areas would overflow."""
 ANNOTATION_EXTRA = "_coco"
 """The attribute that keeps unknown annotation-level keys (e.g. CVAT's ``score``)."""
 
@@ -224,6 +227,8 @@ class _Reader:
         for k, value in enumerate(flat):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise self.fail(f"{location}[{k}]", "must be a number", value)
+            if abs(value) > MAX_COORDINATE:
+                raise self.fail(f"{location}[{k}]", f"a photo-pixel coordinate must be within ±{MAX_COORDINATE:.0f}", value)
         if len(flat) % 2:
             raise self.fail(location, "a polygon needs an even number of coordinates (x, y pairs)", len(flat))
         if len(flat) < 6:

@@ -318,6 +318,8 @@ MALFORMED = [
      "s.json: annotations[1].segmentation[0]: a polygon needs an even number of coordinates (x, y pairs) (got 7)"),
     ("coordinate not a number", mutate("annotations.1.segmentation.0.3", "5"),
      's.json: annotations[1].segmentation[0][3]: must be a number (got "5")'),
+    ("coordinate too large", mutate("annotations.1.segmentation.0.3", 1e300),
+     "s.json: annotations[1].segmentation[0][3]: a photo-pixel coordinate must be within ±1000000 (got 1e+300)"),
     ("RLE mask", mutate("annotations.1.segmentation", {"counts": [0, 20], "size": [5, 4]}),
      "s.json: annotations[1].segmentation: must be a list; a list of polygons [x1, y1, x2, y2, ...]; masks (RLE)"
      ' are not part of a scene file, convert the CVAT export instead (got {"counts": [0, 20], "size": [5, 4]})'),
@@ -440,3 +442,34 @@ def test_random_scene_files_round_trip_exactly(scene: SceneFile) -> None:
     back = read_scene_file(data, source="random.json")
     assert back == scene
     assert scene_file_to_bytes(back) == data
+
+
+def _paths(value: Any, prefix: tuple = ()) -> list[tuple]:
+    """Every location inside a JSON value, as key/index tuples."""
+    found = [prefix] if prefix else []
+    if isinstance(value, dict):
+        for k, v in value.items():
+            found += _paths(v, prefix + (k,))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            found += _paths(v, prefix + (i,))
+    return found
+
+
+VALID_PATHS = _paths(VALID)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.sampled_from(VALID_PATHS), _json_value | st.integers() | st.floats(allow_nan=False, allow_infinity=False))
+def test_any_one_changed_value_reads_or_gives_a_located_format_error(path: tuple, value: Any) -> None:
+    doc = copy.deepcopy(VALID)
+    target = doc
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = value
+    try:
+        scene = read_scene_file(json.dumps(doc), source="s.json")
+    except FormatError as e:
+        assert str(e).startswith("s.json") and "\n" not in str(e)
+    else:
+        assert read_scene_file(scene_file_to_bytes(scene), source="again.json") == scene
