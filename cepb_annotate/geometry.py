@@ -43,7 +43,7 @@ from cepb_annotate.outlines import (
     outline_to_geometry,
     outlines_to_geometries,
 )
-from cepb_annotate.sweep import sweep_fractions
+from cepb_annotate.sweep import SweepState, sweep_fractions
 
 __all__ = [
     "AREA_TOLERANCE",
@@ -115,6 +115,7 @@ class OcclusionEngine:
         # Drag caches, one entry per object: key -> geometry.
         self._front: dict[str, tuple[tuple, BaseGeometry]] = {}
         self._without: dict[str, tuple[tuple, BaseGeometry]] = {}
+        self._sweep: SweepState | None = None
         self._next_version = 0
         self._fractions: dict[str, float] = {}
         self.recomputed: tuple[str, ...] = ()
@@ -169,17 +170,22 @@ class OcclusionEngine:
         dragging = moved & self._moved  # changed in this update and in the previous one
         plans = [(inst, sig, self._plan(inst, sig, shapes, dragging)) for inst, sig in todo]
         # Costs in overlays of two objects; a sweep step costs about 1.5 of them (its
-        # union grows), measured with benchmarks/occlusion.py. During a drag the caches
-        # are worth building even when this step alone would be cheaper as a sweep.
+        # union grows), measured with benchmarks/occlusion.py, and a sweep starts again
+        # at the front-most changed rank. During a drag the caches are worth building
+        # even when this step alone would be cheaper as a sweep.
         cost = sum(self._cost(inst, sig, plan, live) for inst, sig, plan in plans)
-        if not dragging and cost > SWEEP_STEP_COST * len(live):
-            xs = sweep_fractions(
+        first = min((inst.depth for inst, _ in todo), default=0)
+        steps = sum(1 for i in live if i.depth >= first)
+        if todo and not dragging and cost > SWEEP_STEP_COST * steps:
+            xs, self._sweep = sweep_fractions(
                 [i.uid for i in live],
                 [i.depth for i in live],
                 [shapes[i.uid].geom for i in live],
                 [shapes[i.uid].area for i in live],
                 np.array([shapes[i.uid].bounds for i in live]),
                 front,
+                keys=[shapes[i.uid].version for i in live],
+                resume=self._sweep,
             )
             for inst, sig in todo:
                 results[inst.uid] = _Result(shapes[inst.uid].version, inst.depth, sig, xs[inst.uid])

@@ -12,11 +12,16 @@ with its own tile's part of ``U`` only; the visible areas of the pieces add up.
 
 Tied objects occlude each other too: for them ``visible(P) = area(P - U - ∪ tied)``
 is computed before any of the rank is added to ``U``.
+
+The tile unions in front of every rank are kept (:class:`SweepState`), so after an
+edit the sweep starts again at the first rank whose objects changed: the fractions in
+front of it cannot have changed.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -96,6 +101,37 @@ class _Tiles:
         return geom
 
 
+@dataclass(frozen=True)
+class SweepState:
+    """What a sweep leaves behind, so that the next one can start at the first changed rank."""
+
+    xs: np.ndarray
+    ys: np.ndarray
+    k: int
+    ranks: tuple[int, ...]
+    """The ranks swept, front first."""
+    members: Mapping[int, frozenset]
+    """Per rank, the (uid, key) of its objects (the key changes whenever the outline does)."""
+    before: Mapping[int, dict]
+    """Per rank, the tile unions of every rank in front of it."""
+    final: dict
+    """The tile unions of everything."""
+
+    def start(self, members: Mapping[int, frozenset], bounds: np.ndarray) -> tuple[int | None, dict] | None:
+        """The first rank whose objects differ and the tile unions in front of it; None if
+        the grid no longer covers every object (then sweep from the front)."""
+        if self.k > 1 and not (
+            bounds[:, 0].min() >= self.xs[0] and bounds[:, 2].max() <= self.xs[-1]
+            and bounds[:, 1].min() >= self.ys[0] and bounds[:, 3].max() <= self.ys[-1]
+        ):
+            return None
+        for rank in sorted(set(members) | set(self.members)):
+            if members.get(rank) != self.members.get(rank):
+                later = [r for r in self.ranks if r >= rank]
+                return rank, dict(self.before[later[0]] if later else self.final)
+        return None, dict(self.final)
+
+
 def sweep_fractions(
     uids: Sequence[str],
     ranks: Sequence[int],
@@ -103,24 +139,46 @@ def sweep_fractions(
     areas: Sequence[float],
     bounds: np.ndarray,
     front: Sequence[Sequence[int]],
-) -> Mapping[str, float]:
-    """Occluded fraction per uid.
+    *,
+    keys: Sequence[object] | None = None,
+    resume: SweepState | None = None,
+) -> tuple[dict[str, float], SweepState | None]:
+    """Occluded fraction per uid, and the state a later sweep can resume from.
 
     Args:
         uids, ranks, geoms, areas, bounds: one entry per measurable object (bounds as an
             (n, 4) array of minx, miny, maxx, maxy).
         front: per object, the indices of the objects in front of or level with it whose
             boxes overlap its box (its candidate occluders).
+        keys: per object, a value that changes whenever its outline does (needed to resume).
+        resume: the state of an earlier sweep. Only the ranks from the first one whose
+            objects changed are swept again; the fractions in front of it are unchanged
+            and are left out of the result.
     """
     n = len(uids)
     if n == 0:
-        return {}
-    tiles = _Tiles(np.asarray(bounds), max(1, math.floor(math.sqrt(n / OBJECTS_PER_TILE))))
+        return {}, None
+    bounds = np.asarray(bounds)
     by_rank: dict[int, list[int]] = {}
     for k, rank in enumerate(ranks):
         by_rank.setdefault(rank, []).append(k)
+    keys = list(keys) if keys is not None else list(range(n))
+    members = {r: frozenset((uids[k], keys[k]) for k in ks) for r, ks in by_rank.items()}
+    tiles = _Tiles(bounds, max(1, math.floor(math.sqrt(n / OBJECTS_PER_TILE))))
+    first = None
+    before: dict[int, dict] = {}
+    found = resume.start(members, bounds) if resume is not None else None
+    if found is not None:
+        first, union = found
+        if first is None:
+            return {}, resume  # no rank changed
+        tiles.xs, tiles.ys, tiles.k, tiles.union = resume.xs, resume.ys, resume.k, union
+        before = {r: u for r, u in resume.before.items() if r < first}
     xs: dict[str, float] = {}
     for rank in sorted(by_rank):
+        if first is not None and rank < first:
+            continue
+        before[rank] = dict(tiles.union)
         group = by_rank[rank]
         tied = {k: [j for j in front[k] if ranks[j] == rank] for k in group} if len(group) > 1 else {}
         for k in group:
@@ -134,7 +192,8 @@ def sweep_fractions(
             added = tiles.add(geoms[k], bounds[k])
             if uids[k] not in xs:
                 xs[uids[k]] = 0.0 if len(front[k]) == 0 else _clamp(1.0 - added / areas[k])
-    return xs
+    state = SweepState(tiles.xs, tiles.ys, tiles.k, tuple(sorted(by_rank)), members, before, dict(tiles.union))
+    return xs, state
 
 
 def _clamp(x: float) -> float:

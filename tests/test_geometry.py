@@ -352,6 +352,26 @@ def test_engine_after_random_edits_equals_computing_from_scratch(scene, seed, st
         assert engine.update(scene) == pytest.approx(occluded_fractions(scene), abs=1e-9)
 
 
+def test_engine_resumes_its_sweep_at_the_first_changed_rank(monkeypatch):
+    swept = []
+    real = geometry.sweep_fractions
+
+    def spy(*args, **kwargs):
+        xs, state = real(*args, **kwargs)
+        swept.append((len(args[0]), len(xs)))
+        return xs, state
+
+    monkeypatch.setattr(geometry, "sweep_fractions", spy)
+    rng = random.Random(3)
+    scene = random_scene(rng, 60, ranks=60, size=500)  # 2 x 2 tiles
+    engine = OcclusionEngine(scene)
+    for step in range(40):
+        scene = _edit(rng, scene) if step % 3 else _transform(scene[:1], 1.0, 400, 0) + scene[1:]
+        assert engine.update(scene) == pytest.approx(occluded_fractions(scene), abs=1e-9), step
+    resumed = [(n, k) for n, k in swept[1:] if k < n]
+    assert resumed, swept  # some sweeps started behind the front rank
+
+
 def test_engine_recomputes_only_what_an_edit_touches():
     far = [Instance(f"far{k}", "x", ((rect(1000 + 30 * k, 0, 1020 + 30 * k, 20),),), depth=k + 1) for k in range(6)]
     near = [obj("front", rect(0, 0, 10, 10)), obj("behind", rect(5, 0, 15, 10), depth=2)]
