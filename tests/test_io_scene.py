@@ -473,3 +473,12 @@ def test_any_one_changed_value_reads_or_gives_a_located_format_error(path: tuple
         assert str(e).startswith("s.json") and "\n" not in str(e)
     else:
         assert read_scene_file(scene_file_to_bytes(scene), source="again.json") == scene
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.binary(max_size=64) | st.builds(lambda t: t.encode(), st.text(alphabet='{}[]":,01 acepbnul', max_size=40)))
+def test_arbitrary_bytes_give_a_format_error_or_a_scene_file(data: bytes) -> None:
+    try:
+        read_scene_file(data, source="junk.json")
+    except FormatError as e:
+        assert str(e).startswith("junk.json")
