@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -42,6 +43,15 @@ def test_spec_sample_scores_the_spec_test_vector_as_json(capsys: pytest.CaptureF
     for obj in trial["objects"]:
         assert {"name", "catalog_id", "difficulty", "depth_rank", "hidden", "occlusion", "g"} <= set(obj)
         assert obj["occlusion"] == pytest.approx(0.25) and obj["g"] == pytest.approx(0.25)
+
+
+def test_documented_json_report_is_what_the_sample_gives(capsys: pytest.CaptureFixture[str]) -> None:
+    page = (Path(__file__).resolve().parents[1] / "docs" / "score.md").read_text(encoding="utf-8")
+    documented = json.loads(re.search(r"```json\n(.*?)```", page, re.S).group(1))
+    _, out, _ = score(capsys, SPEC_SAMPLE, "--json")
+    report = json.loads(out)
+    report["trials"][0]["objects"] = report["trials"][0]["objects"][:1]
+    assert report == documented
 
 
 def test_text_report_shows_rounded_numbers_table_and_outcomes(capsys: pytest.CaptureFixture[str]) -> None:
