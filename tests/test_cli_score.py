@@ -54,6 +54,15 @@ def test_documented_json_report_is_what_the_sample_gives(capsys: pytest.CaptureF
     assert report == documented
 
 
+def test_documented_text_report_is_what_the_sample_gives(capsys: pytest.CaptureFixture[str]) -> None:
+    page = (Path(__file__).resolve().parents[1] / "docs" / "score.md").read_text(encoding="utf-8")
+    shown = re.search(r"```console\n\$ .*?\n(.*?)```", page, re.S).group(1).splitlines()
+    _, out, _ = score(capsys, SPEC_SAMPLE)
+    printed = out.splitlines()
+    assert [line for line in shown if line != "  ..."] == [line for line in printed if line in shown]
+    assert len(printed) == len(shown) - 1 + 6  # the "..." stands for objects 4 to 9
+
+
 def test_text_report_shows_rounded_numbers_table_and_outcomes(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, err = score(capsys, SPEC_SAMPLE)
     assert (code, err) == (0, "")
