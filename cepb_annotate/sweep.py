@@ -6,9 +6,10 @@ already taken. For an object ``P`` whose rank no other object shares::
     visible(P) = area(U ∪ P) - area(U),    x = 1 - visible(P) / area(P)
 
 so each object costs one union. A union's cost grows with the size of ``U``, so ``U``
-is kept per tile of a k × k grid over the scene (k grows with the square root of the
-number of objects, see :data:`OBJECTS_PER_TILE`): an object is cut along the tile edges and each piece is unioned
-with its own tile's part of ``U`` only; the visible areas of the pieces add up.
+is kept per tile of a k × k grid over the scene (k grows with the number of objects
+and their vertices, see :data:`TILE_SCALE`): an object is cut along the tile edges,
+each piece is unioned with its own tile's part of ``U`` only, and the visible areas of
+the pieces add up.
 
 Tied objects occlude each other too: for them ``visible(P) = area(P - U - ∪ tied)``
 is computed before any of the rank is added to ``U``.
@@ -29,10 +30,17 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
-OBJECTS_PER_TILE = 11.0
-"""A k x k grid with k = floor(sqrt(n / 11)): one tile up to 43 objects, 2 x 2 up to 98,
-3 x 3 up to 175. Below that a tile's union is not large enough for cutting objects
-along tile edges to pay (measured with ``benchmarks/occlusion.py``)."""
+TILE_SCALE = 110.0
+"""The grid is k x k with k = floor(sqrt(n · sqrt(v) / 110)) for n objects of v vertices
+on average: one tile for 40 objects of 20 vertices, 2 x 2 for 40 of 200 or 100 of 20,
+3 x 3 for 40 of 1,000 or 100 of 200. Fewer tiles and a union grows large; more and the
+cuts along tile edges cost more than they save (measured with benchmarks/occlusion.py)."""
+
+
+def _grid_size(geoms: Sequence[BaseGeometry]) -> int:
+    n = len(geoms)
+    vertices = float(shapely.get_num_coordinates(np.array(geoms, dtype=object)).sum()) / n
+    return max(1, math.floor(math.sqrt(n * math.sqrt(vertices) / TILE_SCALE)))
 
 
 def _polygonal(geom: BaseGeometry) -> BaseGeometry:
@@ -164,7 +172,7 @@ def sweep_fractions(
         by_rank.setdefault(rank, []).append(k)
     keys = list(keys) if keys is not None else list(range(n))
     members = {r: frozenset((uids[k], keys[k]) for k in ks) for r, ks in by_rank.items()}
-    tiles = _Tiles(bounds, max(1, math.floor(math.sqrt(n / OBJECTS_PER_TILE))))
+    tiles = _Tiles(bounds, _grid_size(geoms))
     first = None
     before: dict[int, dict] = {}
     found = resume.start(members, bounds) if resume is not None else None

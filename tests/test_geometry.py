@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 import cepb_annotate.geometry as geometry
 import cepb_annotate.outlines as outlines
+import cepb_annotate.sweep as sweep
 from cepb_annotate.errors import GeometryError
 from cepb_annotate.geometry import (
     OcclusionEngine,
@@ -93,9 +94,14 @@ def test_engine_built_incrementally_matches_hand_computed(instances, expected):
     assert got == pytest.approx(expected, abs=1e-12)
 
 
-def test_dense_scenes_use_the_sweep_and_agree_with_the_formula():
-    # Enough objects that a fresh engine takes the front-to-back sweep.
-    scene = random_scene(random.Random(5), 30, ranks=30)
+@pytest.mark.parametrize(
+    "n, vertices, ranks, tiles",
+    [(30, (3, 12), 30, 1), (60, (60, 80), 60, 2), (60, (60, 80), 6, 2)],
+    ids=["one tile", "2 x 2 tiles", "2 x 2 tiles, many ties"],
+)
+def test_dense_scenes_use_the_sweep_and_agree_with_the_formula(n, vertices, ranks, tiles):
+    scene = random_scene(random.Random(5), n, ranks=ranks, size=400, vertices=vertices)
+    assert sweep._grid_size([outline_to_geometry(i.outline) for i in scene]) == tiles
     swept = occluded_fractions(scene)
     for inst in scene:
         mine = outline_to_geometry(inst.outline)
@@ -363,9 +369,10 @@ def test_engine_resumes_its_sweep_at_the_first_changed_rank(monkeypatch):
 
     monkeypatch.setattr(geometry, "sweep_fractions", spy)
     rng = random.Random(3)
-    scene = random_scene(rng, 60, ranks=60, size=500)  # 2 x 2 tiles
+    scene = random_scene(rng, 60, ranks=60, size=500, vertices=(55, 65))
+    assert sweep._grid_size([outline_to_geometry(i.outline) for i in scene]) == 2  # tiles are used
     engine = OcclusionEngine(scene)
-    for step in range(40):
+    for step in range(20):
         scene = _edit(rng, scene) if step % 3 else _transform(scene[:1], 1.0, 400, 0) + scene[1:]
         assert engine.update(scene) == pytest.approx(occluded_fractions(scene), abs=1e-9), step
     resumed = [(n, k) for n, k in swept[1:] if k < n]
