@@ -168,6 +168,7 @@ class _Policy:
         fast = Polygon(rings[0], holes)
         if len(holes) == len(rings) - 1 and fast.is_valid and _ring_areas_ok(rings):
             return fast
+        reported = len(self.repairs)
         exterior = self.ring_region(rings[0], p, 0)
         if exterior.is_empty:
             return _EMPTY
@@ -192,6 +193,13 @@ class _Policy:
         if region.area < MIN_RING_AREA:
             self.reject(f"part {p + 1}", "nothing is left after cutting out its holes")
             return _EMPTY
+        if len(self.repairs) == reported and not fast.is_valid:
+            # Holes touching the exterior or each other along an edge, or splitting the part.
+            pieces = len(shapely.get_parts(region))
+            self.repair(
+                f"part {p + 1}: {_reason(fast)}; holes cut out of the exterior, leaving {pieces} "
+                f"piece{'s' if pieces > 1 else ''} of {_fmt(region.area)} px²"
+            )
         return region
 
     def outline_region(self, outline: Outline) -> BaseGeometry:

@@ -135,6 +135,10 @@ REPAIRS = [
     ("parts sharing an edge merged", ((rect(0, 0, 10, 10),), (rect(10, 0, 15, 10),)), 150.0,
      ["parts 1 and 2 overlap or share an edge; merged"]),
     ("separate parts kept", ((rect(0, 0, 10, 10),), (rect(20, 0, 25, 10),)), 150.0, []),
+    ("hole on the exterior's edge", ((rect(0, 0, 10, 10), rect(0, 2, 4, 4)),), 92.0,
+     ["part 1: self-intersection at (0, 4); holes cut out of the exterior, leaving 1 piece of 92 px²"]),
+    ("hole splitting the part", ((rect(0, 0, 10, 10), ((0, 5), (5, 0), (10, 5), (5, 10))),), 50.0,
+     ["part 1: interior is disconnected at (5, 0); holes cut out of the exterior, leaving 4 pieces of 50 px²"]),
     ("a ring run twice", ((rect(0, 0, 10, 10) + rect(0, 0, 10, 10),),), 100.0,
      ["part 1, ring 1 (exterior): self-intersection at (10, 10); repaired into 1 piece of 100 px² "
       "(its signed area was 200 px²: check the point order)"]),
