@@ -217,13 +217,15 @@ def score_run(
     fractions: Mapping[str, float] | None = None,
 ) -> RunReport:
     """Score one run. ``fractions`` (uid -> x) saves recomputing them, e.g. from the app's
-    :class:`~cepb_annotate.geometry.OcclusionEngine` fed with :func:`scored_instances`."""
+    :class:`~cepb_annotate.geometry.OcclusionEngine` fed with :func:`scored_instances`.
+    Fractions computed with an outlined piece of equipment among the instances would
+    count it as an occluder, so in that case they are recomputed without it."""
     instances = scored_instances(run, catalog)
-    if fractions is None:
-        fractions = occluded_fractions(instances)
-    warnings: list[str] = []
     kept = {i.uid for i in instances}
     equipment = [i for i in run.instances if i.uid not in kept]
+    if fractions is None or any(i.outline and not i.hidden for i in equipment):
+        fractions = occluded_fractions(instances)
+    warnings: list[str] = []
     if equipment:
         names = ", ".join(_describe(i, _catalog_object(i, catalog)) for i in equipment)
         warnings.append(f"equipment is not part of the run and is ignored: {names}")

@@ -182,6 +182,10 @@ def test_equipment_is_not_part_of_the_run():
     assert report.objects[0].occlusion == 0.0  # the box occludes nothing
     assert report.time_limit_s == 80.0
     assert any(w.startswith("equipment is not part of the run and is ignored: ") for w in report.warnings)
+    # Fractions computed with the box as an occluder (the app's engine fed every instance) are not used.
+    from cepb_annotate.geometry import occluded_fractions
+
+    assert score_run(run, CATALOG, fractions=occluded_fractions(run.instances)).objects[0].occlusion == 0.0
 
 
 def test_outcomes_missing_from_a_recorded_mapping_are_not_attempted():
