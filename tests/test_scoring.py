@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 import cepb_annotate.scoring as scoring
 from cepb_annotate.catalog import load_catalog
+from cepb_annotate.geometry import occluded_fractions
 from cepb_annotate.model import Convention, Image, Instance, Run, SceneFile
 from cepb_annotate.scoring import clutter_factor, g, score_run, score_scene_file, summarize
 
@@ -183,8 +184,6 @@ def test_equipment_is_not_part_of_the_run():
     assert report.time_limit_s == 80.0
     assert any(w.startswith("equipment is not part of the run and is ignored: ") for w in report.warnings)
     # Fractions computed with the box as an occluder (the app's engine fed every instance) are not used.
-    from cepb_annotate.geometry import occluded_fractions
-
     assert score_run(run, CATALOG, fractions=occluded_fractions(run.instances)).objects[0].occlusion == 0.0
 
 
