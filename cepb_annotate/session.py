@@ -51,7 +51,7 @@ from cepb_annotate.errors import GeometryError
 from cepb_annotate.geometry import OcclusionEngine, clean_outline, occluded_fractions
 from cepb_annotate.history import History, Snapshot, Step
 from cepb_annotate.model import Convention, Instance, Point, Run, SceneFile, SubmissionDetails
-from cepb_annotate.scoring import RunReport, ScoreSummary, score_run, summarize
+from cepb_annotate.scoring import RunReport, ScoreSummary, score_run, scored_instances, summarize
 from cepb_annotate.session_ops import FieldOps, RunOps
 from cepb_annotate.session_trials import TrialOps, max_uid, photos_by_id
 
@@ -167,7 +167,8 @@ class Session(RunOps, FieldOps, TrialOps):
         run = self.run
         if self._engine is None or self._engine[0] != run.image.id:
             self._engine = (run.image.id, OcclusionEngine())
-        fractions = self._engine[1].update(run.instances)
+        # Equipment (the clear boxes, the timer) is not in the run and covers nothing.
+        fractions = self._engine[1].update(scored_instances(run, self.catalog))
         report = score_run(run, self.catalog, self._scene.convention, fractions=fractions)
         self._reports[run.image.id] = (run, self._scene.convention, report)
         notes: list[str] = []
