@@ -52,11 +52,18 @@ HEIGHT_MAP_MM = 4.0
 LANDING_CANDIDATES = 3
 """Random spots tried per object; it lands on the lowest."""
 
+SLIDE_STEPS = 12
+SLIDE_MM = 25.0
+"""After landing, an object tries this many random moves (standard deviation in mm) and
+keeps those that take it lower: a thrown object slides down the pile instead of
+balancing on top of it."""
+
 SUPPORT_QUANTILE = 0.8
 """An object rests at this quantile of the pile's heights under its footprint..."""
 
 SINK_FRACTION = 0.6
-"""...but at most this fraction of its own thickness below the highest point under it."""
+"""...but a rigid object at most this fraction of its own thickness below the highest
+point under it (a soft one, :attr:`synth_shapes.Shape.soft`, drapes: no limit)."""
 
 
 @dataclass(frozen=True)
@@ -229,13 +236,13 @@ class _HeightMap:
             sub = mask[cb0 - b0 : cb1 - b0, ca0 - a0 : ca1 - a0]
             yield self.z[cb0:cb1, ca0:ca1], sub
 
-    def rest_height(self, fp, x: float, y: float, thickness: float) -> float:
+    def rest_height(self, fp, x: float, y: float, thickness: float, sink: float) -> float:
         """Where an object of this footprint and thickness comes to rest.
 
         Balanced on the highest point under it, a thrown object would tip into the gaps:
         it rests at the :data:`SUPPORT_QUANTILE` of the heights under its footprint, but
-        sinks at most :data:`SINK_FRACTION` of its own thickness below the highest point
-        (the tilt a rigid object can take while lying on what is below it).
+        sinks at most ``sink`` times its own thickness below the highest point (the tilt
+        a rigid object can take while lying on what is below it; a soft one drapes).
         """
         under = [view[sub] for view, sub in self._views(fp, x, y)]
         heights = np.concatenate(under) if under else np.zeros(0)
@@ -243,7 +250,7 @@ class _HeightMap:
             return 0.0
         k = int(SUPPORT_QUANTILE * (heights.size - 1))
         support = float(np.partition(heights, k)[k])
-        return max(support, float(heights.max()) - SINK_FRACTION * thickness, 0.0)
+        return max(support, float(heights.max()) - sink * thickness, 0.0)
 
     def raise_to(self, fp, x: float, y: float, tops: list[float]) -> None:
         for (view, sub), top in zip(self._views(fp, x, y), tops):
@@ -276,17 +283,30 @@ def generate_scene(subset: Any, seed: int = 0, index: int = 0, *, catalog: Any) 
         probe = PlacedObject(cid, pose, 0.0, 0.0, yaw, 0.0, drop)
         fps = [_ccw(probe.footprint_world(p.footprint)) for p in pose.parts]
         cells = hmap.footprint(fps)
+        # The pile's new surface: the top layer's outline at full height, the rest of the
+        # footprint at mid height (a lying can or a ball leaves room at its sides).
+        crowns = hmap.footprint([_ccw(probe.part_points(p)[-1][:, :2]) for p in pose.parts])
+        sink = 1.0 if shape.soft else SINK_FRACTION
         allpts = np.concatenate(fps)
         lo, hi = allpts.min(axis=0), allpts.max(axis=0)
+        # Keep the footprint on the floor; an object wider than the floor sits centred.
+        xr = (-half_w - lo[0], half_w - hi[0]) if hi[0] - lo[0] < 2 * half_w else (0.0, 0.0)
+        yr = (-half_h - lo[1], half_h - hi[1]) if hi[1] - lo[1] < 2 * half_h else (0.0, 0.0)
         candidates = []
         for _ in range(LANDING_CANDIDATES):
-            # Keep the footprint on the floor; an object wider than the floor sits centred.
-            x = float(rng.uniform(-half_w - lo[0], half_w - hi[0])) if hi[0] - lo[0] < 2 * half_w else 0.0
-            y = float(rng.uniform(-half_h - lo[1], half_h - hi[1])) if hi[1] - lo[1] < 2 * half_h else 0.0
-            candidates.append((hmap.rest_height(cells, x, y, pose.height), len(candidates), x, y))
+            x, y = float(rng.uniform(*xr)), float(rng.uniform(*yr))
+            candidates.append((hmap.rest_height(cells, x, y, pose.height, sink), len(candidates), x, y))
         base, _, x, y = min(candidates)
+        # Then it slides down the pile: small random moves, kept when they go lower.
+        for _ in range(SLIDE_STEPS):
+            dx, dy = rng.normal(0.0, SLIDE_MM, 2)
+            nx, ny = float(np.clip(x + dx, *xr)), float(np.clip(y + dy, *yr))
+            lower = hmap.rest_height(cells, nx, ny, pose.height, sink)
+            if lower < base:
+                base, x, y = lower, nx, ny
         best = PlacedObject(cid, pose, x, y, yaw, base, drop)
-        hmap.raise_to(cells, x, y, [base + p.top for p in pose.parts])
+        hmap.raise_to(cells, x, y, [base + (p.layers[0][0] + p.top) / 2 for p in pose.parts])
+        hmap.raise_to(crowns, x, y, [base + p.top for p in pose.parts])
         placed.append(best)
     return SynthScene(subset, int(seed), int(index), setup, tuple(placed))
 

@@ -27,6 +27,8 @@ class PartLook:
     accent: tuple[int, int, int] = (245, 245, 240)
     shiny: float = 0.15
     """Specular strength, 0 (matte) to 1 (polished metal)."""
+    picture: bool = False
+    """A printed product picture beside the label (a cereal-box style print)."""
 
 
 @dataclass(frozen=True)
@@ -45,7 +47,7 @@ _STEEL = PartLook((168, 170, 172), "metal", shiny=0.8)
 _BLACK_PLASTIC = PartLook((38, 38, 40), "plain", shiny=0.3)
 
 LOOKS: Mapping[int, Look] = {
-    1: _l(PartLook((196, 32, 30), "print", "CRACKERS", (250, 214, 60))),
+    1: _l(PartLook((196, 32, 30), "print", "CRACKERS", (250, 214, 60), picture=True)),
     2: _l(PartLook((246, 200, 20), "print", "MUSTARD", (200, 30, 30), 0.35), PartLook((214, 40, 34), "plain", shiny=0.4)),
     3: _l(PartLook((200, 30, 36), "bands", "TOMATO SOUP", (238, 236, 228), 0.4)),
     4: _l(_STEEL, _STEEL, PartLook((30, 110, 200), shiny=0.3)),
@@ -107,7 +109,7 @@ def texture(look: PartLook, size_mm: tuple[float, float], rng: np.random.Generat
             base[-h // 6 :] = accent
         elif m == "print":
             cv2.rectangle(base, (0, int(h * 0.62)), (w, int(h * 0.78)), accent.tolist(), -1)
-            if w > 300 and h > 300:  # a big box also shows a picture of its contents
+            if look.picture:
                 _picture(base, (int(w * 0.6), int(h * 0.08), int(w * 0.95), int(h * 0.3)), accent, rng)
         else:  # a bottle's label band around the middle
             base[:, int(w * 0.3) : int(w * 0.62)] = accent

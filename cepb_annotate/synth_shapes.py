@@ -71,6 +71,8 @@ class Shape:
     source: str
     """Where the size comes from."""
     poses: tuple[Pose, ...]
+    soft: bool = False
+    """Drapes over what it lands on (fabric, plush, a bag of sweets) instead of tilting."""
 
 
 # --- footprint helpers (all return counter-clockwise convex polygons) -------------------
@@ -288,7 +290,7 @@ def _wine_glass() -> tuple[Pose, ...]:
     bowl = _lying(_rounded_rect(100, 80, 30, 45 + 20), 80)
     stem = _prism(_bar((20, 0), (-72, 0), 8), 8, 36)
     foot = _prism(_rect(5, 70, -72), 70, 5)
-    up = Pose("upright", (Part(_circle(80), ((0, 0.85, 0.85), (90, 0.9, 0.9), (190, 1, 1))),), 0.3)
+    up = Pose("upright", (Part(_circle(80), ((0, 0.85, 0.85), (90, 0.9, 0.9), (190, 1, 1))),), 0.05)
     return (Pose("lying", (bowl, stem, foot), 1.0), up)
 
 
@@ -336,14 +338,14 @@ def _rows() -> tuple[Shape, ...]:
         Shape(16, (90, 65, 75), est + " (a rubber duck)", _duckie(90, 65, 75)),
         Shape(17, (150, 55, 30), est + " (a 4 oz glue bottle)", _box(150, 55, 30, r=10)),
         Shape(18, (16, 16, 16), ycb, _box(16, 16, 16, r=2)),
-        Shape(19, (130, 100, 48), est + " (three plush eggs)", _plush_eggs()),
+        Shape(19, (130, 100, 48), est + " (three plush eggs)", _plush_eggs(), soft=True),
         Shape(20, (100, 100, 48), est + " (a duct tape roll, core 76 mm)", _tape()),
-        Shape(21, (200, 130, 30), est + " (a 100 g gummy bag)", _bag(200, 130, 30)),
+        Shape(21, (200, 130, 30), est + " (a 100 g gummy bag)", _bag(200, 130, 30), soft=True),
         Shape(22, (110, 60, 20), est + " (a small plint board)", _box(110, 60, 20, r=3)),
         Shape(23, (215, 31, 31), ycb_approx, _screwdriver()),
         Shape(24, (90, 45, 15), est + " (a metal clamping plate)", _box(90, 45, 15)),
         Shape(25, (205, 65, 65), est + " (a 0.5 l PET bottle)", _bottle(65, 205, 28, 60)),
-        Shape(26, (140, 80, 65), est + " (a plush dog toy)", _duckie(140, 80, 65)),
+        Shape(26, (140, 80, 65), est + " (a plush dog toy)", _duckie(140, 80, 65), soft=True),
         Shape(27, (202, 44, 14), ycb_approx, _spoon()),
         Shape(28, (55, 44, 44), ycb, _flat(_ball(_ellipse(55, 44), 44), name="any")),
         Shape(29, (220, 110, 110), est + " (a kitchen paper roll)", _can(110, 220)),
@@ -353,9 +355,9 @@ def _rows() -> tuple[Shape, ...]:
         Shape(33, (66, 24, 3), est + " (a house key)", _key()),
         Shape(34, (100, 9, 4), est + " (a 100 mm nail)", _nail()),
         Shape(35, (205, 56, 13), ycb_approx, _wrench()),
-        Shape(36, (255, 210, 55), est + " (a crumpled t-shirt)", _tshirt()),
+        Shape(36, (255, 210, 55), est + " (a crumpled t-shirt)", _tshirt(), soft=True),
         Shape(37, (135, 110, 110), est + " (a mesh pencil cup)", _cup(100, 110, 135)),
-        Shape(38, (250, 145, 20), est + " (a work glove)", _glove()),
+        Shape(38, (250, 145, 20), est + " (a work glove)", _glove(), soft=True),
         Shape(39, (178, 128, 10), est + " (a paperback book)", _box(178, 128, 12)),
         Shape(40, (250, 75, 75), ycb, _can(75, 250)),
     )

@@ -38,7 +38,7 @@ from cepb_annotate.synth import generate_scene, geometry_to_outline, scene_file,
 from cepb_annotate.synth_render import depth_png, render_scene
 
 SUBSET = 1
-SEED = 25
+SEED = 29
 """A typical subset-1 throw (gamma near the study's median) in which every object shows."""
 STEM = "subset1_scene"
 MAX_VERTICES = 40
