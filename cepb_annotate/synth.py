@@ -10,10 +10,11 @@ What is modelled (``docs/synthetic.md`` has the numbers and the reasons):
   600 mm above the floor for the small box and 800 mm for the large one, so the box fills
   the photo. Pixel ``i`` spans ``[i, i + 1)``, so the principal point is (640, 360).
 * **The throw.** The objects fall one at a time in a random order, each in a random
-  stable pose (:mod:`cepb_annotate.synth_shapes`) and orientation. Where it lands is the
-  lowest of a few random spots inside the floor (a thrown object slides into gaps rather
-  than balancing on a peak); it rests on the highest thing under its footprint, read
-  from a 4 mm height map of the pile.
+  stable pose (:mod:`cepb_annotate.synth_shapes`) and orientation. It lands on the
+  lowest of a few random spots inside the floor and slides down the pile from there (a
+  thrown object slips into gaps rather than balancing on a peak); it rests on what is
+  under its footprint, read from a 4 mm height map of the pile (see
+  :meth:`_HeightMap.rest_height`).
 * **The photo.** Each object's amodal silhouette is its perspective projection: the top
   of a tall object appears larger than its base. The **depth rank** follows the height
   of the object's top (the nearest point to the camera, Algorithm 1's key): a later
