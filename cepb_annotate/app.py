@@ -19,6 +19,7 @@ import functools
 import itertools
 import logging
 import threading
+import time
 from typing import Any, Callable
 
 import numpy as np
@@ -34,6 +35,10 @@ log = logging.getLogger(__name__)
 
 CLICK_TOLERANCE = 9.0
 """How near (in screen pixels) a click must be to a vertex or an edge to touch it."""
+SCENE_DELAY = 0.03
+"""Seconds between sending the panel's numbers and the scene updates (see ``refresh``)."""
+SCENE_INTERVAL = 0.2
+"""Seconds between two scene updates at least (a drag sends ~20 edits a second)."""
 
 
 def start_server(host: str, port: int) -> viser.ViserServer:
@@ -65,6 +70,8 @@ class AnnotateApp:
         self._drag_ids = itertools.count(1)
         self._drag: tuple[int, str, tuple[int, int, int]] | None = None
         self._drawn_version = -1
+        self._scene_timer: threading.Timer | None = None
+        self._scene_drawn_at = 0.0
         self._fits: dict[int, tuple[Any, float]] = {}
         """Per tab: the camera position and aspect of the last automatic fit."""
         self._wire_scene()
@@ -72,6 +79,7 @@ class AnnotateApp:
         self._wire_commands()
         with self.lock:
             self.refresh(force=True)
+            self.draw_scene()
 
     # --- plumbing -----------------------------------------------------------------------
 
@@ -132,7 +140,7 @@ class AnnotateApp:
                 # on a resize for as long as the user has not moved the view themselves.
                 fitted = self._fits.get(client.client_id)
                 if fitted is not None and abs(camera.aspect - fitted[1]) > 1e-3 and \
-                        float(np.abs(np.asarray(camera.position) - fitted[0]).max()) < 1e-6:
+                        float(np.abs(np.asarray(camera.position) - fitted[0]).max()) < 1e-3:
                     self.fit(client)
 
         @self.server.on_client_disconnect
@@ -306,7 +314,7 @@ class AnnotateApp:
     def _filter_objects(self, text: str, *, choose: bool = False) -> None:
         """Narrow the Object list to what was typed; when the user's typing leaves one match, choose it."""
         options = app_text.filter_choices(self._choices, text, self.catalog)
-        self.panels.object.options = options or ("(no match)",)
+        _set_options(self.panels.object, options or ("(no match)",))
         if choose and len(options) == 1 and text.strip():
             self._choose(options[0])
 
@@ -345,34 +353,61 @@ class AnnotateApp:
     # --- drawing ----------------------------------------------------------------------
 
     def refresh(self, *, force: bool = False) -> None:
-        """Redraw what changed since the last redraw (call with the lock held)."""
+        """Show what changed since the last redraw (call with the lock held).
+
+        The panel's numbers go out at once; the scene follows :data:`SCENE_DELAY` later,
+        from a timer that draws whatever is current then. A browser applies a scene
+        update slowly (a frame or more, far more with software WebGL) and shows nothing
+        else meanwhile: sent together, the numbers would wait for the drawing. A burst of
+        edits (a drag) also collapses into fewer scene updates this way.
+        """
         s = self.session
         if not force and s.version == self._drawn_version:
             return
+        run = s.run if self._has_run() else None
+        if self.drawer.photo(run.image if run else None, s.photo(run.image.id) if run else None):
+            self.drawer.frame.fit(self.server.initial_camera)
+            for client in self.server.get_clients().values():
+                self.fit(client)
         with self.server.atomic():
-            run = s.run if self._has_run() else None
-            if self.drawer.photo(run.image if run else None, s.photo(run.image.id) if run else None):
-                self.drawer.frame.fit(self.server.initial_camera)
-                for client in self.server.get_clients().values():
-                    self.fit(client)
-            if run is not None:
+            self._fill_panels()
+        self.server.flush()
+        self._drawn_version = s.version
+        if self._scene_timer is None:
+            delay = max(SCENE_DELAY, self._scene_drawn_at + SCENE_INTERVAL - time.monotonic())
+            self._scene_timer = threading.Timer(delay, self._draw_scene_later)
+            self._scene_timer.daemon = True
+            self._scene_timer.start()
+
+    def _draw_scene_later(self) -> None:
+        try:
+            with self.lock:
+                self._scene_timer = None
+                self.draw_scene()
+                self._scene_drawn_at = time.monotonic()
+        except Exception:  # a bug: logged, and the next edit draws again
+            log.exception("error while drawing the scene")
+
+    def draw_scene(self) -> None:
+        """Draw the objects, the handles and the draft of the current state now."""
+        s = self.session
+        with self.server.atomic():
+            if self._has_run():
                 drawing = view.session_drawing(s)
-                self.drawer.objects(drawing.instances)
+                self.drawer.objects(drawing.instances, {i.uid: i.outline for i in s.run.instances})
                 active = self._vertex[1:] if self._vertex and self._vertex[0] == s.selected else None
                 self.drawer.handles(drawing.handles, active)
                 self.drawer.draft(drawing.draft)
             else:
-                self.drawer.objects(())
+                self.drawer.objects((), {})
                 self.drawer.handles(None, None)
                 self.drawer.draft(None)
-            self._fill_panels()
-        self._drawn_version = s.version
 
     def _fill_panels(self) -> None:
         p, s = self.panels, self.session
         has_run = self._has_run()
         p.status.content = app_text.status_markdown(s, self.catalog, photo_missing=self.drawer.photo_problem is not None)
-        p.trial.options = app_text.trial_options(s)
+        _set_options(p.trial, app_text.trial_options(s))
         p.details_missing.content = app_text.details_markdown(s.scene_file.details)
         for key, handle in p.details.items():
             value = s.scene_file.details.get(key)
@@ -430,3 +465,9 @@ def _same_number(text: str | None, value: Any) -> bool:
         return float(text) == float(value)
     except ValueError:
         return False
+
+
+def _set_options(dropdown: Any, options: tuple[str, ...]) -> None:
+    """Assign a dropdown's options only when they differ (viser resends them otherwise)."""
+    if tuple(dropdown.options) != tuple(options):
+        dropdown.options = options

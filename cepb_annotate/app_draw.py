@@ -9,28 +9,26 @@ in the world (:class:`~cepb_annotate.app_canvas.PhotoFrame`) and stacks fills by
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
+
+import cv2
 
 import numpy as np
 
 from cepb_annotate.app_canvas import PHOTO_WXYZ, WORLD_LONG_SIDE, PhotoFrame, disk_mesh, display_pixels
 from cepb_annotate.errors import CepbError
 from cepb_annotate.io_image import read_photo
-from cepb_annotate.view import HANDLE_COLOR, HANDLE_SELECTED
+from cepb_annotate.view import HANDLE_COLOR, HANDLE_SELECTED, LINE_WIDTH, SELECTED_LINE_WIDTH
 
 Z_FILL, Z_STEP = 0.0005, 0.0002
-"""Fills stack by node height, the front-most highest. Tiny, so nothing shows parallax."""
+"""Heights above the photo of the fills, then the outlines (tiny: nothing shows parallax)."""
+FILL_PICTURE_SIDE = 2048
+"""The fill picture's long side at most (the GPU scales it up to the photo's size)."""
 Z_TOP = 0.01
 """Height of the handles and the draft, above every fill."""
 HANDLE_RADIUS = 0.0045 * WORLD_LONG_SIDE
 """Vertex handle size in world units (the photo's long side is WORLD_LONG_SIDE)."""
 PLACEHOLDER_GREY = 200
-
-
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
-    return a == b
 
 
 class SceneDrawer:
@@ -43,8 +41,12 @@ class SceneDrawer:
         """Why the photo could not be shown (None when it is shown)."""
         self._on_drag = on_drag
         self._photo_key: Any = None
-        self._nodes: dict[str, dict[str, Any]] = {}
-        self._drawn: dict[str, Any] = {}
+        self._fills: Any = None
+        self._fills_key: Any = None
+        self._outlines: dict[str, Any] = {}
+        self._outline_state: dict[str, Any] = {}
+        self._labels: dict[str, Any] = {}
+        self._label_state: dict[str, Any] = {}
         self._handles: Any = None
         self._handles_key: Any = None
         self.handle_owner: str | None = None
@@ -54,6 +56,14 @@ class SceneDrawer:
         disk = disk_mesh(HANDLE_RADIUS)
         self._disk = disk
         self._small_disk = disk_mesh(HANDLE_RADIUS * 0.7)
+
+    def _forget_objects(self) -> None:
+        """Remove every object node (a new photo: the world size may have changed)."""
+        for node in (self._fills, *self._outlines.values(), *self._labels.values()):
+            if node is not None:
+                node.remove()
+        self._fills, self._fills_key = None, None
+        self._outlines, self._outline_state, self._labels, self._label_state = {}, {}, {}, {}
 
     # --- the photo ----------------------------------------------------------------------
 
@@ -87,80 +97,81 @@ class SceneDrawer:
         self.server.scene.add_image(
             "/photo", display_pixels(pixels), render_width=f.width / f.scale, render_height=f.height / f.scale,
             format="jpeg", jpeg_quality=88, wxyz=PHOTO_WXYZ, cast_shadow=False, receive_shadow=False)
-        for uid in list(self._nodes):
-            self._remove(uid)
+        self._forget_objects()
         self._clear_handles()
         return self.frame != before
 
     # --- objects ------------------------------------------------------------------------
 
-    def _remove(self, uid: str) -> None:
-        for handle in self._nodes.pop(uid, {}).values():
-            handle.remove()
-        self._drawn.pop(uid, None)
+    def objects(self, instances: Any, outlines: Mapping[str, Any]) -> None:
+        """Draw every :class:`~cepb_annotate.view.InstanceDrawing` (given back to front).
 
-    def objects(self, instances: Any) -> None:
-        """Draw every :class:`~cepb_annotate.view.InstanceDrawing` (back to front)."""
+        The fills are one RGBA picture painted back to front: a single textured plane
+        renders fast everywhere, where forty overlapping transparent meshes brought
+        software WebGL down to a frame or two per second. Outlines are one line node
+        (the selected one a second, wider node) and every object has its label.
+        """
+        instances = tuple(instances)
+        fills_key = tuple((d.uid, outlines.get(d.uid), d.color, d.opacity) for d in instances)
+        if fills_key != self._fills_key:
+            self._fills_key = fills_key
+            self._draw_fills(instances, outlines)
+        self._draw_outlines(instances)
         present = {d.uid for d in instances}
-        for uid in set(self._nodes) - present:
-            self._remove(uid)
+        for uid in set(self._labels) - present:
+            self._labels.pop(uid).remove()
+            self._label_state.pop(uid, None)
         for d in instances:
-            old = self._drawn.get(d.uid)
-            if old is None or old != d:
-                self._object(d, old)
-                self._drawn[d.uid] = d
+            state = (d.label, d.label_at)
+            if self._label_state.get(d.uid) == state:
+                continue
+            at = tuple(self.frame.to_world([d.label_at], Z_TOP)[0])
+            label = self._labels.get(d.uid)
+            if label is None:
+                self._labels[d.uid] = self.server.scene.add_label(
+                    f"/labels/{d.uid}", d.label, position=at, anchor="center-center", font_screen_scale=0.85)
+            else:
+                label.text, label.position = d.label, at
+            self._label_state[d.uid] = state
 
-    def _object(self, d: Any, old: Any) -> None:
-        """Create or update one object's fill, outline and label, touching only what changed."""
-        scene, f = self.server.scene, self.frame
-        base = f"/objects/{d.uid}"
-        z = Z_FILL + Z_STEP * d.stack
-        nodes = self._nodes.setdefault(d.uid, {})
+    def _draw_fills(self, instances: tuple[Any, ...], outlines: Mapping[str, Any]) -> None:
+        f = self.frame
+        rgba = fill_picture(instances, outlines, f.width, f.height)
+        if self._fills is None:
+            self._fills = self.server.scene.add_image(
+                "/fills", rgba, render_width=f.width / f.scale, render_height=f.height / f.scale, format="png",
+                wxyz=PHOTO_WXYZ, position=(0.0, 0.0, Z_FILL), cast_shadow=False, receive_shadow=False)
+        else:
+            self._fills.image = rgba
 
-        def changed(*names: str) -> bool:
-            return old is None or any(not _same(getattr(old, n), getattr(d, n)) for n in names)
-
-        if changed("fill_vertices", "fill_faces") or "fill" not in nodes:
-            if "fill" in nodes:
-                nodes.pop("fill").remove()
-            if len(d.fill_faces):
-                nodes["fill"] = scene.add_mesh_simple(
-                    f"{base}/fill", f.to_world(d.fill_vertices).astype(np.float32), np.asarray(d.fill_faces),
-                    color=d.color, opacity=d.opacity, side="double",
-                    cast_shadow=False, receive_shadow=False, position=(0.0, 0.0, z))
-        else:
-            fill = nodes["fill"]
-            if changed("color"):
-                fill.color = d.color
-            if changed("opacity"):
-                fill.opacity = d.opacity
-            if changed("stack"):
-                fill.position = (0.0, 0.0, z)
-        points = f.to_world(np.asarray(d.segments).reshape(-1, 2)).reshape(-1, 2, 3)
-        line = nodes.get("outline")
-        if line is None or changed("line_width") or len(points) == 0:
-            if line is not None:
-                nodes.pop("outline").remove()
-            if len(points):
-                nodes["outline"] = scene.add_line_segments(
-                    f"{base}/outline", points, colors=d.outline_color, thickness=d.line_width,
-                    thickness_units="screen", position=(0.0, 0.0, z + Z_STEP / 2))
-        else:
-            if changed("segments", "outline_color"):
-                line.points = points
-                line.colors = np.tile(np.array(d.outline_color, np.uint8), (len(points), 2, 1))
-            if changed("stack"):
-                line.position = (0.0, 0.0, z + Z_STEP / 2)
-        at = tuple(f.to_world([d.label_at], Z_TOP)[0])
-        label = nodes.get("label")
-        if label is None:
-            nodes["label"] = scene.add_label(f"{base}/label", d.label, position=at, anchor="center-center",
-                                             font_screen_scale=0.85)
-        else:
-            if changed("label"):
-                label.text = d.label
-            if changed("label_at"):
-                label.position = at
+    def _draw_outlines(self, instances: tuple[Any, ...]) -> None:
+        f = self.frame
+        rest = [d for d in instances if not d.selected and len(d.segments)]
+        chosen = [d for d in instances if d.selected and len(d.segments)]
+        for key, group, width in (("all", rest, LINE_WIDTH), ("selected", chosen, SELECTED_LINE_WIDTH)):
+            state = tuple((d.uid, d.segments.tobytes(), d.outline_color) for d in group)
+            if self._outline_state.get(key) == state:
+                continue
+            self._outline_state[key] = state
+            node = self._outlines.pop(key, None)
+            if not group:
+                if node is not None:
+                    node.remove()
+                continue
+            points = f.to_world(np.concatenate([np.asarray(d.segments) for d in group]).reshape(-1, 2))
+            points = points.reshape(-1, 2, 3)
+            colors = np.concatenate([np.tile(np.array(d.outline_color, np.uint8), (len(d.segments), 2, 1))
+                                     for d in group])
+            z = Z_FILL + (2 if key == "selected" else 1) * Z_STEP
+            if node is not None and len(node.points) == len(points):
+                node.points, node.colors = points, colors
+                self._outlines[key] = node
+            else:
+                if node is not None:
+                    node.remove()
+                self._outlines[key] = self.server.scene.add_line_segments(
+                    f"/outlines/{key}", points, colors=colors, thickness=width, thickness_units="screen",
+                    position=(0.0, 0.0, z))
 
     # --- vertex handles of the selected object --------------------------------------------
 
@@ -220,3 +231,47 @@ class SceneDrawer:
             "/draft/points", vertices, faces, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(pts), 1)),
             batched_positions=pts, batched_colors=colors, lod="off", material="toon3",
             cast_shadow=False, receive_shadow=False)
+
+
+def fill_picture(instances: Any, outlines: Mapping[str, Any], width: int, height: int,
+                 max_side: int = FILL_PICTURE_SIDE) -> np.ndarray:
+    """The objects' fills as one RGBA picture: each pixel in the colour of the front-most
+    object covering it, more opaque where more objects overlap.
+
+    ``instances`` come back to front (the order of :func:`cepb_annotate.view.scene_drawing`),
+    so painting them in turn leaves the front-most on top. Each part is filled with its
+    holes by the even-odd rule, as the app's hit test reads an outline. Integer painting
+    and table look-ups keep this to a few milliseconds for forty objects (it runs on
+    every drag step). Beyond 255 objects the rest are left unfilled (outlines still show).
+    """
+    s = min(1.0, max_side / max(width, height, 1))
+    w, h = max(1, round(width * s)), max(1, round(height * s))
+    top = np.zeros((h, w), np.uint8)  # 0: no object; k: the k-th painted object
+    layers = np.zeros((h, w), np.uint8)  # how many objects cover the pixel
+    colors = np.zeros((256, 4), np.uint8)
+    count = 0
+    for d in instances:
+        outline = outlines.get(d.uid) or ()
+        rings = [np.round(np.asarray(ring, dtype=np.float64) * s * 8).astype(np.int32)
+                 for part in outline for ring in part if len(ring) >= 3]
+        if not rings or count >= 255:
+            continue
+        count += 1
+        colors[count] = (*d.color, round(255 * d.opacity))
+        cv2.fillPoly(top, rings, count, lineType=cv2.LINE_8, shift=3)
+        allpts = np.concatenate(rings) // 8
+        x0, y0 = np.maximum(allpts.min(axis=0), 0)
+        x1, y1 = np.minimum(allpts.max(axis=0) + 2, (w, h))
+        if x1 > x0 and y1 > y0:
+            mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+            cv2.fillPoly(mask, [r - np.array([x0, y0], np.int32) * 8 for r in rings], 1,
+                         lineType=cv2.LINE_8, shift=3)
+            cv2.add(layers[y0:y1, x0:x1], mask, dst=layers[y0:y1, x0:x1])
+    rgba = np.empty((h, w, 4), np.uint8)
+    for c in range(4):
+        rgba[..., c] = cv2.LUT(top, colors[:, c])
+    # Each layer under the front one takes a tenth of what still shows through it.
+    through = (255.0 * np.power(0.9, np.maximum(np.arange(256) - 1, 0))).astype(np.uint8)
+    shown = cv2.multiply(255 - rgba[..., 3], cv2.LUT(layers, through), scale=1 / 255)
+    rgba[..., 3] = np.where(top > 0, 255 - shown, 0)
+    return rgba
