@@ -95,7 +95,7 @@ class PhotoFrame:
         # The order matters: viser derives the orientation from position and look-at,
         # then the up direction; setting look-at first flipped the view in testing.
         camera.fov = float(FOV)
-        camera.near = 0.01
+        camera.near = 0.05
         camera.far = 200.0
         camera.position = (0.0, 0.0, self.fit_distance(aspect))
         camera.look_at = (0.0, 0.0, 0.0)

@@ -20,8 +20,9 @@ from cepb_annotate.errors import CepbError
 from cepb_annotate.io_image import read_photo
 from cepb_annotate.view import HANDLE_COLOR, HANDLE_SELECTED, LINE_WIDTH, SELECTED_LINE_WIDTH
 
-Z_FILL, Z_STEP = 0.0005, 0.0002
-"""Heights above the photo of the fills, then the outlines (tiny: nothing shows parallax)."""
+Z_FILL, Z_STEP = 0.003, 0.001
+"""Heights above the photo of the fills, then the outlines: far enough apart for the depth
+buffer at the camera's near plane (0.05), small enough to show no parallax (< 1 px)."""
 FILL_PICTURE_SIDE = 2048
 """The fill picture's long side at most (the GPU scales it up to the photo's size)."""
 Z_TOP = 0.01
