@@ -117,6 +117,7 @@ def main() -> int:
                 to_server.append(arrivals[0] - t0)
         page.mouse.up()
         ctx.close()
+    app.close()
     server.stop()
     ms = sorted(1000 * v for v in latencies)
     edit = sorted(1000 * v for v in timings["edit"])

@@ -81,6 +81,13 @@ class AnnotateApp:
             self.refresh(force=True)
             self.draw_scene()
 
+    def close(self) -> None:
+        """Cancel a scene update still due (call before stopping the server)."""
+        with self.lock:
+            if self._scene_timer is not None:
+                self._scene_timer.cancel()
+                self._scene_timer = None
+
     # --- plumbing -----------------------------------------------------------------------
 
     def _guard(self, fn: Callable[..., Any], *, locked: bool = True) -> Callable[..., Any]:

@@ -61,6 +61,7 @@ def main() -> int:
                 raise SystemExit(f"requests left the machine: {ctx.external}")
             ctx.close()
     finally:
+        app.close()
         server.stop()
     atomic_write(args.out, data)
     print(f"wrote {args.out}")

@@ -114,6 +114,7 @@ def env(tmp_path_factory: pytest.TempPathFactory) -> Any:
     bh.require_browser()
     e = Env(tmp_path_factory.mktemp("app"))
     yield e
+    e.app.close()
     e.server.stop()
 
 

@@ -123,8 +123,9 @@ def run(args: argparse.Namespace) -> int:
     lock = threading.RLock()
     saver = autosave.Autosaver(session, lock).start()
     server = start_server(args.host, args.port)
+    app = None
     try:
-        AnnotateApp(server, session, catalog=catalog, details=details, lock=lock)
+        app = AnnotateApp(server, session, catalog=catalog, details=details, lock=lock)
         host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
         print(where)
         print(f"cepb-annotate is running: open http://{host}:{server.get_port()}/ (Ctrl-C stops it)", flush=True)
@@ -140,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
         print("Stopping...", file=sys.stderr)
     finally:
         saver.stop()
+        if app is not None:
+            app.close()
         server.stop()
         if session.path is not None and not session.dirty:
             print(f"Saved {session.path}", file=sys.stderr)

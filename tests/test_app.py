@@ -1,0 +1,348 @@
+"""The browser app without a browser: pixel mapping, panel text, files, the fill picture,
+and the event glue driven by fake viser events on a real (headless) viser server."""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from cepb_annotate import app_files, app_text
+from cepb_annotate.app_canvas import MAX_TEXTURE_SIDE, PhotoFrame, display_pixels, ring_segments
+from cepb_annotate.app_draw import fill_picture
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.errors import CepbError, FormatError
+from cepb_annotate.model import Image, Instance, Run, SceneFile, SubmissionDetails
+
+CATALOG = load_catalog()
+
+
+# --- the photo in the world ---------------------------------------------------------------
+
+
+@given(st.integers(1, 8000), st.integers(1, 8000), st.floats(0, 1), st.floats(0, 1))
+def test_pixels_go_to_the_world_and_back(w: int, h: int, fx: float, fy: float) -> None:
+    frame = PhotoFrame(w, h)
+    x, y = fx * w, fy * h
+    wx, wy, wz = frame.to_world([(x, y)])[0]
+    assert wz == 0.0
+    assert frame.to_pixel(wx, wy) == pytest.approx((x, y), abs=1e-6 * max(w, h))
+
+
+@given(st.floats(0, 4000), st.floats(0, 3000), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))
+def test_a_click_ray_lands_on_the_pixel_it_points_at(x: float, y: float, dx: float, dy: float) -> None:
+    frame = PhotoFrame(4000, 3000)
+    target = frame.to_world([(x, y)])[0]
+    camera = np.array([dx, dy, 8.0])
+    assert frame.ray_to_pixel(camera, target - camera) == pytest.approx((x, y), abs=1e-6)
+    # A dragged point is reported on a camera-facing plane above the photo: cast back.
+    lifted = camera + 0.9 * (target - camera)
+    assert frame.drag_to_pixel(camera, lifted) == pytest.approx((x, y), abs=1e-6)
+
+
+@pytest.mark.parametrize("direction", [(0.0, 0.0, 1.0), (1.0, 0.0, 0.0)], ids=["away", "parallel"])
+def test_a_ray_that_misses_the_photo_plane_gives_no_pixel(direction: tuple[float, float, float]) -> None:
+    assert PhotoFrame(100, 100).ray_to_pixel((0.0, 0.0, 5.0), direction) is None
+
+
+@dataclass
+class Camera:
+    aspect: float
+    position: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    look_at: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    up_direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    fov: float = 1.0
+    near: float = 0.0
+    far: float = 0.0
+    image_height: int = 800
+
+
+@pytest.mark.parametrize("w,h,aspect", [(4000, 3000, 1.6), (450, 60, 1.2), (720, 1280, 1.6), (1000, 1000, 0.5)],
+                         ids=["landscape", "strip", "portrait", "narrow-view"])
+def test_fit_shows_the_whole_photo(w: int, h: int, aspect: float) -> None:
+    frame, cam = PhotoFrame(w, h), Camera(aspect)
+    frame.fit(cam)
+    visible_h = 2 * cam.position[2] * np.tan(cam.fov / 2)
+    assert cam.look_at == (0.0, 0.0, 0.0) and cam.up_direction == (0.0, 1.0, 0.0)
+    assert h / frame.scale <= visible_h and w / frame.scale <= visible_h * aspect
+    assert max(h / frame.scale / visible_h, w / frame.scale / (visible_h * aspect)) > 0.9  # and fills it
+
+
+def test_a_large_photo_is_shown_downscaled_but_measured_in_full_pixels() -> None:
+    pixels = np.zeros((3000, 5000, 3), np.uint8)
+    shown = display_pixels(pixels)
+    assert max(shown.shape[:2]) == MAX_TEXTURE_SIDE
+    frame = PhotoFrame(5000, 3000)
+    assert frame.to_pixel(*frame.to_world([(4999.0, 2999.0)])[0][:2]) == pytest.approx((4999.0, 2999.0))
+
+
+def test_ring_segments_close_the_ring_only_when_asked() -> None:
+    frame = PhotoFrame(10, 10)
+    ring = [(0, 0), (10, 0), (10, 10)]
+    assert ring_segments(frame, ring, closed=True).shape == (3, 2, 3)
+    assert ring_segments(frame, ring, closed=False).shape == (2, 2, 3)
+
+
+# --- panel text -------------------------------------------------------------------------
+
+
+def test_the_object_list_puts_the_runs_subset_first_with_difficulties() -> None:
+    choices = app_text.object_choices(CATALOG, 2)
+    labels = list(choices)
+    assert [choices[label] for label in labels[:10]] == [o.id for o in CATALOG.subset(2)]
+    assert labels[0].startswith(f"#{CATALOG.subset(2)[0].id} ") and " · d " in labels[0]
+    assert "· subset 1" in labels[10]
+    assert len(choices) == len(CATALOG.scorable)
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("tomato", ["Tomato Soup can"]),
+    ("#12", None),
+    ("highlighters", ["Stabilo OHPen"]),  # an alias finds its object
+    ("", "all"),
+], ids=["name", "id", "alias", "empty"])
+def test_the_filter_finds_names_ids_and_aliases(text: str, expected: Any) -> None:
+    choices = app_text.object_choices(CATALOG, None)
+    found = app_text.filter_choices(choices, text, CATALOG)
+    if expected == "all":
+        assert found == tuple(choices)
+    elif expected is None:
+        assert [choices[f] for f in found] == [12]
+    else:
+        assert [CATALOG.get(choices[f]).name for f in found] == expected
+
+
+def _session(instances: tuple[Instance, ...] = (), file_name: str = "t.jpg") -> Any:
+    from cepb_annotate.session import Session
+
+    run = Run(Image(1, file_name, 400, 300), instances=instances, subset=1)
+    return Session(SceneFile(runs=(run,)), catalog=CATALOG)
+
+
+SQUARE = (((10.0, 10.0), (110.0, 10.0), (110.0, 110.0), (10.0, 110.0)),)
+
+
+def test_text_from_files_is_escaped_in_every_panel() -> None:
+    s = _session((Instance("1", "<img src=x onerror=alert(1)>", (SQUARE,)),), file_name="<b>x</b>.jpg")
+    s.select("1")
+    assert "<img" not in app_text.selected_markdown(s) and "&lt;img" in app_text.selected_markdown(s)
+    assert "<b>x</b>" not in app_text.trials_html(s.summary, 0)
+    assert "&lt;b&gt;" in app_text.trials_html(s.summary, 0)
+    assert "<img" not in app_text.status_markdown(s, CATALOG)
+
+
+@pytest.mark.parametrize("points,expected", [
+    (0, "click 3 more points"), (2, "click 1 more point."), (3, "click the first point"),
+], ids=["empty", "two", "three"])
+def test_the_status_line_says_what_the_next_click_does(points: int, expected: str) -> None:
+    s = _session()
+    s.begin_outline(3)
+    for k in range(points):
+        s.add_draft_point(10 + 50 * k, 10 + 7 * k)
+    assert expected in app_text.status_markdown(s, CATALOG)
+    assert "Tomato Soup can" in app_text.status_markdown(s, CATALOG)
+
+
+def test_trial_options_name_each_trial_and_come_back_to_its_index() -> None:
+    s = _session()
+    s.add_run(Image(7, "second.jpg", 10, 10))
+    options = app_text.trial_options(s)
+    assert options == ("1: t.jpg", "2: second.jpg")
+    assert [app_text.trial_index(o) for o in options] == [0, 1]
+
+
+def test_subset_options_round_trip() -> None:
+    assert [app_text.subset_from_option(app_text.subset_option(k)) for k in (None, 1, 4, "full")] == [None, 1, 4, "full"]
+
+
+def test_details_text_lists_what_a_submission_still_needs() -> None:
+    assert "robot model" in app_text.details_markdown(SubmissionDetails())
+    full = SubmissionDetails({k: "x" for k in app_files.SUBMISSION_FIELDS})
+    assert "All required details are filled in" in app_text.details_markdown(full)
+
+
+# --- files ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("head,photo", [
+    (b"\xff\xd8\xff\xe0", True), (b"\x89PNG\r\n\x1a\n", True), (b"RIFF\0\0\0\0WEBP", True),
+    (b"RIFF\0\0\0\0WAVE", False), (b"{\"images\": []}", False), (b"PK\x03\x04", False), (b"<annotations>", False),
+], ids=["jpeg", "png", "webp", "wav", "json", "zip", "xml"])
+def test_photos_are_told_apart_by_content(head: bytes, photo: bool) -> None:
+    assert app_files.looks_like_photo(head + b"\0" * 16) is photo
+
+
+def test_uploads_over_the_limit_or_empty_are_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(app_files, "MAX_UPLOAD_BYTES", 10)
+    with pytest.raises(FormatError, match=r"big\.zip: the upload is 0 MB, more than the limit of 0 MB"):
+        app_files.check_upload("big.zip", b"x" * 11)
+    with pytest.raises(FormatError, match="the upload is empty"):
+        app_files.check_upload("e.json", b"")
+
+
+@pytest.mark.parametrize("text,expected", [("", None), (" 412 ", 412.0), ("12.5s", 12.5), ("0", 0.0)],
+                         ids=["empty", "spaces", "suffix", "zero"])
+def test_elapsed_time_text(text: str, expected: float | None) -> None:
+    assert app_files.parse_seconds(text) == expected
+
+
+@pytest.mark.parametrize("text,message", [
+    ("abc", "a number of seconds, got 'abc'"), ("-3", ">= 0, got '-3'"), ("inf", ">= 0, got 'inf'"),
+], ids=["words", "negative", "infinite"])
+def test_bad_elapsed_times_say_why(text: str, message: str) -> None:
+    with pytest.raises(CepbError, match=message.replace("(", r"\(")):
+        app_files.parse_seconds(text)
+    assert app_files.parse_seconds_or_none(text) is None
+
+
+def test_details_are_remembered_and_fill_only_empty_fields(tmp_path: Path) -> None:
+    memory = app_files.DetailsMemory(tmp_path / "cfg" / "details.json")
+    memory.remember(SubmissionDetails({"team": "Lab A", "robot_model": "UR5", "video": ""}))
+    assert json.loads(memory.path.read_text()) == {"robot_model": "UR5", "team": "Lab A"}
+    scene = SceneFile(details=SubmissionDetails({"team": "Lab B"}))
+    filled = memory.fill(scene)
+    assert filled.details.values == {"team": "Lab B", "robot_model": "UR5"}
+
+
+@pytest.mark.parametrize("content", ["not json", "[1, 2]", '{"team": {"nested": 1}, "unknown": "x"}'],
+                         ids=["garbage", "list", "wrong-types"])
+def test_a_damaged_details_file_is_ignored(tmp_path: Path, content: str) -> None:
+    path = tmp_path / "details.json"
+    path.write_text(content)
+    assert app_files.DetailsMemory(path).load() == {}
+
+
+def test_the_photo_record_of_an_upload_has_its_upright_size() -> None:
+    from cepb_annotate.io_image import encode_png
+
+    image = app_files.photo_image("dir/p.png", encode_png(np.zeros((30, 40, 3), np.uint8)), 5)
+    assert (image.id, image.file_name, image.width, image.height) == (5, "p.png", 40, 30)
+
+
+# --- the fill picture -------------------------------------------------------------------------
+
+
+@dataclass
+class Fill:
+    uid: str
+    color: tuple[int, int, int]
+    opacity: float = 0.4
+
+
+def test_the_front_object_colours_the_overlap_and_holes_stay_clear() -> None:
+    back = (((0.0, 0.0), (60.0, 0.0), (60.0, 60.0), (0.0, 60.0)), ((20.0, 20.0), (40.0, 20.0), (40.0, 40.0), (20.0, 40.0)))
+    front = (((50.0, 50.0), (90.0, 50.0), (90.0, 90.0), (50.0, 90.0)),)
+    rgba = fill_picture([Fill("b", (255, 0, 0)), Fill("f", (0, 0, 255))], {"b": (back,), "f": (front,)}, 100, 100)
+    assert tuple(rgba[10, 10]) == (255, 0, 0, 102)  # back only: its colour, its opacity
+    assert rgba[30, 30, 3] == 0  # the hole
+    assert tuple(rgba[55, 55, :3]) == (0, 0, 255)  # the overlap: the front object's colour...
+    assert rgba[55, 55, 3] > rgba[70, 70, 3] == 102  # ...and more opaque than one layer
+    assert rgba[95, 95, 3] == 0
+
+
+def test_the_fill_picture_of_a_large_photo_is_capped() -> None:
+    rgba = fill_picture([], {}, 6000, 4000, max_side=1000)
+    assert rgba.shape == (667, 1000, 4)
+
+
+# --- the event glue --------------------------------------------------------------------------
+
+
+@dataclass
+class FakeClient:
+    """Stands in for a viser ClientHandle: a camera straight above the photo, notifications kept."""
+
+    camera: Any
+    client_id: int = 999
+    notes: list[tuple[str, str]] = field(default_factory=list)
+
+    def add_notification(self, title: str, body: str, **_: Any) -> Any:
+        self.notes.append((title, body))
+        return None
+
+
+@dataclass
+class Click:
+    ray_origin: tuple[float, float, float]
+    ray_direction: tuple[float, float, float]
+    client: Any
+    modifier: str | None = None
+
+
+@pytest.fixture
+def app() -> Any:
+    import threading
+
+    from cepb_annotate.app import AnnotateApp, start_server
+
+    session = _session()
+    server = start_server("127.0.0.1", 0)
+    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
+                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
+    frame = a.drawer.frame
+    camera = Camera(1.6, position=(0.0, 0.0, frame.fit_distance(1.6)), fov=float(np.deg2rad(20)))
+    a.fake = FakeClient(camera)
+    yield a
+    a.close()
+    server.stop()
+
+
+def click(app: Any, x: float, y: float, handler: str = "_on_click") -> None:
+    cam = np.asarray(app.fake.camera.position)
+    target = app.drawer.frame.to_world([(x, y)])[0]
+    app._guard(getattr(app, handler))(Click(tuple(cam), tuple(target - cam), app.fake))
+
+
+def test_clicks_draw_an_outline_and_closing_on_the_first_point_makes_the_object(app: Any) -> None:
+    app._choose(app_text.choice_label(app._choices, 3))
+    for x, y in [(50, 50), (200, 50), (200, 150), (50, 150), (51, 51)]:
+        click(app, x, y)
+    (inst,) = app.session.run.instances
+    assert inst.label == "Tomato Soup can" and app.session.draft is None
+    assert np.allclose(inst.outline[0][0], [(50, 50), (200, 50), (200, 150), (50, 150)], atol=1e-6)
+    assert app.session.selected == inst.uid
+    assert "Tomato Soup can" in app.panels.objects_table.content
+
+
+def test_shift_click_inserts_and_alt_click_deletes_a_vertex(app: Any) -> None:
+    app.session.add_hidden(3)  # unrelated object: hit tests must skip it
+    app._choose(app_text.choice_label(app._choices, 8))
+    for x, y in [(50, 50), (200, 50), (200, 150), (50, 150), (50, 50)]:
+        click(app, x, y)
+    uid = app.session.selected
+    click(app, 120, 51, "_on_shift_click")
+    assert len(app.session.run.instance(uid).outline[0][0]) == 5
+    click(app, 120, 50, "_on_delete_click")
+    assert len(app.session.run.instance(uid).outline[0][0]) == 4
+
+
+def test_a_user_mistake_becomes_a_notification_and_changes_nothing(app: Any) -> None:
+    version = app.session.version
+    app._guard(lambda e: app.session.close_draft())(Click((0, 0, 1), (0, 0, -1), app.fake))
+    assert app.fake.notes == [("Not possible", "no outline is being drawn: start one first")]
+    assert app.session.version == version
+
+
+def test_a_bug_in_a_callback_is_logged_and_shown(app: Any, caplog: pytest.LogCaptureFixture) -> None:
+    def broken(event: Any) -> None:
+        raise KeyError("boom")
+
+    with caplog.at_level(logging.ERROR, logger="cepb_annotate.app"):
+        app._guard(broken)(Click((0, 0, 1), (0, 0, -1), app.fake))
+    assert app.fake.notes[0][0] == "Internal error" and "KeyError" in app.fake.notes[0][1]
+    assert "error in broken" in caplog.text
+
+
+def test_widgets_set_by_the_app_do_not_trigger_edits(app: Any) -> None:
+    version = app.session.version
+    with app.lock:
+        app.panels.elapsed.value = "42"  # as a redraw would: no session call may follow
+        app.panels.stage.value = app.panels.stage.options[1]
+    assert app.session.version == version and app.session.run.elapsed_s is None
