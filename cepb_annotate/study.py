@@ -140,7 +140,7 @@ def packaged_stats() -> Mapping[str, Any]:
 def standing(gamma: float | None, subset: Any, convention: Convention = DEFAULT_CONVENTION) -> str | None:
     """Where a trial's γ stands among random synthetic throws of the same subset.
 
-    ``"gamma = 0.12: more cluttered than 71 % of random subset-1 scenes"``; None when
+    ``"gamma = 0.25: more cluttered than 50 % of random subset-1 scenes"``; None when
     γ is unknown, the subset was not studied, or γ was computed under another
     convention than the study's (the numbers would not be comparable).
     """

@@ -220,7 +220,7 @@ class _HeightMap:
             j0, j1 = int(np.floor(poly[:, 1].min() / self.cell)), int(np.ceil(poly[:, 1].max() / self.cell))
             gx = ((np.arange(i0, i1) + 0.5) * self.cell)[None, :]
             gy = ((np.arange(j0, j1) + 0.5) * self.cell)[:, None]
-            a, b = poly[:, None, None, :], np.roll(poly, -1, axis=0)[:, None, None, :]
+            a, b = poly[:, None, None, :], np.concatenate((poly[1:], poly[:1]))[:, None, None, :]
             cross = (b[..., 0] - a[..., 0]) * (gy - a[..., 1]) - (b[..., 1] - a[..., 1]) * (gx - a[..., 0])
             out.append((i0, j0, np.all(cross >= 0, axis=0)))
         return out
@@ -259,7 +259,8 @@ class _HeightMap:
 
 
 def _ccw(fp: np.ndarray) -> np.ndarray:
-    area2 = float(np.sum(fp[:, 0] * np.roll(fp[:, 1], -1) - np.roll(fp[:, 0], -1) * fp[:, 1]))
+    nxt = np.concatenate((fp[1:], fp[:1]))
+    area2 = float(np.sum(fp[:, 0] * nxt[:, 1] - nxt[:, 0] * fp[:, 1]))
     return fp if area2 >= 0 else fp[::-1]
 
 
@@ -301,7 +302,7 @@ def generate_scene(subset: Any, seed: int = 0, index: int = 0, *, catalog: Any) 
         # Then it slides down the pile: small random moves, kept when they go lower.
         for _ in range(SLIDE_STEPS):
             dx, dy = rng.normal(0.0, SLIDE_MM, 2)
-            nx, ny = float(np.clip(x + dx, *xr)), float(np.clip(y + dy, *yr))
+            nx, ny = min(max(x + dx, xr[0]), xr[1]), min(max(y + dy, yr[0]), yr[1])
             lower = hmap.rest_height(cells, nx, ny, pose.height, sink)
             if lower < base:
                 base, x, y = lower, nx, ny
