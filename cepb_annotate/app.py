@@ -27,7 +27,7 @@ import viser
 
 from cepb_annotate import app_files, app_text, view
 from cepb_annotate.app_draw import SceneDrawer
-from cepb_annotate.app_panels import Panels, outcome_from_option, outcome_options, stage_from_option, stage_options
+from cepb_annotate.app_panels import CHOOSE, Panels, outcome_from_option, outcome_options, stage_from_option, stage_options
 from cepb_annotate.errors import CepbError
 from cepb_annotate.model import OUTCOME_TEXT, STAGE_TEXT
 
@@ -72,8 +72,8 @@ class AnnotateApp:
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
-        self._fits: dict[int, tuple[Any, float]] = {}
-        """Per tab: the camera position and aspect of the last automatic fit."""
+        self._fits: dict[int, Any] = {}
+        """Per tab: the camera position of the last fit (the user has not moved it since)."""
         self._wire_scene()
         self._wire_panels()
         self._wire_commands()
@@ -140,15 +140,13 @@ class AnnotateApp:
         @self.server.on_client_connect
         def _(client: viser.ClientHandle) -> None:
             self.fit(client)
-
-            @client.camera.on_update
-            def _(camera: Any) -> None:
-                # The canvas settles its size after connecting (the panel docks): fit again
-                # on a resize for as long as the user has not moved the view themselves.
-                fitted = self._fits.get(client.client_id)
-                if fitted is not None and abs(camera.aspect - fitted[1]) > 1e-3 and \
-                        float(np.abs(np.asarray(camera.position) - fitted[0]).max()) < 1e-3:
-                    self.fit(client)
+            client.camera.on_update(lambda camera: self._refit_if_untouched(client))
+            # The canvas settles its size a moment after connecting (the panel docks),
+            # and may send no further camera message: look again shortly.
+            for delay in (0.5, 1.5):
+                timer = threading.Timer(delay, self._refit_if_untouched, args=(client,))
+                timer.daemon = True
+                timer.start()
 
         @self.server.on_client_disconnect
         def _(client: viser.ClientHandle) -> None:
@@ -158,7 +156,21 @@ class AnnotateApp:
         """Show a tab the whole photo."""
         camera = client.camera
         self.drawer.frame.fit(camera)
-        self._fits[client.client_id] = (np.asarray(camera.position, dtype=float).copy(), float(camera.aspect))
+        self._fits[client.client_id] = np.asarray(camera.position, dtype=float).copy()
+
+    def _refit_if_untouched(self, client: Any) -> None:
+        """Fit again when the view's shape changed, as long as the user has not moved it."""
+        fitted = self._fits.get(client.client_id)
+        camera = client.camera
+        position = np.asarray(camera.position, dtype=float)
+        # Untouched: where this tab was fitted, or the server's initial view (a tab may
+        # apply that after the fit sent to it).
+        if fitted is None or min(float(np.abs(position - known).max())
+                                 for known in (fitted, np.asarray(self.server.initial_camera.position))) > 1e-3:
+            return  # the user zoomed or panned: leave the view alone
+        aspect = float(camera.aspect or 0)
+        if aspect > 0 and abs(self.drawer.frame.fit_distance(aspect) - position[2]) > 1e-3:
+            self.fit(client)
 
     def _pixel(self, event: Any) -> tuple[float, float] | None:
         return self.drawer.frame.ray_to_pixel(event.ray_origin, event.ray_direction)
@@ -245,9 +257,9 @@ class AnnotateApp:
         on(p.new_outline, lambda e: self.session.begin_outline(), "click")
         on(p.close_outline, lambda e: self.session.close_draft(), "click")
         on(p.cancel_outline, lambda e: self.session.cancel_draft(), "click")
-        on(p.add_hidden, lambda e: self.session.add_hidden(self._chosen_id()), "click")
+        on(p.add_hidden, lambda e: self._add_hidden(), "click")
         on(p.hidden, lambda e: self.session.set_hidden(self._need_selected(), bool(p.hidden.value)))
-        on(p.set_object, lambda e: self.session.set_object(self._need_selected(), self._chosen_id()), "click")
+        on(p.set_object, lambda e: self._set_selected_object(p.set_object.value))
         on(p.delete, lambda e: self._delete_selected(), "click")
         on(p.history, lambda e: self.session.undo() if p.history.value.startswith("Undo") else self.session.redo(),
            "click")
@@ -303,11 +315,21 @@ class AnnotateApp:
             raise CepbError("select an object first: click inside its outline")
         return self.session.selected
 
-    def _chosen_id(self) -> int:
-        chosen = self._choices.get(self.panels.object.value)
-        if chosen is None:
-            raise CepbError("choose an object in the Object list first")
-        return chosen
+    def _add_hidden(self) -> None:
+        """The object chosen in the list is in the box but cannot be seen: no outline."""
+        s = self.session
+        if s.draft_object is None or s.draft is None:
+            raise CepbError("choose the hidden object in the Object list first, then press Add hidden object")
+        if s.draft:
+            raise CepbError("an outline is being drawn: close or cancel it first")
+        object_id = s.draft_object
+        s.cancel_draft()
+        s.add_hidden(object_id)
+
+    def _set_selected_object(self, option: str) -> None:
+        object_id = self._choices.get(option)
+        if object_id is not None:
+            self.session.set_object(self._need_selected(), object_id)
 
     def _choose(self, option: str) -> None:
         object_id = self._choices.get(option)
@@ -321,7 +343,7 @@ class AnnotateApp:
     def _filter_objects(self, text: str, *, choose: bool = False) -> None:
         """Narrow the Object list to what was typed; when the user's typing leaves one match, choose it."""
         options = app_text.filter_choices(self._choices, text, self.catalog)
-        _set_options(self.panels.object, options or ("(no match)",))
+        _set_options(self.panels.object, (CHOOSE, *options) if options else ("(no match)",))
         if choose and len(options) == 1 and text.strip():
             self._choose(options[0])
 
@@ -448,9 +470,13 @@ class AnnotateApp:
         p.outcome.value = OUTCOME_TEXT[outcome] if outcome else outcome_options()[0]
         if app_files.parse_seconds_or_none(p.elapsed.value) != run.elapsed_s:
             p.elapsed.value = "" if run.elapsed_s is None else f"{run.elapsed_s:g}"
-        chosen = app_text.choice_label(self._choices, s.draft_object)
-        if chosen is not None and chosen in p.object.options:
-            p.object.value = chosen
+        # The list shows the object being outlined, and otherwise asks for one: choosing
+        # the same object again (a second outline) is then still a change.
+        chosen = app_text.choice_label(self._choices, s.draft_object) if s.draft is not None else None
+        p.object.value = chosen if chosen in p.object.options else p.object.options[0]
+        own = app_text.choice_label(self._choices, inst.catalog_id) if inst is not None else None
+        _set_options(p.set_object, (CHOOSE, *self._choices))
+        p.set_object.value = own if own is not None else CHOOSE
         p.rank.value = inst.depth if inst is not None else p.rank.value
         for handle in (p.set_rank, p.delete, p.set_object, p.hidden, p.outcome):
             handle.disabled = inst is None

@@ -20,6 +20,8 @@ NO_STAGE = "(not set)"
 NOT_RECORDED = "(not recorded)"
 """The outcome dropdown's entry for a run whose outcomes are not recorded yet."""
 DEPTH_MOVES = ("Front", "Forward", "Backward", "Back")
+CHOOSE = "(choose an object)"
+"""The first entry of the object lists: picking a real entry is then always a change."""
 
 
 def outcome_options() -> tuple[str, ...]:
@@ -63,7 +65,7 @@ class Panels:
 
         with tabs.add_tab("Annotate", icon=None):
             self.find = gui.add_text("Find object", "", hint="Type part of a name or an id to filter the list")
-            self.object = gui.add_dropdown("Object", object_options or ("(catalog empty)",))
+            self.object = gui.add_dropdown("Object", (CHOOSE, *object_options), initial_value=CHOOSE)
             self.new_outline = gui.add_button("New outline (N)", hint="Start outlining the chosen object")
             self.close_outline = gui.add_button("Close outline (C)")
             self.cancel_outline = gui.add_button("Cancel outline (Esc)", color="gray")
@@ -72,7 +74,8 @@ class Panels:
             with gui.add_folder("Selected object"):
                 self.selected = gui.add_markdown("Nothing selected: click inside an outline.")
                 self.hidden = gui.add_checkbox("Hidden (cannot be seen at all)", False)
-                self.set_object = gui.add_button("Change to the chosen object", color="gray")
+                self.set_object = gui.add_dropdown("Is", (CHOOSE, *object_options), initial_value=CHOOSE,
+                                                   hint="Which catalog object the selected outline is")
                 self.delete = gui.add_button("Delete object", color="red")
             self.history = gui.add_button_group("History", ("Undo (Z)", "Redo (Y)"))
             with gui.add_folder("Numbers"):
