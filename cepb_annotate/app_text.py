@@ -81,7 +81,7 @@ def status_markdown(session: Any, catalog: Any, *, photo_missing: bool = False) 
         parts.append(f"Outlining **{esc(name)}**: {n} point{'s' if n != 1 else ''}; {hint}. **Esc** cancels.")
     elif s.selected is not None and s.selected_instance is not None:
         inst = s.selected_instance
-        parts.append(f"Selected **{esc(inst.label)}**: drag its white points; shift-click an edge adds a point; "
+        parts.append(f"Selected **{esc(inst.label)}**: drag its round handles; shift-click an edge adds a point; "
                      "**Delete** removes it. Pick an object in the list to outline the next one.")
     else:
         parts.append("Choose the object to outline in the **Object** list (or press **N**), then click its "
