@@ -1,0 +1,93 @@
+"""`cepb-annotate serve`: what it opens, where the work is kept, how it continues (no server started)."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cepb_annotate.app_files import DetailsMemory
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.commands import serve
+from cepb_annotate.errors import FormatError
+from cepb_annotate.io_image import encode_jpeg
+from cepb_annotate.resources import sample
+
+CATALOG = load_catalog()
+
+
+def args(tmp: Path, *argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    serve.add_arguments(parser)
+    ns = parser.parse_args(list(argv))
+    if ns.session is None:
+        ns.session = tmp / "work.session.json"
+    return ns
+
+
+@pytest.fixture
+def memory(tmp_path: Path) -> DetailsMemory:
+    return DetailsMemory(tmp_path / "details.json")
+
+
+def test_a_photo_starts_one_empty_trial_of_the_given_subset(tmp_path: Path, memory: DetailsMemory) -> None:
+    photo = tmp_path / "trial 3.jpg"
+    photo.write_bytes(encode_jpeg(np.zeros((48, 64, 3), np.uint8)))
+    session, where = serve.open_session(args(tmp_path, str(photo), "--subset", "2"), CATALOG, memory)
+    (run,) = session.scene_file.runs
+    assert (run.image.file_name, run.image.width, run.image.height, run.subset) == ("trial 3.jpg", 64, 48, 2)
+    assert run.instances == () and session.photo(run.image.id) == photo.read_bytes()
+    assert where.startswith("Opened trial 3.jpg")
+
+
+def test_without_input_the_bundled_sample_opens_with_its_photo(tmp_path: Path, memory: DetailsMemory) -> None:
+    session, _ = serve.open_session(args(tmp_path), CATALOG, memory)
+    run = session.scene_file.runs[0]
+    assert len(run.instances) == 10
+    assert session.photo(run.image.id) is not None
+
+
+def test_a_cvat_export_finds_its_photo_beside_it(tmp_path: Path, memory: DetailsMemory) -> None:
+    zip_path = tmp_path / "export.zip"
+    shutil.copy(sample("subset1_cvat_coco.zip"), zip_path)
+    session, _ = serve.open_session(args(tmp_path, str(zip_path)), CATALOG, memory)
+    run = session.scene_file.runs[0]
+    assert session.photo(run.image.id) is None  # not beside it yet
+    shutil.copy(sample("subset1_scene.jpg"), tmp_path / run.image.file_name)
+    session, _ = serve.open_session(args(tmp_path, str(zip_path), "--session", str(tmp_path / "b.json")),
+                                    CATALOG, memory)
+    assert session.photo(session.scene_file.runs[0].image.id) is not None
+    assert [i.label for i in session.run.instances]  # labels matched to catalog objects
+    assert all(i.catalog_id is not None for i in session.run.instances)
+
+
+def test_a_saved_session_continues_and_fresh_sets_it_aside(tmp_path: Path, memory: DetailsMemory) -> None:
+    photo = tmp_path / "p.jpg"
+    photo.write_bytes(encode_jpeg(np.zeros((30, 40, 3), np.uint8)))
+    session, _ = serve.open_session(args(tmp_path, str(photo)), CATALOG, memory)
+    session.add_hidden(3)
+    session.save()
+    again, where = serve.open_session(args(tmp_path, str(photo)), CATALOG, memory)
+    assert where.startswith("Continuing") and [i.label for i in again.run.instances] == ["Tomato Soup can"]
+    assert again.can_undo
+    fresh, where = serve.open_session(args(tmp_path, str(photo), "--fresh"), CATALOG, memory)
+    assert fresh.run.instances == () and where.startswith("Opened")
+    assert list(tmp_path.glob("work.session.json.?*"))  # the old file is kept, renamed
+
+
+def test_remembered_details_fill_a_new_session(tmp_path: Path, memory: DetailsMemory) -> None:
+    from cepb_annotate.model import SubmissionDetails
+
+    memory.remember(SubmissionDetails({"team": "Lab A"}))
+    photo = tmp_path / "p.jpg"
+    photo.write_bytes(encode_jpeg(np.zeros((30, 40, 3), np.uint8)))
+    session, _ = serve.open_session(args(tmp_path, str(photo)), CATALOG, memory)
+    assert session.scene_file.details.get("team") == "Lab A"
+
+
+def test_a_missing_input_is_one_located_error(tmp_path: Path, memory: DetailsMemory) -> None:
+    with pytest.raises(FormatError, match="nope.json: cannot be read"):
+        serve.open_session(args(tmp_path, str(tmp_path / "nope.json")), CATALOG, memory)
