@@ -37,7 +37,7 @@ CLICK_TOLERANCE = 9.0
 """How near (in screen pixels) a click must be to a vertex or an edge to touch it."""
 SCENE_DELAY = 0.03
 """Seconds between sending the panel's numbers and the scene updates (see ``refresh``)."""
-SCENE_INTERVAL = 0.2
+SCENE_INTERVAL = 0.1
 """Seconds between two scene updates at least (a drag sends ~20 edits a second)."""
 
 
@@ -227,9 +227,11 @@ class AnnotateApp:
                     self._vertex = (uid, part, ring, index)
                 if event.phase == "end":
                     self._drag = None
+                    self._schedule_scene()  # what a drag leaves out (fills, labels) catches up
                 self.refresh()
             except CepbError as e:
                 self._drag = None
+                self._schedule_scene()
                 self.notify(event.client, "Not possible", str(e), color="yellow")
             except Exception as e:
                 self._drag = None
@@ -402,6 +404,10 @@ class AnnotateApp:
             self._fill_panels()
         self.server.flush()
         self._drawn_version = s.version
+        self._schedule_scene()
+
+    def _schedule_scene(self) -> None:
+        """Draw the scene soon (once, however many edits come before)."""
         if self._scene_timer is None:
             delay = max(SCENE_DELAY, self._scene_drawn_at + SCENE_INTERVAL - time.monotonic())
             self._scene_timer = threading.Timer(delay, self._draw_scene_later)
@@ -423,7 +429,8 @@ class AnnotateApp:
         with self.server.atomic():
             if self._has_run():
                 drawing = view.session_drawing(s)
-                self.drawer.objects(drawing.instances, {i.uid: i.outline for i in s.run.instances})
+                self.drawer.objects(drawing.instances, {i.uid: i.outline for i in s.run.instances},
+                                    dragging=self._drag is not None)
                 active = self._vertex[1:] if self._vertex and self._vertex[0] == s.selected else None
                 self.drawer.handles(drawing.handles, active)
                 self.drawer.draft(drawing.draft)

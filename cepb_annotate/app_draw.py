@@ -104,15 +104,21 @@ class SceneDrawer:
 
     # --- objects ------------------------------------------------------------------------
 
-    def objects(self, instances: Any, outlines: Mapping[str, Any]) -> None:
+    def objects(self, instances: Any, outlines: Mapping[str, Any], *, dragging: bool = False) -> None:
         """Draw every :class:`~cepb_annotate.view.InstanceDrawing` (given back to front).
 
         The fills are one RGBA picture painted back to front: a single textured plane
         renders fast everywhere, where forty overlapping transparent meshes brought
         software WebGL down to a frame or two per second. Outlines are one line node
         (the selected one a second, wider node) and every object has its label.
+        While a vertex is dragged only the selected outline follows: redrawing the fills,
+        the labels and the other outlines at every step kept a software-rendered browser
+        too busy to show the numbers; they catch up when the drag ends.
         """
         instances = tuple(instances)
+        if dragging:
+            self._draw_outlines(instances, only="selected")
+            return
         fills_key = tuple((d.uid, outlines.get(d.uid), d.color, d.opacity) for d in instances)
         if fills_key != self._fills_key:
             self._fills_key = fills_key
@@ -145,11 +151,13 @@ class SceneDrawer:
         else:
             self._fills.image = rgba
 
-    def _draw_outlines(self, instances: tuple[Any, ...]) -> None:
+    def _draw_outlines(self, instances: tuple[Any, ...], only: str | None = None) -> None:
         f = self.frame
         rest = [d for d in instances if not d.selected and len(d.segments)]
         chosen = [d for d in instances if d.selected and len(d.segments)]
         for key, group, width in (("all", rest, LINE_WIDTH), ("selected", chosen, SELECTED_LINE_WIDTH)):
+            if only is not None and key != only:
+                continue
             state = tuple((d.uid, d.segments.tobytes(), d.outline_color) for d in group)
             if self._outline_state.get(key) == state:
                 continue
