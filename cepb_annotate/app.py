@@ -27,9 +27,8 @@ import viser
 
 from cepb_annotate import app_files, app_text, view
 from cepb_annotate.app_draw import SceneDrawer
-from cepb_annotate.app_panels import CHOOSE, Panels, outcome_from_option, outcome_options, stage_from_option, stage_options
+from cepb_annotate.app_panels import CHOOSE, Panels, outcome_from_option, set_options, stage_from_option
 from cepb_annotate.errors import CepbError
-from cepb_annotate.model import OUTCOME_TEXT, STAGE_TEXT
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +38,8 @@ SCENE_DELAY = 0.03
 """Seconds between sending the panel's numbers and the scene updates (see ``refresh``)."""
 SCENE_INTERVAL = 0.1
 """Seconds between two scene updates at least (a drag sends ~20 edits a second)."""
+TYPING_PAUSE = 0.6
+"""Seconds without a key press after which typed text goes into the session."""
 
 
 def start_server(host: str, port: int) -> viser.ViserServer:
@@ -72,6 +73,8 @@ class AnnotateApp:
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
+        self._typing: dict[str, threading.Timer] = {}
+        """Text fields typed into whose text is not in the session yet (see ``_after_typing``)."""
         self._fits: dict[int, Any] = {}
         """Per tab: the camera position of the last fit (the user has not moved it since)."""
         self._wire_scene()
@@ -82,8 +85,12 @@ class AnnotateApp:
             self.draw_scene()
 
     def close(self) -> None:
-        """Cancel a scene update still due (call before stopping the server)."""
+        """Apply text still being typed; cancel a scene update still due (call before
+        stopping the server)."""
         with self.lock:
+            for timer in list(self._typing.values()):
+                timer.cancel()
+                timer.function(*timer.args)
             if self._scene_timer is not None:
                 self._scene_timer.cancel()
                 self._scene_timer = None
@@ -271,7 +278,8 @@ class AnnotateApp:
         on(p.trial, lambda e: self.session.switch_run(app_text.trial_index(p.trial.value)))
         on(p.subset, lambda e: self.session.set_subset(app_text.subset_from_option(p.subset.value)))
         on(p.stage, lambda e: self.session.set_stage(stage_from_option(p.stage.value)))
-        on(p.elapsed, lambda e: self.session.set_elapsed(app_files.parse_seconds(p.elapsed.value)))
+        on(p.elapsed, lambda e: self._after_typing(
+            "elapsed", e, lambda: self.session.set_elapsed(app_files.parse_seconds(p.elapsed.value))), locked=False)
         on(p.outcome, lambda e: self.session.set_outcome(self._need_selected(), outcome_from_option(p.outcome.value)))
         on(p.remove_trial, lambda e: self.session.remove_run(self.session.current), "click")
         on(p.upload, lambda e: app_files.open_upload(self, e, p.upload.value), "upload", locked=False)
@@ -282,7 +290,7 @@ class AnnotateApp:
         on(p.download_bundle, lambda e: app_files.download(self, e, "bundle"), "click", locked=False)
         on(p.download_draft, lambda e: app_files.download(self, e, "draft"), "click", locked=False)
         for key, handle in p.details.items():
-            on(handle, functools.partial(self._set_detail, key, handle))
+            on(handle, functools.partial(self._type_detail, key, handle), locked=False)
 
     def _wire_commands(self) -> None:
         gui = self.server.gui
@@ -345,7 +353,7 @@ class AnnotateApp:
     def _filter_objects(self, text: str, *, choose: bool = False) -> None:
         """Narrow the Object list to what was typed; when the user's typing leaves one match, choose it."""
         options = app_text.filter_choices(self._choices, text, self.catalog)
-        _set_options(self.panels.object, (CHOOSE, *options) if options else ("(no match)",))
+        set_options(self.panels.object, (CHOOSE, *options) if options else ("(no match)",))
         if choose and len(options) == 1 and text.strip():
             self._choose(options[0])
 
@@ -376,9 +384,29 @@ class AnnotateApp:
             raise CepbError("select an object first: click inside its outline")
         self.session.set_hidden(inst.uid, not inst.hidden)
 
-    def _set_detail(self, key: str, handle: Any, event: Any) -> None:
-        self.session.set_detail(key, handle.value)
-        self.details.remember(self.session.scene_file.details)
+    def _type_detail(self, key: str, handle: Any, event: Any) -> None:
+        def apply() -> None:
+            self.session.set_detail(key, handle.value)
+            self.details.remember(self.session.scene_file.details)
+
+        self._after_typing(key, event, apply)
+
+    def _after_typing(self, field: str, event: Any, apply: Callable[[], Any]) -> None:
+        """Apply a text field once the typing pauses (:data:`TYPING_PAUSE`): one undo step
+        (and one error message) per word typed, not per key; the field is left as typed."""
+        with self.lock:
+            pending = self._typing.pop(field, None)
+            if pending is not None:
+                pending.cancel()
+
+            def run(_: Any) -> None:
+                self._typing.pop(field, None)
+                apply()
+
+            timer = threading.Timer(TYPING_PAUSE, self._guard(run), args=(event,))
+            timer.daemon = True
+            self._typing[field] = timer
+            timer.start()
 
 
     # --- drawing ----------------------------------------------------------------------
@@ -440,54 +468,10 @@ class AnnotateApp:
                 self.drawer.draft(None)
 
     def _fill_panels(self) -> None:
-        p, s = self.panels, self.session
-        has_run = self._has_run()
-        p.status.content = app_text.status_markdown(s, self.catalog, photo_missing=self.drawer.photo_problem is not None)
-        _set_options(p.trial, app_text.trial_options(s))
-        p.details_missing.content = app_text.details_markdown(s.scene_file.details)
-        for key, handle in p.details.items():
-            value = s.scene_file.details.get(key)
-            typed = handle.value.strip() or None
-            # Write back only a real difference: rewriting while someone types would eat spaces.
-            if typed != (None if value is None else str(value)) and not _same_number(typed, value):
-                handle.value = "" if value is None else str(value)
-        if not has_run:
-            for h in (p.scene_numbers, p.objects_table, p.depth_list, p.trials_table, p.scores):
-                h.content = ""
-            p.selected.content = app_text.selected_markdown(s)
-            p.warnings.content = ""
-            return
-        run, report = s.run, s.report
-        self._set_choices(run.subset)
-        tables = view.tables(s)
-        p.scene_numbers.content = tables.numbers_html
-        p.objects_table.content = tables.objects_html
-        p.warnings.content = tables.warnings_html
-        p.depth_list.content = tables.depth_html
-        p.trials_table.content = app_text.trials_html(s.summary, s.current)
-        p.scores.content = tables.numbers_html
-        p.selected.content = app_text.selected_markdown(s)
-        p.chart.data = tables.chart.data
-        p.trial.value = app_text.trial_options(s)[s.current]
-        p.subset.value = app_text.subset_option(run.subset)
-        p.stage.value = STAGE_TEXT[run.stage] if run.stage else stage_options()[0]
-        inst = s.selected_instance
-        p.hidden.value = bool(inst and inst.hidden)
-        outcome = run.outcome_of(inst.uid) if inst is not None else None
-        p.outcome.value = OUTCOME_TEXT[outcome] if outcome else outcome_options()[0]
-        if app_files.parse_seconds_or_none(p.elapsed.value) != run.elapsed_s:
-            p.elapsed.value = "" if run.elapsed_s is None else f"{run.elapsed_s:g}"
-        # The list shows the object being outlined, and otherwise asks for one: choosing
-        # the same object again (a second outline) is then still a change.
-        chosen = app_text.choice_label(self._choices, s.draft_object) if s.draft is not None else None
-        p.object.value = chosen if chosen in p.object.options else p.object.options[0]
-        own = app_text.choice_label(self._choices, inst.catalog_id) if inst is not None else None
-        _set_options(p.set_object, (CHOOSE, *self._choices))
-        p.set_object.value = own if own is not None else CHOOSE
-        p.rank.value = inst.depth if inst is not None else p.rank.value
-        for handle in (p.set_rank, p.delete, p.set_object, p.hidden, p.outcome):
-            handle.disabled = inst is None
-        p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None
+        if self._has_run():
+            self._set_choices(self.session.run.subset)
+        self.panels.show(self.session, self.catalog, self._choices, photo_missing=self.drawer.photo_problem is not None,
+                         typing=set(self._typing))
 
     def _set_choices(self, subset: Any) -> None:
         if subset == self._choices_subset:
@@ -496,18 +480,3 @@ class AnnotateApp:
         self._choices = app_text.object_choices(self.catalog, subset, self.session.scene_file.convention.weights)
         self._filter_objects(self.panels.find.value)
 
-
-def _same_number(text: str | None, value: Any) -> bool:
-    """A typed number equal to the stored one (``"12"`` and ``12.0``)."""
-    if text is None or not isinstance(value, (int, float)):
-        return False
-    try:
-        return float(text) == float(value)
-    except ValueError:
-        return False
-
-
-def _set_options(dropdown: Any, options: tuple[str, ...]) -> None:
-    """Assign a dropdown's options only when they differ (viser resends them otherwise)."""
-    if tuple(dropdown.options) != tuple(options):
-        dropdown.options = options

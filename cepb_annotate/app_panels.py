@@ -1,17 +1,21 @@
-"""The control panel's widgets: layout only.
+"""The control panel: its widgets, and showing the session in them.
 
 :class:`Panels` creates every GUI handle of the browser app on a shared ``server.gui``
-(so every open tab sees the same panel) and exposes them as attributes. It holds no
+(so every open tab sees the same panel) and exposes them as attributes;
+:meth:`Panels.show` puts the session's state and numbers into them (the text comes from
+:mod:`cepb_annotate.view` and :mod:`cepb_annotate.app_text`, escaped there). It holds no
 state and no callbacks: :class:`cepb_annotate.app.AnnotateApp` wires each handle to a
-session operation and fills the read-only widgets from :mod:`cepb_annotate.view`.
+session operation.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Collection, Mapping
 
 import numpy as np
 
+from cepb_annotate import app_text, view
+from cepb_annotate.app_files import parse_seconds_or_none
 from cepb_annotate.model import OUTCOME_TEXT, OUTCOMES, STAGE_TEXT, STAGES, SUBMISSION_FIELDS
 from cepb_annotate.resources import web_asset
 
@@ -131,3 +135,76 @@ class Panels:
 
         with tabs.add_tab("Help", icon=None):
             gui.add_markdown(help_text())
+
+    def show(self, session: Any, catalog: Any, choices: Mapping[str, int], *, photo_missing: bool = False,
+             typing: Collection[str] = ()) -> None:
+        """Put the session's state and numbers into the widgets (call with the app's lock held).
+
+        ``typing`` names the submission-detail fields whose typed text is not yet in the
+        session: they are left as typed.
+        """
+        p, s = self, session
+        has_run = bool(s.scene_file.runs)
+        p.status.content = app_text.status_markdown(s, catalog, photo_missing=photo_missing)
+        set_options(p.trial, app_text.trial_options(s))
+        p.details_missing.content = app_text.details_markdown(s.scene_file.details)
+        for key, handle in p.details.items():
+            if key in typing:
+                continue
+            value = s.scene_file.details.get(key)
+            typed = handle.value.strip() or None
+            # Write back only a real difference: rewriting while someone types would eat spaces.
+            if typed != (None if value is None else str(value)) and not _same_number(typed, value):
+                handle.value = "" if value is None else str(value)
+        if not has_run:
+            for h in (p.scene_numbers, p.objects_table, p.depth_list, p.trials_table, p.scores):
+                h.content = ""
+            p.selected.content = app_text.selected_markdown(s)
+            p.warnings.content = ""
+            return
+        run = s.run
+        tables = view.tables(s)
+        p.scene_numbers.content = tables.numbers_html
+        p.objects_table.content = tables.objects_html
+        p.warnings.content = tables.warnings_html
+        p.depth_list.content = tables.depth_html
+        p.trials_table.content = app_text.trials_html(s.summary, s.current)
+        p.scores.content = tables.numbers_html
+        p.selected.content = app_text.selected_markdown(s)
+        p.chart.data = tables.chart.data
+        p.trial.value = app_text.trial_options(s)[s.current]
+        p.subset.value = app_text.subset_option(run.subset)
+        p.stage.value = STAGE_TEXT[run.stage] if run.stage else stage_options()[0]
+        inst = s.selected_instance
+        p.hidden.value = bool(inst and inst.hidden)
+        outcome = run.outcome_of(inst.uid) if inst is not None else None
+        p.outcome.value = OUTCOME_TEXT[outcome] if outcome else outcome_options()[0]
+        if parse_seconds_or_none(p.elapsed.value) != run.elapsed_s:
+            p.elapsed.value = "" if run.elapsed_s is None else f"{run.elapsed_s:g}"
+        # The list shows the object being outlined, and otherwise asks for one: choosing
+        # the same object again (a second outline) is then still a change.
+        chosen = app_text.choice_label(choices, s.draft_object) if s.draft is not None else None
+        p.object.value = chosen if chosen in p.object.options else p.object.options[0]
+        own = app_text.choice_label(choices, inst.catalog_id) if inst is not None else None
+        set_options(p.set_object, (CHOOSE, *choices))
+        p.set_object.value = own if own is not None else CHOOSE
+        p.rank.value = inst.depth if inst is not None else p.rank.value
+        for handle in (p.set_rank, p.delete, p.set_object, p.hidden, p.outcome):
+            handle.disabled = inst is None
+        p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None
+
+
+def _same_number(text: str | None, value: Any) -> bool:
+    """A typed number equal to the stored one (``"12"`` and ``12.0``)."""
+    if text is None or not isinstance(value, (int, float)):
+        return False
+    try:
+        return float(text) == float(value)
+    except ValueError:
+        return False
+
+
+def set_options(dropdown: Any, options: tuple[str, ...]) -> None:
+    """Assign a dropdown's options only when they differ (viser resends them otherwise)."""
+    if tuple(dropdown.options) != tuple(options):
+        dropdown.options = options

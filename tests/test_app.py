@@ -346,3 +346,35 @@ def test_widgets_set_by_the_app_do_not_trigger_edits(app: Any) -> None:
         app.panels.elapsed.value = "42"  # as a redraw would: no session call may follow
         app.panels.stage.value = app.panels.stage.options[1]
     assert app.session.version == version and app.session.run.elapsed_s is None
+
+
+def test_typed_text_goes_in_once_the_typing_pauses(app: Any, tmp_path: Path) -> None:
+    import time
+
+    app.details = app_files.DetailsMemory(tmp_path / "details.json")
+    field_handle = app.panels.details["team"]
+    event = Click((0, 0, 1), (0, 0, -1), app.fake)
+    for text in ("L", "La", "Lab A"):
+        field_handle.value = text  # as the browser would set it, then the update callback
+        app._type_detail("team", field_handle, event)
+    assert app.session.scene_file.details.get("team") is None  # still typing
+    deadline = time.monotonic() + 5
+    while not (tmp_path / "details.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    with app.lock:  # the typed text is applied under the app's lock, remembered within it
+        assert app.session.scene_file.details.get("team") == "Lab A"
+    assert json.loads((tmp_path / "details.json").read_text()) == {"team": "Lab A"}
+    app.session.undo()  # one undo step for the word, not one per key
+    assert app.session.scene_file.details.get("team") is None
+
+
+def test_a_bad_elapsed_time_is_reported_once_typing_stops(app: Any) -> None:
+    import time
+
+    event = Click((0, 0, 1), (0, 0, -1), app.fake)
+    app.panels.elapsed.value = "ten"
+    app._after_typing("elapsed", event, lambda: app.session.set_elapsed(app_files.parse_seconds("ten")))
+    deadline = time.monotonic() + 5
+    while not app.fake.notes and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert app.fake.notes == [("Not possible", "the elapsed time is a number of seconds, got 'ten'")]
