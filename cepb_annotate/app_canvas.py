@@ -118,13 +118,3 @@ def disk_mesh(radius: float, segments: int = 16) -> tuple[np.ndarray, np.ndarray
     vertices = np.vstack([[0.0, 0.0, 0.0], rim]).astype(np.float32)
     faces = np.array([[0, 1 + i, 1 + (i + 1) % segments] for i in range(segments)], dtype=np.int32)
     return vertices, faces
-
-
-def ring_segments(frame: PhotoFrame, ring: Sequence[Sequence[float]], *, closed: bool, z: float = 0.0) -> np.ndarray:
-    """Line segments (N x 2 x 3) along a ring of photo pixels, closing it when asked."""
-    pts = frame.to_world(ring, z)
-    if len(pts) < 2:
-        return np.zeros((0, 2, 3))
-    ends = np.roll(pts, -1, axis=0) if closed else pts[1:]
-    starts = pts if closed else pts[:-1]
-    return np.stack([starts, ends], axis=1)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from cepb_annotate.model import REQUIRED_SUBMISSION_FIELDS, SUBMISSION_FIELDS
+from cepb_annotate.model import REQUIRED_SUBMISSION_FIELDS
 from cepb_annotate.view import esc, percent
 
 SUBSET_OPTIONS: tuple[str, ...] = ("(not set)", "1", "2", "3", "4", "full")
@@ -140,7 +140,3 @@ def details_markdown(details: Any) -> str:
         return "All required details are filled in. They are remembered for your next session."
     names = ", ".join(esc(k.replace("_", " ")) for k in missing)
     return f"Required before a submission: {names}. Times are optional. Filled-in details are remembered."
-
-
-def field_prompt(key: str) -> str:
-    return SUBMISSION_FIELDS[key]

@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from cepb_annotate import app_files, app_text
-from cepb_annotate.app_canvas import MAX_TEXTURE_SIDE, PhotoFrame, display_pixels, ring_segments
+from cepb_annotate.app_canvas import MAX_TEXTURE_SIDE, PhotoFrame, display_pixels
 from cepb_annotate.app_draw import fill_picture
 from cepb_annotate.catalog import load_catalog
 from cepb_annotate.errors import CepbError, FormatError
@@ -81,13 +81,6 @@ def test_a_large_photo_is_shown_downscaled_but_measured_in_full_pixels() -> None
     assert max(shown.shape[:2]) == MAX_TEXTURE_SIDE
     frame = PhotoFrame(5000, 3000)
     assert frame.to_pixel(*frame.to_world([(4999.0, 2999.0)])[0][:2]) == pytest.approx((4999.0, 2999.0))
-
-
-def test_ring_segments_close_the_ring_only_when_asked() -> None:
-    frame = PhotoFrame(10, 10)
-    ring = [(0, 0), (10, 0), (10, 10)]
-    assert ring_segments(frame, ring, closed=True).shape == (3, 2, 3)
-    assert ring_segments(frame, ring, closed=False).shape == (2, 2, 3)
 
 
 # --- panel text -------------------------------------------------------------------------
