@@ -70,21 +70,48 @@ def _next_image_id(session: Any) -> int:
     return max((r.image.id for r in session.scene_file.runs), default=0) + 1
 
 
+def _waiting_for(session: Any, name: str, width: int, height: int) -> Any:
+    """The trial an uploaded photo belongs to: one without its photo, of the same file
+    name, else the current trial when it has no photo and the same size (None: neither)."""
+    base = Path(name).name
+    runs = [r for r in session.scene_file.runs if session.photo(r.image.id) is None]
+    for run in runs:
+        if Path(run.image.file_name).name == base:
+            if (run.image.width, run.image.height) != (width, height):
+                raise FormatError(name, "", f"the photo is {width} x {height} px, but trial "
+                                            f"{run.image.file_name!r} records {run.image.width} x {run.image.height}")
+            return run
+    if session.scene_file.runs:
+        current = session.run
+        if current in runs and (current.image.width, current.image.height) == (width, height):
+            return current
+    return None
+
+
 def add_trial_photo(app: Any, event: Any, uploaded: Any) -> None:
-    """A photo upload: a new, empty trial (the run's subset is taken from the current one)."""
+    """A photo upload: the missing photo of a trial (same file name, or the current trial's
+    size), otherwise a new, empty trial with the current trial's subset."""
     check_upload(uploaded.name, uploaded.content)
     if not looks_like_photo(uploaded.content):
         raise FormatError(uploaded.name, "", "not a photo (JPEG, PNG, TIFF, BMP or WebP); "
                                              "use 'Open photo, scene file or CVAT export' for annotation files")
+    width, height = photo_size(uploaded.content, name=uploaded.name)
     with app.lock:
         s = app.session
-        subset = s.run.subset if s.scene_file.runs else None
-        image = photo_image(uploaded.name, uploaded.content, _next_image_id(s))
-        s.add_run(image, uploaded.content)
-        if subset is not None:
-            s.set_subset(subset)
-        app.refresh()
-    app.notify(event.client, "New trial", f"{image.file_name} ({image.width} x {image.height} px)", seconds=5)
+        waiting = _waiting_for(s, uploaded.name, width, height)
+        if waiting is not None:
+            s.set_photo(waiting.image.id, uploaded.content)
+            app.refresh()
+            title, body = "Photo added", f"to trial {waiting.image.file_name} ({width} x {height} px)"
+        else:
+            subset = s.run.subset if s.scene_file.runs else None
+            image = photo_image(uploaded.name, uploaded.content, _next_image_id(s))
+            s.add_run(image, uploaded.content)
+            if subset is not None:
+                s.set_subset(subset)
+            app.refresh()
+            title, body = "New trial", f"{image.file_name} ({width} x {height} px)"
+    app.notify(event.client, title, body, seconds=5)
 
 
 def open_upload(app: Any, event: Any, uploaded: Any) -> None:

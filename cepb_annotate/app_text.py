@@ -87,7 +87,7 @@ def status_markdown(session: Any, catalog: Any, *, photo_missing: bool = False) 
         parts.append("Choose the object to outline in the **Object** list (or press **N**), then click its "
                      "outline point by point. Click inside an outline to select it.")
     if photo_missing:
-        parts.append("_The photo of this trial is missing: open it again (Files) to see it._")
+        parts.append("_The photo of this trial is missing: open it (Files) to see it; the outlines are kept._")
     return "  \n".join(parts)
 
 

@@ -371,3 +371,26 @@ def test_a_bad_elapsed_time_is_reported_once_typing_stops(app: Any) -> None:
     while not app.fake.notes and time.monotonic() < deadline:
         time.sleep(0.05)
     assert app.fake.notes == [("Not possible", "the elapsed time is a number of seconds, got 'ten'")]
+
+
+def test_a_photo_upload_completes_the_trial_waiting_for_it(app: Any) -> None:
+    from cepb_annotate.io_image import encode_png
+
+    @dataclass
+    class Upload:
+        name: str
+        content: bytes
+
+    event = Click((0, 0, 1), (0, 0, -1), app.fake)
+    with app.lock:  # the trial of the fixture has no photo: 400 x 300, "t.jpg"
+        assert app.session.photo(1) is None
+    wrong = Upload("t.jpg", encode_png(np.zeros((10, 10, 3), np.uint8)))
+    with pytest.raises(FormatError, match=r"the photo is 10 x 10 px, but trial 't.jpg' records 400 x 300"):
+        app_files.add_trial_photo(app, event, wrong)
+    right = Upload("dir/t.jpg", encode_png(np.zeros((300, 400, 3), np.uint8)))
+    app_files.add_trial_photo(app, event, right)
+    assert app.session.photo(1) == right.content and len(app.session.scene_file.runs) == 1
+    other = Upload("other.png", encode_png(np.zeros((20, 30, 3), np.uint8)))
+    app_files.add_trial_photo(app, event, other)
+    assert [r.image.file_name for r in app.session.scene_file.runs] == ["t.jpg", "other.png"]
+    assert app.fake.notes[-2:] == [("Photo added", "to trial t.jpg (400 x 300 px)"), ("New trial", "other.png (30 x 20 px)")]
