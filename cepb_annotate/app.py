@@ -305,7 +305,9 @@ class AnnotateApp(PointerEvents):
             return
         run = s.run if self._has_run() else None
         if self.drawer.photo(run.image if run else None, s.photo(run.image.id) if run else None):
-            self.drawer.frame.fit(self.server.initial_camera)
+            # For new tabs and viser's "Reset View": a square view shows the whole photo
+            # on any screen (each tab is then fitted to its own shape).
+            self.drawer.frame.fit(self.server.initial_camera, aspect=1.0)
             for client in self.server.get_clients().values():
                 self.fit(client)
         with self.server.atomic():
