@@ -352,7 +352,7 @@ class AnnotateApp(PointerEvents):
     def _fill_panels(self) -> None:
         if self._has_run():
             self._set_choices(self.session.run.subset)
-        self.panels.show(self.session, self.catalog, self._choices, photo_missing=self.drawer.photo_problem is not None,
+        self.panels.show(self.session, self.catalog, self._choices, photo_problem=self.drawer.photo_problem,
                          typing=set(self._typing))
 
     def _set_choices(self, subset: Any) -> None:

@@ -30,6 +30,8 @@ Z_TOP = 0.01
 HANDLE_RADIUS = 0.0045 * WORLD_LONG_SIDE
 """Vertex handle size in world units (the photo's long side is WORLD_LONG_SIDE)."""
 PLACEHOLDER_GREY = 200
+PHOTO_CACHE = 4
+"""Decoded photos kept for switching between trials."""
 
 
 class SceneDrawer:
@@ -42,6 +44,9 @@ class SceneDrawer:
         """Why the photo could not be shown (None when it is shown)."""
         self._on_drag = on_drag
         self._photo_key: Any = None
+        self._photo_cache: dict[int, tuple[Any, ...]] = {}
+        """image id -> (the bytes, the recorded size, pixels as shown, problem): the bytes are
+        kept so that a cached entry is only used for the very same photo."""
         self._fills: Any = None
         self._fills_key: Any = None
         self._outlines: dict[str, Any] = {}
@@ -69,38 +74,53 @@ class SceneDrawer:
     # --- the photo ----------------------------------------------------------------------
 
     def photo(self, image: Any, data: bytes | None) -> bool:
-        """Show a trial's photo (grey when missing); True when the frame changed."""
+        """Show a trial's photo (grey when missing or unreadable); True when the frame changed."""
         key = None if image is None else (image.id, image.width, image.height, id(data))
         if key == self._photo_key:
             return False
         self._photo_key = key
         before = self.frame
-        self.photo_problem = None
         if image is None:
             self.frame = PhotoFrame(4, 3)
-            pixels = np.full((3, 4, 3), PLACEHOLDER_GREY, np.uint8)
+            pixels, self.photo_problem = np.full((3, 4, 3), PLACEHOLDER_GREY, np.uint8), None
         else:
             self.frame = PhotoFrame(image.width, image.height)
-            pixels = None
-            if data is not None:
-                try:
-                    pixels = read_photo(data, name=image.file_name).pixels
-                except CepbError as e:
-                    self.photo_problem = str(e)
-            else:
-                self.photo_problem = "missing"
-            if pixels is None:
-                # A grey stand-in of the right proportions keeps the outlines editable.
-                side = 512 / max(image.width, image.height)
-                pixels = np.full((max(1, round(image.height * side)), max(1, round(image.width * side)), 3),
-                                 PLACEHOLDER_GREY, np.uint8)
+            pixels, self.photo_problem = self._decoded(image, data)
         f = self.frame
         self.server.scene.add_image(
-            "/photo", display_pixels(pixels), render_width=f.width / f.scale, render_height=f.height / f.scale,
+            "/photo", pixels, render_width=f.width / f.scale, render_height=f.height / f.scale,
             format="jpeg", jpeg_quality=88, wxyz=PHOTO_WXYZ, cast_shadow=False, receive_shadow=False)
         self._forget_objects()
         self._clear_handles()
         return self.frame != before
+
+    def _decoded(self, image: Any, data: bytes | None) -> tuple[np.ndarray, str | None]:
+        """The photo as shown (downscaled), and what is wrong with it; the last few are kept
+        so that switching between trials does not decode a 12-megapixel photo every time."""
+        cached = self._photo_cache.get(image.id)
+        if cached is not None and cached[0] is data and cached[1] == (image.width, image.height):
+            return cached[2], cached[3]
+        pixels, problem = None, None
+        if data is None:
+            problem = "missing"
+        else:
+            try:
+                decoded = read_photo(data, name=image.file_name).pixels
+                if decoded.shape[:2] != (image.height, image.width):
+                    problem = (f"the photo is {decoded.shape[1]} x {decoded.shape[0]} px but the trial records "
+                               f"{image.width} x {image.height}: outlines may not sit on it")
+                pixels = display_pixels(decoded)
+            except CepbError as e:
+                problem = str(e)
+        if pixels is None:
+            # A grey stand-in of the right proportions keeps the outlines editable.
+            side = 512 / max(image.width, image.height)
+            pixels = np.full((max(1, round(image.height * side)), max(1, round(image.width * side)), 3),
+                             PLACEHOLDER_GREY, np.uint8)
+        self._photo_cache[image.id] = (data, (image.width, image.height), pixels, problem)
+        while len(self._photo_cache) > PHOTO_CACHE:
+            self._photo_cache.pop(next(iter(self._photo_cache)))
+        return pixels, problem
 
     # --- objects ------------------------------------------------------------------------
 

@@ -136,7 +136,7 @@ class Panels:
         with tabs.add_tab("Help", icon=None):
             gui.add_markdown(help_text())
 
-    def show(self, session: Any, catalog: Any, choices: Mapping[str, int], *, photo_missing: bool = False,
+    def show(self, session: Any, catalog: Any, choices: Mapping[str, int], *, photo_problem: str | None = None,
              typing: Collection[str] = ()) -> None:
         """Put the session's state and numbers into the widgets (call with the app's lock held).
 
@@ -145,7 +145,7 @@ class Panels:
         """
         p, s = self, session
         has_run = bool(s.scene_file.runs)
-        p.status.content = app_text.status_markdown(s, catalog, photo_missing=photo_missing)
+        p.status.content = app_text.status_markdown(s, catalog, photo_problem=photo_problem)
         set_options(p.trial, app_text.trial_options(s))
         p.details_missing.content = app_text.details_markdown(s.scene_file.details)
         for key, handle in p.details.items():

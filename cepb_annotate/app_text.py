@@ -67,7 +67,7 @@ def choice_label(choices: Mapping[str, int], object_id: int | None) -> str | Non
     return next((label for label, i in choices.items() if i == object_id), None)
 
 
-def status_markdown(session: Any, catalog: Any, *, photo_missing: bool = False) -> str:
+def status_markdown(session: Any, catalog: Any, *, photo_problem: str | None = None) -> str:
     """One line saying what a click does now."""
     s = session
     if not s.scene_file.runs:
@@ -86,8 +86,10 @@ def status_markdown(session: Any, catalog: Any, *, photo_missing: bool = False) 
     else:
         parts.append("Choose the object to outline in the **Object** list (or press **N**), then click its "
                      "outline point by point. Click inside an outline to select it.")
-    if photo_missing:
+    if photo_problem == "missing":
         parts.append("_The photo of this trial is missing: open it (Files) to see it; the outlines are kept._")
+    elif photo_problem:
+        parts.append(f"_Photo: {esc(photo_problem)}_")
     return "  \n".join(parts)
 
 

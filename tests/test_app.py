@@ -394,3 +394,28 @@ def test_a_photo_upload_completes_the_trial_waiting_for_it(app: Any) -> None:
     app_files.add_trial_photo(app, event, other)
     assert [r.image.file_name for r in app.session.scene_file.runs] == ["t.jpg", "other.png"]
     assert app.fake.notes[-2:] == [("Photo added", "to trial t.jpg (400 x 300 px)"), ("New trial", "other.png (30 x 20 px)")]
+
+
+def test_a_photo_of_another_size_is_shown_with_a_warning(app: Any) -> None:
+    from cepb_annotate.io_image import encode_png
+
+    with app.lock:
+        app.session.set_photo(1, encode_png(np.zeros((30, 40, 3), np.uint8)))
+        app.refresh()
+    assert "the photo is 40 x 30 px but the trial records 400 x 300" in app.panels.status.content
+
+
+def test_switching_trials_decodes_each_photo_once(app: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    from cepb_annotate import app_draw
+    from cepb_annotate.io_image import encode_png
+
+    decoded = []
+    real = app_draw.read_photo
+    monkeypatch.setattr(app_draw, "read_photo", lambda data, **k: decoded.append(k["name"]) or real(data, **k))
+    with app.lock:
+        app.session.set_photo(1, encode_png(np.zeros((300, 400, 3), np.uint8)))
+        app.session.add_run(Image(2, "b.png", 40, 30), encode_png(np.zeros((30, 40, 3), np.uint8)))
+        for index in (0, 1, 0, 1):
+            app.session.switch_run(index)
+            app.refresh()
+    assert sorted(decoded) == ["b.png", "t.jpg"]
