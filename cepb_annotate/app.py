@@ -144,7 +144,7 @@ class AnnotateApp(PointerEvents):
         on(p.find, lambda e: self._filter_objects(p.find.value, choose=True))
         on(p.object, lambda e: self._choose(p.object.value))
         on(p.new_outline, lambda e: self.session.begin_outline(), "click")
-        on(p.close_outline, lambda e: self.session.close_draft(), "click")
+        on(p.close_outline, lambda e: self.close_draft(), "click")
         on(p.cancel_outline, lambda e: self.session.cancel_draft(), "click")
         on(p.add_hidden, lambda e: self._add_hidden(), "click")
         on(p.hidden, lambda e: self.session.set_hidden(self._need_selected(), bool(p.hidden.value)))
@@ -176,8 +176,8 @@ class AnnotateApp(PointerEvents):
         gui = self.server.gui
         table: tuple[tuple[str, str, Any, Callable[[Any], Any]], ...] = (
             ("New outline", "N", None, lambda e: self.session.begin_outline()),
-            ("Close outline", "C", None, lambda e: self.session.close_draft()),
-            ("Close outline (Enter)", "enter", None, lambda e: self.session.close_draft()),
+            ("Close outline", "C", None, lambda e: self.close_draft()),
+            ("Close outline (Enter)", "enter", None, lambda e: self.close_draft()),
             ("Cancel outline", "escape", None, lambda e: self.session.cancel_draft()),
             ("Remove last point", "backspace", None, lambda e: self._backspace()),
             ("Delete point or object", "delete", None, lambda e: self._delete_key()),
@@ -204,6 +204,13 @@ class AnnotateApp(PointerEvents):
         if self.session.selected is None:
             raise CepbError("select an object first: click inside its outline")
         return self.session.selected
+
+    def close_draft(self) -> None:
+        """Close the outline; the object filter is cleared for picking the next object."""
+        self.session.close_draft()
+        if self.panels.find.value:
+            self.panels.find.value = ""
+            self._filter_objects("")
 
     def _add_hidden(self) -> None:
         """The object chosen in the list is in the box but cannot be seen: no outline."""

@@ -89,7 +89,7 @@ class PointerEvents:
         s, tol = self.session, self._tolerance(event.client)
         if s.draft is not None:
             if s.draft_closes_at(*p, tolerance=tol):
-                s.close_draft()
+                self.close_draft()
             else:
                 s.add_draft_point(*p)
             return
