@@ -205,6 +205,19 @@ def test_dragging_a_vertex_changes_the_numbers_live(env: Env, page: Any) -> None
     env.shot(page, "05_dragged")
 
 
+def test_shift_click_inserts_and_alt_click_deletes_a_vertex_in_the_browser(env: Env, page: Any) -> None:
+    def ring() -> tuple[tuple[float, float], ...]:
+        return env.session.run.instance("1").outline[0][0]
+
+    assert env.session.selected == "1" and len(ring()) == 4
+    env.click(page, 550, 300, modifier="Shift")  # the middle of the top edge
+    env.wait(lambda: len(ring()) == 5)
+    assert np.allclose(ring()[1], (550, 300), atol=3.0)
+    env.click(page, *ring()[1], modifier="Alt")
+    env.wait(lambda: len(ring()) == 4)
+    env.shot(page, "05b_vertex_inserted_and_deleted")
+
+
 def test_uploading_a_cvat_export_shows_its_objects(env: Env, page: Any) -> None:
     path = FIXTURES / "a0v1_street_image_instances_default.json"
     if not path.exists():
