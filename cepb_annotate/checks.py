@@ -19,32 +19,20 @@ from collections import defaultdict
 from typing import Mapping
 
 from cepb_annotate.catalog import Catalog, CatalogObject
-from cepb_annotate.errors import CatalogError, GeometryError
+from cepb_annotate.errors import GeometryError
 from cepb_annotate.geometry import clean_outline
 from cepb_annotate.model import Instance, Run
+from cepb_annotate.scoring import catalog_object, describe, scored_instances
 
 MIN_OBJECTS_FOR_OVERLAP_CHECK = 3
 """With this many outlined objects and no overlap at all, outlines are probably visible-only."""
 
 
-def _object(inst: Instance, catalog: Catalog) -> CatalogObject | None:
-    if inst.catalog_id is None:
-        return None
-    try:
-        return catalog.get(inst.catalog_id)
-    except CatalogError:
-        return None
-
-
-def _name(inst: Instance, obj: CatalogObject | None) -> str:
-    return f"{obj.name if obj else repr(inst.label)} (uid {inst.uid})"
-
-
 def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> tuple[str, ...]:
     """The checks of one run, given its occluded fractions (uid -> x; unmeasurable left out)."""
     out: list[str] = []
-    objects = {inst.uid: _object(inst, catalog) for inst in run.instances}
-    members = [i for i in run.instances if not (objects[i.uid] and objects[i.uid].equipment)]
+    objects = {inst.uid: catalog_object(inst, catalog) for inst in run.instances}
+    members = scored_instances(run, catalog)
 
     for inst in run.instances:
         if inst.catalog_id is not None and objects[inst.uid] is None:
@@ -66,7 +54,7 @@ def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> 
         if missing:
             out.append(f"subset {run.subset} objects not in the trial: {', '.join(missing)}")
         ids = {o.id for o in expected}
-        outside = [_name(i, objects[i.uid]) for i in members if objects[i.uid] and objects[i.uid].id not in ids]
+        outside = [describe(i, objects[i.uid]) for i in members if objects[i.uid] and objects[i.uid].id not in ids]
         if outside:
             out.append(f"not in subset {run.subset}: {', '.join(outside)}")
 
@@ -80,7 +68,7 @@ def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> 
 
     for inst in members:
         if inst.hidden and inst.outline:
-            out.append(f"{_name(inst, objects[inst.uid])} is marked hidden; its outline is ignored")
+            out.append(f"{describe(inst, objects[inst.uid])} is marked hidden; its outline is ignored")
         elif not inst.hidden and inst.uid not in fractions:
             out.append(_unmeasured(inst, objects[inst.uid]))
 
@@ -93,9 +81,9 @@ def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> 
 
 def _unmeasured(inst: Instance, obj: CatalogObject | None) -> str:
     if not inst.outline:
-        return f"{_name(inst, obj)} has no outline: outline it, hidden parts included, or mark it hidden"
+        return f"{describe(inst, obj)} has no outline: outline it, hidden parts included, or mark it hidden"
     try:
         clean_outline(inst.outline)
     except GeometryError as e:
-        return f"{_name(inst, obj)}: the outline cannot be used ({e}); redraw it or mark it hidden"
-    return f"{_name(inst, obj)}: the outline encloses no usable area; redraw it or mark it hidden"
+        return f"{describe(inst, obj)}: the outline cannot be used ({e}); redraw it or mark it hidden"
+    return f"{describe(inst, obj)}: the outline encloses no usable area; redraw it or mark it hidden"

@@ -40,6 +40,7 @@ from cepb_annotate.io_scene import ANNOTATION_EXTRA
 from cepb_annotate.io_mask import decode_coco_rle, mask_to_outline
 from cepb_annotate.io_shapes import ImportResult, RawImage, RawShape, build_import, truthy
 from cepb_annotate.model import Image, Instance, Outline, Ring, SceneFile, thaw
+from cepb_annotate.schema_check import parse_json
 
 
 class CocoImage(TypedDict, total=False):
@@ -115,18 +116,6 @@ def _list_of_records(top: Mapping[str, Any], key: str, *, source: str, required:
         if not isinstance(rec, dict):
             raise FormatError(source, f"{key}[{i}]", "must be an object", rec)
     return value
-
-
-def parse_json(data: bytes | str, *, source: str) -> Any:
-    """JSON text as Python values, or a FormatError with the line and column."""
-    try:
-        return json.loads(data)
-    except UnicodeDecodeError as e:
-        raise FormatError(source, "", "not UTF-8 text") from e
-    except json.JSONDecodeError as e:
-        raise FormatError(source, f"line {e.lineno} column {e.colno}", f"not valid JSON: {e.msg}") from e
-    except RecursionError as e:
-        raise FormatError(source, "", "the JSON is nested too deeply") from e
 
 
 def read_coco(
@@ -353,7 +342,7 @@ def coco_bytes(scene_file: SceneFile) -> bytes:
         "images": images,
         "annotations": annotations,
     }
-    return json.dumps(thaw(top), ensure_ascii=False, separators=(",", ":")).encode("utf-8")
+    return json.dumps(thaw(top), ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode("utf-8")
 
 
 def _annotation(inst: Instance, ann_id: int, category_id: int, image: Image) -> CocoAnnotation:

@@ -29,12 +29,13 @@ from typing import Any, Mapping, Sequence
 import yaml
 
 from cepb_annotate.errors import FormatError
-from cepb_annotate.io_coco import parse_json, read_coco
+from cepb_annotate.io_coco import read_coco
 from cepb_annotate.io_cvat import read_cvat_xml
 from cepb_annotate.io_image import photo_size
 from cepb_annotate.io_scene import looks_like_scene_file, read_scene_file_with_repairs
 from cepb_annotate.io_shapes import ImportResult
 from cepb_annotate.model import SceneFile
+from cepb_annotate.schema_check import parse_json
 
 __all__ = ["ImportResult", "check_photo_sizes", "load_mapping", "parse_map_options", "read_input"]
 

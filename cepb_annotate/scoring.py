@@ -187,7 +187,8 @@ class ScoreSummary:
         }
 
 
-def _catalog_object(inst: Instance, catalog: Catalog) -> CatalogObject | None:
+def catalog_object(inst: Instance, catalog: Catalog) -> CatalogObject | None:
+    """The instance's Table I object; None when it is unmatched or its id is unknown."""
     if inst.catalog_id is None:
         return None
     try:
@@ -202,10 +203,11 @@ def scored_instances(run: Run, catalog: Catalog) -> tuple[Instance, ...]:
     Equipment is not in the run: it is not counted in N and its outline occludes
     nothing. Compute the fractions passed to :func:`score_run` from these instances.
     """
-    return tuple(i for i in run.instances if not ((obj := _catalog_object(i, catalog)) and obj.equipment))
+    return tuple(i for i in run.instances if not ((obj := catalog_object(i, catalog)) and obj.equipment))
 
 
-def _describe(inst: Instance, obj: CatalogObject | None) -> str:
+def describe(inst: Instance, obj: CatalogObject | None) -> str:
+    """How messages name an object: catalog name (or the label as written) and uid."""
     return f"{obj.name if obj else repr(inst.label)} (uid {inst.uid})"
 
 
@@ -227,7 +229,7 @@ def score_run(
         fractions = occluded_fractions(instances)
     warnings: list[str] = []
     if equipment:
-        names = ", ".join(_describe(i, _catalog_object(i, catalog)) for i in equipment)
+        names = ", ".join(describe(i, catalog_object(i, catalog)) for i in equipment)
         warnings.append(f"equipment is not part of the run and is ignored: {names}")
     if convention.sigmoid == "printed":
         warnings.append("sigmoid=printed: g is about 0.5 whatever the occlusion, so γ does not measure clutter")
@@ -238,14 +240,14 @@ def score_run(
     unmeasured: list[str] = []
     unmatched: list[str] = []
     for inst in instances:
-        obj = _catalog_object(inst, catalog)
+        obj = catalog_object(inst, catalog)
         x = 1.0 if inst.hidden else fractions.get(inst.uid)
         if x is not None:
             x = min(1.0, max(0.0, float(x)))
         else:
-            unmeasured.append(_describe(inst, obj))
+            unmeasured.append(describe(inst, obj))
         if obj is None:
-            unmatched.append(_describe(inst, obj))
+            unmatched.append(describe(inst, obj))
         objects.append(
             ObjectReport(
                 uid=inst.uid,

@@ -304,7 +304,11 @@ def test_malformed_files_name_file_location_and_value(mutate, message):
     (b"{not json", "line 1 column 2: not valid JSON"),
     (b"[1, 2]", "the top level must be an object"),
     (b"{\"a\": \"\xff\"}", "not UTF-8 text"),
-], ids=["broken JSON", "a list", "not UTF-8"])
+    (b'{"images": [{"id": 1, "width": NaN}]}', "numbers must be finite"),
+    (b'{"images": [{"id": 1, "width": 1e999}]}', "numbers must be finite"),
+    (b'{"annotations": [{"bbox": [-Infinity, 0, 1, 1]}]}', "numbers must be finite"),
+    (b"[" * 100000, "nested too deeply"),
+], ids=["broken JSON", "a list", "not UTF-8", "NaN", "overflowing float", "-Infinity", "deep nesting"])
 def test_text_that_is_no_coco_file_is_refused(text, message):
     with pytest.raises(FormatError, match=message):
         read_coco(text, source="x.json", catalog=CATALOG)
