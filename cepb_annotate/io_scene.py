@@ -58,6 +58,9 @@ UNMATCHED_CATEGORY_BASE = 1000
 MAX_COORDINATE = 1e6
 """Coordinates beyond a million pixels (ten times the largest photo accepted) are typos, and
 their areas would overflow."""
+MAX_SIDE = 1_000_000
+"""The largest photo width or height accepted (the same bound as the coordinates; the scene
+schema states it too)."""
 ANNOTATION_EXTRA = "_coco"
 """The attribute that keeps unknown annotation-level keys (e.g. CVAT's ``score``)."""
 

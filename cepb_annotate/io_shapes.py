@@ -26,6 +26,7 @@ from typing import Any, Literal, Mapping, Sequence
 from cepb_annotate import geometry
 from cepb_annotate.catalog import as_object_id, lookup_key
 from cepb_annotate.errors import CatalogError, FormatError, GeometryError
+from cepb_annotate.io_scene import MAX_COORDINATE, MAX_SIDE
 from cepb_annotate.model import Image, Instance, Outline, Run, SceneFile
 
 ShapeKind = Literal["polygon", "mask", "box", "ellipse"]
@@ -238,6 +239,7 @@ def build_import(
 
     runs, depth_source, notes, matches = [], {}, {}, {}
     for im in images:
+        _check_size(im, source=source)
         kept = [s for s in im.shapes if s.label not in ignored]
         ranks, how, depth_notes = depth_ranks(kept, source=source)
         image_notes = list(im.notes) + _kind_notes(kept) + list(depth_notes)
@@ -269,9 +271,28 @@ def truthy(value: Any) -> bool:
     return bool(value) if isinstance(value, (bool, int, float)) else False
 
 
+def _check_size(im: RawImage, *, source: str) -> None:
+    for key in ("width", "height"):
+        if getattr(im.image, key) > MAX_SIDE:
+            raise FormatError(source, f"{im.location}.{key}", f"a photo side must be at most {MAX_SIDE:,} pixels",
+                              getattr(im.image, key))
+
+
+def _check_coordinates(shape: RawShape, *, source: str) -> None:
+    # The scene file refuses the same coordinates: beyond this bound areas overflow and a
+    # typo'd vertex would silently turn an outline into a plane covering everything.
+    for part in shape.outline:
+        for ring in part:
+            for point in ring:
+                if any(abs(v) > MAX_COORDINATE for v in point):
+                    raise FormatError(source, shape.location,
+                                      f"a photo-pixel coordinate must be within ±{MAX_COORDINATE:.0f}", list(point))
+
+
 def _instance(shape: RawShape, rank: int, obj: Any, *, source: str, notes: list[str]) -> Instance:
     hidden = truthy(shape.attributes.get("hidden", False))
     outline = shape.outline
+    _check_coordinates(shape, source=source)
     if outline:
         try:
             outline, repairs = geometry.clean_outline(outline, uid=shape.uid)

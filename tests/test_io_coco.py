@@ -286,6 +286,11 @@ MUTATIONS = [
     ("attributes a list", _set(("annotations", 0, "attributes"), []), "annotations[0].attributes: must be an object"),
     ("annotations not a list", _set(("annotations",), {}), "annotations: must be a list"),
     ("images missing", _set(("images",), KeyError), "the top-level 'images' list is missing"),
+    ("coordinate typo", _set(("annotations", 0, "segmentation"), [[10, 10, 1e300, 10, 50, 50]]),
+     "annotations[0]: a photo-pixel coordinate must be within ±1000000 (got [1e+300, 10.0])"),
+    ("huge box", _set(("annotations", 0), ann(1, [], bbox=[0, 0, 4e6, 4])), "annotations[0]: a photo-pixel coordinate"),
+    ("huge width", _set(("images", 0, "width"), 10**7),
+     "images[0].width: a photo side must be at most 1,000,000 pixels (got 10000000)"),
     ("self-crossing beyond repair", _set(("annotations", 0, "segmentation"), [[0, 0, 0, 0, 0, 0]]),
      "annotations[0]: the outline cannot be used"),
 ]

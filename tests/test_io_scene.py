@@ -338,6 +338,8 @@ MALFORMED = [
      's.json: cepb.submission: unknown key "robot" (did you mean "robot_model"?)'),
     ("image width zero", mutate("images.0.width", 0),
      "s.json: images[0].width: must be >= 1; the photo's width in pixels (got 0)"),
+    ("image width beyond the coordinate bound", mutate("images.0.width", 10**30),
+     "s.json: images[0].width: must be <= 1000000; the photo's width in pixels (got 1000000000000000000000000000000)"),
     ("image without file name", mutate("images.0.file_name", ""), "s.json: images[0].file_name: must not be empty"
      ' (got "")'),
     ("zero-area polygon", mutate("annotations.1.segmentation.0", [0, 0, 5, 0, 10, 0]),
