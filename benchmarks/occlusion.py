@@ -5,7 +5,11 @@ objects overlap heavily (the summed object area is about three times the area of
 box they lie in), with random depth ranks. For each (N, V) it times
 
 * **full**: every occluded fraction from scratch (``occluded_fractions``, a fresh engine,
-  outlines converted to geometry included);
+  converting the tuple outlines to geometry included, which the union_all side does not
+  pay: the command line's case);
+* **full, geometry cached**: the same fractions of the same scene with the geometry
+  already built (``OcclusionEngine.update`` after every depth rank changed, as when the
+  app reorders the pile: the engine keeps each outline's geometry);
 * **edit**: ``OcclusionEngine.update`` after one object's outline moved again (a drag:
   the same object moved in the previous update too, the app's case);
 * **first edit**: the same on an engine whose previous update moved nothing (the drag
@@ -62,13 +66,19 @@ def scene(n: int, v: int, seed: int = 0) -> list[Instance]:
     ]
 
 
+def reranked(instances: list[Instance]) -> list[Instance]:
+    """The same outlines with the depth order reversed: every rank changes."""
+    back = max(i.depth for i in instances) + 1
+    return [Instance(i.uid, i.label, i.outline, depth=back - i.depth) for i in instances]
+
+
 def moved(inst: Instance, dx: float) -> Instance:
     ring = tuple((x + dx, y) for x, y in inst.outline[0][0])
     return Instance(inst.uid, inst.label, ((ring,),), depth=inst.depth)
 
 
 def measure(n: int, v: int, repeats: int) -> dict:
-    """Times of union_all, a full recompute and a one-object edit, interleaved.
+    """Times of union_all, the full recomputes and the one-object edits, interleaved.
 
     They are timed one after the other in every repeat, and each ratio is the median over
     repeats of that repeat's ratio. Times are this thread's CPU time
@@ -81,7 +91,8 @@ def measure(n: int, v: int, repeats: int) -> dict:
     variants = [list(instances), list(instances)]
     variants[1][k] = moved(instances[k], 7.0)
     engine.update(variants[1])  # the first step of a drag fills the drag caches
-    times: dict[str, list[float]] = {"union_all": [], "full": [], "edit": [], "first_edit": []}
+    reorder = OcclusionEngine(reranked(instances))
+    times: dict[str, list[float]] = {"union_all": [], "full": [], "cached": [], "edit": [], "first_edit": []}
     for r in range(repeats):
         t0 = time.thread_time()
         shapely.union_all(polygons)
@@ -96,7 +107,13 @@ def measure(n: int, v: int, repeats: int) -> dict:
         t4 = time.thread_time()
         fresh.update(variants[1])
         t5 = time.thread_time()
-        for key, dt in (("union_all", t1 - t0), ("full", t2 - t1), ("edit", t3 - t2), ("first_edit", t5 - t4)):
+        t6 = time.thread_time()
+        reorder.update(instances)  # every rank changed, every outline's geometry kept
+        t7 = time.thread_time()
+        reorder.update(reranked(instances))  # back, untimed, for the next repeat
+        for key, dt in (
+            ("union_all", t1 - t0), ("full", t2 - t1), ("cached", t7 - t6), ("edit", t3 - t2), ("first_edit", t5 - t4)
+        ):
             times[key].append(dt)
     ratio = {key: statistics.median(a / b for a, b in zip(times[key], times["union_all"])) for key in times}
     overlaps = sum(1 for a in range(n) for b in range(a + 1, n) if polygons[a].intersects(polygons[b]))
@@ -106,6 +123,7 @@ def measure(n: int, v: int, repeats: int) -> dict:
         "overlapping_pairs": overlaps,
         "union_all_ms": 1e3 * statistics.median(times["union_all"]),
         "full_ratio": ratio["full"],
+        "full_cached_ratio": ratio["cached"],
         "edit_ratio": ratio["edit"],
         "first_edit_ratio": ratio["first_edit"],
     }
@@ -120,15 +138,16 @@ def main() -> None:
     sizes = [(40, 200)] if args.quick else SIZES
     rows = [measure(n, v, args.repeats) for n, v in sizes]
     if args.json:
-        keys = ("n", "vertices", "full_ratio", "edit_ratio", "first_edit_ratio")
+        keys = ("n", "vertices", "full_ratio", "full_cached_ratio", "edit_ratio", "first_edit_ratio")
         print(json.dumps([{k: r[k] for k in keys} for r in rows], indent=2))
         return
-    header = ("N", "V", "pairs", "union_all ms", "full/union", "edit/union", "first edit/union")
-    print(" ".join(f"{h:>{w}}" for h, w in zip(header, (4, 5, 6, 13, 11, 11, 17))))
+    header = ("N", "V", "pairs", "union_all ms", "full/union", "cached/union", "edit/union", "first edit/union")
+    print(" ".join(f"{h:>{w}}" for h, w in zip(header, (4, 5, 6, 13, 11, 13, 11, 17))))
     for r in rows:
         print(
             f"{r['n']:>4} {r['vertices']:>5} {r['overlapping_pairs']:>6} {r['union_all_ms']:>13.2f} "
-            f"{r['full_ratio']:>11.2f} {r['edit_ratio']:>11.2f} {r['first_edit_ratio']:>17.2f}"
+            f"{r['full_ratio']:>11.2f} {r['full_cached_ratio']:>13.2f} {r['edit_ratio']:>11.2f} "
+            f"{r['first_edit_ratio']:>17.2f}"
         )
 
 
