@@ -15,14 +15,15 @@ Mug (uid 1) has no outline: outline it, hidden parts included, or mark it hidden
 
 from __future__ import annotations
 
+import dataclasses
 from collections import defaultdict
 from typing import Mapping
 
 from cepb_annotate.catalog import Catalog, CatalogObject
 from cepb_annotate.errors import GeometryError
 from cepb_annotate.geometry import clean_outline
-from cepb_annotate.model import Instance, Run
-from cepb_annotate.scoring import catalog_object, describe, scored_instances
+from cepb_annotate.model import Instance, Run, SceneFile
+from cepb_annotate.scoring import ScoreSummary, catalog_object, describe, scored_instances
 
 MIN_OBJECTS_FOR_OVERLAP_CHECK = 3
 """With this many outlined objects and no overlap at all, outlines are probably visible-only."""
@@ -77,6 +78,17 @@ def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> 
         out.append("no outline overlaps another: outline whole objects, hidden parts included")
     # Outcomes for uids that are not in the run cannot exist: model.Run refuses them.
     return tuple(out)
+
+
+def with_checks(summary: ScoreSummary, scene_file: SceneFile, catalog: Catalog) -> ScoreSummary:
+    """Each trial's scoring warnings followed by its :func:`run_warnings` (a missing subset
+    object, outlines that look visible-only, ...): they say when a number may be wrong."""
+    runs = []
+    for report, run in zip(summary.runs, scene_file.runs):
+        fractions = {o.uid: o.occlusion for o in report.objects if o.occlusion is not None}
+        warnings = dict.fromkeys([*report.warnings, *run_warnings(run, catalog, fractions)])
+        runs.append(dataclasses.replace(report, warnings=tuple(warnings)))
+    return dataclasses.replace(summary, runs=tuple(runs))
 
 
 def _unmeasured(inst: Instance, obj: CatalogObject | None) -> str:

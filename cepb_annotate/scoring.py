@@ -247,7 +247,7 @@ def score_run(
         else:
             unmeasured.append(describe(inst, obj))
         if obj is None:
-            unmatched.append(describe(inst, obj))
+            unmatched.append(inst.label)
         objects.append(
             ObjectReport(
                 uid=inst.uid,
@@ -271,7 +271,8 @@ def score_run(
             "γ and the scores need every object outlined or marked hidden; no usable outline: " + ", ".join(unmeasured)
         )
     if unmatched:
-        warnings.append("not matched to the catalog, so the scene cannot be scored: " + ", ".join(unmatched))
+        labels = ", ".join(dict.fromkeys(repr(label) for label in unmatched))
+        warnings.append(f"the scene cannot be scored: label(s) {labels} are not catalog objects")
     gamma = clutter_factor([o.g for o in objects], convention) if n and not unmeasured else None
 
     numbers = _scores(objects, gamma, run, convention, warnings) if gamma is not None and not unmatched else {}

@@ -49,7 +49,9 @@ def test_check_reports_the_real_cvat_export_with_boxes_and_what_cannot_be_scored
     assert code == 0
     assert "images.jpg (5184 x 3456): 16 object(s), depth order from annotation order" in out
     assert "15 object(s) drawn as boxes" in out
-    assert "cannot score 2 label(s) that are no catalog objects ('car', 'person')" in out
+    assert "the scene cannot be scored: label(s) 'person', 'car' are not catalog objects" in out
+    assert "to score it, map the labels to catalog objects: --map LABEL=OBJECT" in out
+    assert out.count("'person' (uid 1") == 1  # each unmatched instance is named once
 
 
 def test_check_xml_fixture_with_a_mapping(capsys):
@@ -81,7 +83,7 @@ def test_check_reads_a_mapping_file(capsys, coco_file, tmp_path):
     mapping.write_text("obj_mug: 10\n")
     code, out, _ = cli(capsys, "check", str(coco_file), "--map-file", str(mapping))
     assert code == 0 and "'obj_mug' -> Mug (mapping)" in out
-    assert "cannot score" not in out
+    assert "cannot be scored" not in out and "to score it" not in out
 
 
 def _jpeg(width: int, height: int) -> bytes:

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from cepb_annotate.catalog import load_catalog
-from cepb_annotate.checks import run_warnings
+from cepb_annotate.checks import with_checks
 from cepb_annotate.errors import FormatError
 from cepb_annotate.io_input import (
     ImportResult,
@@ -82,14 +82,11 @@ def run(args: argparse.Namespace) -> int:
 def build_report(result: ImportResult, catalog: Any) -> dict[str, Any]:
     """The ``score --json`` shape, each trial extended with its depth source and import notes,
     each object with its ``label`` exactly as written and how it was matched."""
-    summary = score_scene_file(result.scene_file, catalog)
+    summary = with_checks(score_scene_file(result.scene_file, catalog), result.scene_file, catalog)
     report = summary.as_dict()
-    for run, run_report, trial in zip(result.scene_file.runs, summary.runs, report["trials"]):
+    for run, trial in zip(result.scene_file.runs, report["trials"]):
         image_id = run.image.id
-        fractions = {o.uid: o.occlusion for o in run_report.objects if o.occlusion is not None}
-        warnings = list(result.notes.get(image_id, ())) + list(run_warnings(run, catalog, fractions))
-        warnings += [w for w in trial.get("warnings", []) if w not in warnings]
-        trial["warnings"] = list(dict.fromkeys(warnings))
+        trial["warnings"] = list(dict.fromkeys([*result.notes.get(image_id, ()), *trial["warnings"]]))
         trial["depth_source"] = result.depth_source.get(image_id)
         trial["image_size"] = [run.image.width, run.image.height]
         by_uid = {inst.uid: inst for inst in run.instances}
@@ -126,12 +123,11 @@ def render_text(report: dict[str, Any], name: str) -> str:
         pct = trial.get("clutter_percentage")
         lines.append(f"  clutter factor gamma {_num(gamma, 4)} ({_num(pct, 2)} %), scene difficulty "
                      f"{_num(trial.get('scene_difficulty'))}, achievable maximum {_num(trial.get('max_score'))}")
-        unmatched = sorted({repr(o.get("label")) for o in objects if o.get("catalog_id") is None})
-        if unmatched:
-            lines.append(f"  cannot score {len(unmatched)} label(s) that are no catalog objects ({', '.join(unmatched)}):"
-                         " map them with --map LABEL=OBJECT or --map-file")
+        if any(o.get("catalog_id") is None for o in objects):
+            lines.append("  to score it, map the labels to catalog objects: --map LABEL=OBJECT (repeatable) or --map-file FILE")
         if trial.get("score") is None:
-            lines.append("  score: not computed (no outcomes recorded)")
+            recorded = any(o.get("outcome") is not None for o in objects)
+            lines.append(f"  score: not computed ({'see the warnings' if recorded else 'no outcomes recorded'})")
         else:
             lines.append(f"  score {_num(trial['score'])} of {_num(trial.get('max_score'))}, "
                          f"normalised {_num(trial.get('normalized_score'), 3)}, timed {_num(trial.get('timed_score'))}")

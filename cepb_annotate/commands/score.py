@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, Sequence, get_args
 
-from cepb_annotate.catalog import Catalog, load_catalog
-from cepb_annotate.checks import run_warnings
+from cepb_annotate.catalog import load_catalog
+from cepb_annotate.checks import with_checks
 from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, read_file
 from cepb_annotate.io_input import read_input
 from cepb_annotate.model import STAGE_TEXT, Convention, GammaAggregation, Run, SceneFile, SigmoidSign, TimeClamp, Weights
@@ -76,17 +76,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary, scene_file, source=name, standing=standing))
     return 0
-
-
-def with_checks(summary: ScoreSummary, scene_file: SceneFile, catalog: Catalog) -> ScoreSummary:
-    """Each trial's warnings extended by :func:`checks.run_warnings` (a missing subset object,
-    outlines that look visible-only, ...): they say when a number may be wrong."""
-    runs = []
-    for report, run in zip(summary.runs, scene_file.runs):
-        fractions = {o.uid: o.occlusion for o in report.objects if o.occlusion is not None}
-        warnings = dict.fromkeys([*report.warnings, *run_warnings(run, catalog, fractions)])
-        runs.append(dataclasses.replace(report, warnings=tuple(warnings)))
-    return dataclasses.replace(summary, runs=tuple(runs))
 
 
 def _import_notes(result: Any) -> list[str]:
