@@ -59,18 +59,23 @@ class _Tiles:
         self.ys = np.linspace(bounds[:, 1].min(), bounds[:, 3].max(), k + 1)
         self.union: dict[tuple[int, int], tuple[BaseGeometry, float]] = {}
 
-    def cells(self, box) -> list[tuple[int, int]]:
+    def cells(self, bounds: np.ndarray) -> list[list[tuple[int, int]]]:
+        """Per box (a row of ``bounds``), the tiles it overlaps (all boxes at once: a
+        per-object search was a tenth of a sweep)."""
         k = self.k
         if k == 1:
-            return [(0, 0)]
-        i0 = max(int(np.searchsorted(self.xs, box[0], "right")) - 1, 0)
-        i1 = min(int(np.searchsorted(self.xs, box[2], "left")), k)
-        j0 = max(int(np.searchsorted(self.ys, box[1], "right")) - 1, 0)
-        j1 = min(int(np.searchsorted(self.ys, box[3], "left")), k)
-        return [(i, j) for i in range(i0, max(i1, i0 + 1)) for j in range(j0, max(j1, j0 + 1))]
+            return [[(0, 0)]] * len(bounds)
+        i0 = np.maximum(np.searchsorted(self.xs, bounds[:, 0], "right") - 1, 0)
+        i1 = np.minimum(np.searchsorted(self.xs, bounds[:, 2], "left"), k)
+        j0 = np.maximum(np.searchsorted(self.ys, bounds[:, 1], "right") - 1, 0)
+        j1 = np.minimum(np.searchsorted(self.ys, bounds[:, 3], "left"), k)
+        i1, j1 = np.maximum(i1, i0 + 1), np.maximum(j1, j0 + 1)
+        return [
+            [(i, j) for i in range(a, b) for j in range(c, d)]
+            for a, b, c, d in zip(i0.tolist(), i1.tolist(), j0.tolist(), j1.tolist())
+        ]
 
-    def pieces(self, geom: BaseGeometry, box) -> list[tuple[tuple[int, int], BaseGeometry]]:
-        cells = self.cells(box)
+    def pieces(self, geom: BaseGeometry, cells) -> list[tuple[tuple[int, int], BaseGeometry]]:
         if len(cells) == 1:
             return [(cells[0], geom)]
         out = []
@@ -84,10 +89,10 @@ class _Tiles:
             out.append(((i, j), piece))
         return out
 
-    def add(self, geom: BaseGeometry, box) -> float:
-        """Add an object to the union; returns the area it added (its visible area)."""
+    def add(self, geom: BaseGeometry, cells) -> float:
+        """Add an object (lying in ``cells``) to the union; returns the area it added (its visible area)."""
         added = 0.0
-        for cell, piece in self.pieces(geom, box):
+        for cell, piece in self.pieces(geom, cells):
             old = self.union.get(cell)
             if old is None:
                 area = float(piece.area)
@@ -100,9 +105,9 @@ class _Tiles:
             self.union[cell] = (grown, area)
         return added
 
-    def subtract_from(self, geom: BaseGeometry, box) -> BaseGeometry:
-        """The part of ``geom`` outside the union."""
-        for cell in self.cells(box):
+    def subtract_from(self, geom: BaseGeometry, cells) -> BaseGeometry:
+        """The part of ``geom`` (lying in ``cells``) outside the union."""
+        for cell in cells:
             old = self.union.get(cell)
             if old is not None and not geom.is_empty:
                 geom = shapely.difference(geom, old[0])
@@ -182,6 +187,7 @@ def sweep_fractions(
             return {}, resume  # no rank changed
         tiles.xs, tiles.ys, tiles.k, tiles.union = resume.xs, resume.ys, resume.k, union
         before = {r: u for r, u in resume.before.items() if r < first}
+    cells = tiles.cells(bounds)
     xs: dict[str, float] = {}
     for rank in sorted(by_rank):
         if first is not None and rank < first:
@@ -191,13 +197,13 @@ def sweep_fractions(
         tied = {k: [j for j in front[k] if ranks[j] == rank] for k in group} if len(group) > 1 else {}
         for k in group:
             if len(tied.get(k, ())):
-                visible = tiles.subtract_from(geoms[k], bounds[k])
+                visible = tiles.subtract_from(geoms[k], cells[k])
                 for j in tied[k]:
                     if not visible.is_empty:
                         visible = shapely.difference(visible, geoms[j])
                 xs[uids[k]] = _clamp(1.0 - visible.area / areas[k])
         for k in group:
-            added = tiles.add(geoms[k], bounds[k])
+            added = tiles.add(geoms[k], cells[k])
             if uids[k] not in xs:
                 xs[uids[k]] = 0.0 if len(front[k]) == 0 else _clamp(1.0 - added / areas[k])
     state = SweepState(tiles.xs, tiles.ys, tiles.k, tuple(sorted(by_rank)), members, before, dict(tiles.union))
