@@ -103,7 +103,7 @@ def summary_markdown(submission: Mapping[str, Any]) -> str:
 
 
 def _trial_section(t: Mapping[str, Any]) -> list[str]:
-    elapsed = f", elapsed {t['elapsed_s']:.0f} s" if t["elapsed_s"] is not None else ""
+    elapsed = f", elapsed {t['elapsed_s']:.2f}".rstrip("0").rstrip(".") + " s" if t["elapsed_s"] is not None else ""
     lines = [
         f"## Trial {t['trial']}: {md_escape(t['image'])}",
         "",

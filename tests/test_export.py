@@ -348,3 +348,11 @@ def test_exif_rotated_photo_is_measured_upright_and_kept_as_given():
     files = unzip(build_bundle(scene, {"trial_1.png": buf.getvalue()}, CATALOG))
     assert files["trial_1.png"] == buf.getvalue()
     assert PILImage.open(io.BytesIO(files["overlays/overlay_trial_1.png"])).size == (1024, 614)
+
+
+@pytest.mark.parametrize("elapsed, shown", [(312.5, "elapsed 312.5 s."), (400.0, "elapsed 400 s."), (12.345, "elapsed 12.35 s.")],
+                         ids=["half second kept", "whole seconds", "two decimals"])
+def test_summary_shows_the_elapsed_time_without_losing_the_fraction(elapsed, shown):
+    scene = SceneFile(runs=(make_run(1, elapsed=elapsed),), details=SubmissionDetails(DETAILS))
+    text = summary_markdown(build_submission(scene, CATALOG, draft=True))
+    assert shown in text
