@@ -44,6 +44,10 @@ def start_server(host: str, port: int) -> viser.ViserServer:
     server = viser.ViserServer(host=host, port=port, verbose=False)
     server.scene.set_up_direction("+y")
     server.scene.world_axes.visible = False
+    # A flat 2-D view needs neither image-based lighting nor shadows: both cost every frame
+    # in a software-rendered (no GPU) browser. The photo and fills are unlit images.
+    server.scene.configure_environment_map(hdri=None)
+    server.scene.configure_default_lights(enabled=True, cast_shadow=False)
     return server
 
 
@@ -164,6 +168,7 @@ class AnnotateApp(PointerEvents):
         on(p.remove_trial, lambda e: self.session.remove_run(self.session.current), "click")
         on(p.upload, lambda e: app_files.open_upload(self, e, p.upload.value), "upload", locked=False)
         on(p.upload_trial, lambda e: app_files.add_trial_photo(self, e, p.upload_trial.value), "upload", locked=False)
+        on(p.open_example, lambda e: app_files.open_example(self, e), "click", locked=False)
         on(p.download_scene, lambda e: app_files.download(self, e, "scene"), "click", locked=False)
         on(p.download_coco, lambda e: app_files.download(self, e, "coco"), "click", locked=False)
         on(p.download_xml, lambda e: app_files.download(self, e, "xml"), "click", locked=False)

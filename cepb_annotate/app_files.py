@@ -22,8 +22,14 @@ from cepb_annotate.errors import CepbError, FormatError
 from cepb_annotate.fileio import atomic_write
 from cepb_annotate.io_image import photo_size
 from cepb_annotate.model import SUBMISSION_FIELDS, Image, SceneFile, SubmissionDetails
+from cepb_annotate.resources import sample
 
 log = logging.getLogger(__name__)
+
+EXAMPLE_SCENE = "subset1_scene.json"
+"""The bundled outlined example: the sample photo's ground truth (its photo lies beside it)."""
+EXAMPLE_PHOTO = "subset1_scene.jpg"
+"""The bundled sample photo (a subset-1 trial)."""
 
 MAX_UPLOAD_BYTES = 200 * 1024 * 1024
 """The largest upload accepted (a CVAT ZIP with a few trials' photos is far below)."""
@@ -138,6 +144,21 @@ def open_upload(app: Any, event: Any, uploaded: Any) -> None:
     except BaseException:
         note.remove()
         raise
+
+
+def open_example(app: Any, event: Any) -> None:
+    """Add the bundled outlined example as a trial (and switch to it): a look at a finished annotation."""
+    scene, photo = sample(EXAMPLE_SCENE), sample(EXAMPLE_PHOTO)
+    if not scene.exists():
+        raise FormatError(str(scene), "", "the bundled example is missing from the installation")
+    photos = {EXAMPLE_PHOTO: photo.read_bytes()} if photo.exists() else {}
+    result = io_input.read_input(scene.read_bytes(), name=EXAMPLE_SCENE, catalog=app.catalog, unmatched="keep")
+    with app.lock:
+        first = app.session.import_result(result, photos)
+        app.refresh()
+        run = app.session.scene_file.runs[first]
+    app.notify(event.client, "Outlined example added",
+               f"trial {first + 1}: {len(run.instances)} objects outlined; switch trials in the Run tab", seconds=8)
 
 
 def download(app: Any, event: Any, kind: str) -> None:

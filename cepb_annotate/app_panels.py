@@ -122,6 +122,8 @@ class Panels:
                 hint="A photo starts a new trial; a scene file, CVAT COCO/XML or ZIP replaces the session",
             )
             self.upload_trial = gui.add_upload_button("Add a trial photo", color="gray")
+            self.open_example = gui.add_button("Open the outlined example", color="gray",
+                                               hint="Adds the sample photo fully outlined as another trial")
             self.download_scene = gui.add_button("Download scene file")
             self.download_coco = gui.add_button("Download CVAT COCO", color="gray")
             self.download_xml = gui.add_button("Download CVAT XML", color="gray")

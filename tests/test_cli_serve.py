@@ -43,11 +43,25 @@ def test_a_photo_starts_one_empty_trial_of_the_given_subset(tmp_path: Path, memo
     assert where.startswith("Opened trial 3.jpg")
 
 
-def test_without_input_the_bundled_sample_opens_with_its_photo(tmp_path: Path, memory: DetailsMemory) -> None:
-    session, _ = serve.open_session(args(tmp_path), CATALOG, memory)
-    run = session.scene_file.runs[0]
-    assert len(run.instances) == 10
+def test_without_input_the_sample_photo_opens_as_a_subset_1_trial_to_outline(tmp_path: Path,
+                                                                              memory: DetailsMemory) -> None:
+    session, where = serve.open_session(args(tmp_path), CATALOG, memory)
+    (run,) = session.scene_file.runs
+    assert (run.image.file_name, run.subset, run.instances) == ("subset1_scene.jpg", 1, ())
     assert session.photo(run.image.id) is not None
+    assert where.startswith("Opened subset1_scene.jpg")
+
+
+def test_example_opens_the_outlined_sample_with_its_photo(tmp_path: Path, memory: DetailsMemory) -> None:
+    session, _ = serve.open_session(args(tmp_path, "--example"), CATALOG, memory)
+    run = session.scene_file.runs[0]
+    assert len(run.instances) == 10 and all(i.outline or i.hidden for i in run.instances)
+    assert session.photo(run.image.id) is not None
+
+
+def test_example_and_an_input_together_are_refused(tmp_path: Path, memory: DetailsMemory) -> None:
+    with pytest.raises(FormatError, match="either INPUT or --example"):
+        serve.open_session(args(tmp_path, "photo.jpg", "--example"), CATALOG, memory)
 
 
 def test_a_cvat_export_finds_its_photo_beside_it(tmp_path: Path, memory: DetailsMemory) -> None:

@@ -2,7 +2,8 @@
 
 The work is kept in a session file (autosaved within half a second of every edit);
 serving the same input again continues where it stopped, undo history included.
-Without INPUT the bundled sample scene opens. The server binds 127.0.0.1 unless
+Without INPUT the bundled sample photo opens as a fresh subset-1 trial to outline;
+``--example`` opens the same photo already outlined (the ground truth). The server binds 127.0.0.1 unless
 ``--host`` says otherwise: anyone who can reach the port can edit.
 """
 
@@ -17,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from cepb_annotate import autosave
-from cepb_annotate.app_files import DetailsMemory, looks_like_photo, photo_image
+from cepb_annotate.app_files import EXAMPLE_PHOTO, EXAMPLE_SCENE, DetailsMemory, looks_like_photo, photo_image
 from cepb_annotate.catalog import load_catalog
 from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, read_file
 from cepb_annotate.errors import FormatError
@@ -26,14 +27,16 @@ from cepb_annotate.model import Run, SceneFile
 from cepb_annotate.resources import sample
 
 HELP = "Open the browser app: outline objects on the photo, order them by depth, record the run, score it."
-SAMPLE = "subset1_scene.json"
-"""The bundled scene opened without INPUT (its photo lies beside it)."""
-FALLBACK_SAMPLE = "spec_vector_subset1.json"
+SAMPLE_SUBSET = "1"
+"""The subset of the sample photo opened without INPUT (nothing outlined yet)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", nargs="?", metavar="INPUT",
-                        help="a photo, a scene file, a CVAT COCO/XML export or a CVAT ZIP (default: the bundled sample)")
+                        help="a photo, a scene file, a CVAT COCO/XML export or a CVAT ZIP (default: the bundled "
+                             "sample photo, a subset-1 trial to outline)")
+    parser.add_argument("--example", action="store_true",
+                        help="open the bundled sample photo already outlined (instead of INPUT)")
     parser.add_argument("--subset", choices=["1", "2", "3", "4", "full"],
                         help="the Table II subset of the run(s) that do not say (lists that subset first)")
     parser.add_argument("--photo", action="append", default=[], metavar="PATH",
@@ -49,12 +52,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
 
 
-def _default_input() -> Path:
-    for name in (SAMPLE, FALLBACK_SAMPLE):
-        path = sample(name)
-        if path.exists():
-            return path
-    raise FormatError(str(sample(SAMPLE)), "", "the bundled sample is missing from the installation")
+def _bundled(name: str) -> Path:
+    path = sample(name)
+    if not path.exists():
+        raise FormatError(str(path), "", "the bundled sample is missing from the installation")
+    return path
+
+
+def _input_path(args: argparse.Namespace) -> Path:
+    """The file to open: INPUT, the outlined example (``--example``) or the sample photo."""
+    if args.example:
+        if args.input:
+            raise FormatError(args.input, "", "give either INPUT or --example, not both")
+        return _bundled(EXAMPLE_SCENE)
+    return Path(args.input) if args.input else _bundled(EXAMPLE_PHOTO)
 
 
 def _photos_beside(path: Path, scene_file: SceneFile, given: list[str]) -> dict[str, bytes]:
@@ -98,7 +109,7 @@ def open_session(args: argparse.Namespace, catalog: Any, details: DetailsMemory)
     """The session to serve, and one line saying where it came from."""
     from cepb_annotate.session import Session
 
-    path = Path(args.input) if args.input else _default_input()
+    path = _input_path(args)
     session_path = args.session or autosave.default_session_path(path)
     if session_path.exists() and args.fresh:
         moved = autosave.set_aside(session_path)
@@ -107,7 +118,8 @@ def open_session(args: argparse.Namespace, catalog: Any, details: DetailsMemory)
         session = Session.restore(session_path, catalog=catalog, inputs=[path])
         return session, f"Continuing {session_path} (--fresh starts over from {path.name})"
     scene_file, photos, notes = open_input(path, catalog, args)
-    scene_file = details.fill(_with_subset(scene_file, args.subset))
+    subset = args.subset or (SAMPLE_SUBSET if not (args.input or args.example) else None)
+    scene_file = details.fill(_with_subset(scene_file, subset))
     session = Session(scene_file, catalog=catalog, photos=photos, path=session_path, inputs=[path])
     for note in notes[:5]:
         print(f"note: {note}", file=sys.stderr)
