@@ -103,6 +103,14 @@ def test_check_with_the_photo(capsys, coco_file, tmp_path):
     assert err.count("\n") == 1 and "records 100 x 80 pixels but the photo is 80 x 100 upright" in err
 
 
+def test_check_names_a_photo_it_cannot_read_by_its_own_path(capsys, coco_file, tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("not a photo")
+    code, out, err = cli(capsys, "check", str(coco_file), "--photo", str(notes))
+    assert code == 2 and out == ""
+    assert err == f"cepb-annotate check: error: {notes}: not a photo this tool can read (JPEG, PNG, TIFF, BMP or WebP)\n"
+
+
 @pytest.mark.parametrize("argv, message", [
     (["check", "missing.json"], "missing.json: cannot be read"),
     (["check", "{coco}", "--map", "obj_mug=Mugg"], "mapping obj_mug=Mugg"),

@@ -18,6 +18,7 @@ from typing import Any
 from cepb_annotate.catalog import load_catalog
 from cepb_annotate.checks import with_checks
 from cepb_annotate.errors import FormatError
+from cepb_annotate.io_image import photo_size
 from cepb_annotate.io_input import (
     ImportResult,
     check_photo_sizes,
@@ -68,7 +69,10 @@ def run(args: argparse.Namespace) -> int:
     name = Path(args.input).name
     result = read_input(read_file(args.input), name=name, catalog=catalog, mapping=mapping_from(args), unmatched="keep")
     if args.photo:
-        photos = match_photos(result.scene_file, {p: read_file(p) for p in args.photo}, source=name)
+        named = {p: read_file(p) for p in args.photo}
+        for path, data in named.items():
+            photo_size(data, name=path)  # an unreadable photo is named by its own path
+        photos = match_photos(result.scene_file, named, source=name)
         check_photo_sizes(result.scene_file, photos, source=name)
     report = build_report(result, catalog)
     if args.json:
