@@ -14,6 +14,7 @@ from cepb_annotate.cli import main
 from cepb_annotate.io_coco import coco_bytes
 from cepb_annotate.io_input import read_input
 from cepb_annotate.model import Image, Instance, Run, SceneFile
+from cepb_annotate.resources import sample
 
 EXTERNAL = Path(__file__).parents[2] / "shared" / "fixtures" / "external"
 SQUARE = ((10.0, 10.0), (50.0, 10.0), (50.0, 50.0), (10.0, 50.0))
@@ -140,3 +141,16 @@ def test_convert_writes_each_format_and_it_reads_back(capsys, coco_file, tmp_pat
     assert sorted((i.catalog_id, i.depth) for i in run.instances) == [(10, 2), (18, 1)]
     assert result.depth_source[1] == depth_source
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("out_name, to, note", [
+    ("task.xml", None, True), ("instances.json", "coco", True), ("scene.json", None, False),
+], ids=["CVAT XML", "COCO", "scene file keeps them"])
+def test_convert_says_what_a_cvat_file_cannot_carry(capsys, tmp_path, out_name, to, note):
+    scene = tmp_path / "trials.json"
+    scene.write_bytes(sample("spec_vector_subset1.json").read_bytes())
+    argv = ["convert", str(scene), "-o", str(tmp_path / out_name)] + (["--to", to] if to else [])
+    code, _, err = cli(capsys, *argv)
+    assert code == 0
+    message = "not written (CVAT files have no place for them; keep the scene file): outcomes, elapsed times, stages and subsets"
+    assert (message in err) == note

@@ -18,6 +18,7 @@ from cepb_annotate.io_coco import coco_bytes
 from cepb_annotate.io_cvat import cvat_xml_bytes
 from cepb_annotate.io_input import read_input
 from cepb_annotate.io_scene import scene_file_to_bytes
+from cepb_annotate.model import DEFAULT_CONVENTION, SceneFile
 
 HELP = "Convert a CVAT export (COCO 1.0, CVAT XML 1.1, ZIP) or scene file to a scene file, COCO or CVAT XML."
 WRITERS = {"scene": scene_file_to_bytes, "coco": coco_bytes, "cvat-xml": cvat_xml_bytes}
@@ -38,6 +39,21 @@ def output_format(path: str, requested: str | None) -> str:
     return "cvat-xml" if Path(path).suffix.lower() == ".xml" else "scene"
 
 
+def _left_behind(scene_file: SceneFile) -> list[str]:
+    """What a CVAT file cannot carry: said aloud, so nobody deletes the scene file trusting the copy."""
+    kept = {
+        "outcomes": any(r.outcomes is not None for r in scene_file.runs),
+        "elapsed times": any(r.elapsed_s is not None for r in scene_file.runs),
+        "stages and subsets": any(r.stage is not None or r.subset is not None for r in scene_file.runs),
+        "submission details": bool(scene_file.details.values),
+        f"the convention {scene_file.convention.name}": scene_file.convention != DEFAULT_CONVENTION,
+    }
+    lost = [what for what, present in kept.items() if present]
+    if not lost:
+        return []
+    return [f"not written (CVAT files have no place for them; keep the scene file): {', '.join(lost)}"]
+
+
 def run(args: argparse.Namespace) -> int:
     fmt = output_format(args.output, args.to)
     result = read_input(
@@ -49,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
     runs = result.scene_file.runs
     print(f"wrote {args.output} ({fmt}): {len(runs)} image(s), {sum(len(r.instances) for r in runs)} object(s)")
     notes = list(result.file_notes) + [n for run in runs for n in result.notes.get(run.image.id, ())]
+    if fmt != "scene":
+        notes += _left_behind(result.scene_file)
     for note in dict.fromkeys(notes):
         print(f"note: {note}", file=sys.stderr)
     return 0
