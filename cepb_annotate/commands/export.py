@@ -75,8 +75,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"cepb-annotate export: {scene_path.name}: the submission is incomplete; missing:", file=sys.stderr)
         for m in missing:
             print(f"  {m.field}: {m.description}", file=sys.stderr)
-        print("Fill them in (in the app, or in the scene file's cepb blocks), or write a draft with --draft.",
-              file=sys.stderr)
+        if any(m.field.endswith(".photo") for m in missing):
+            print(f"Put the photos in {folder} (or name their folder with --photos DIR).", file=sys.stderr)
+        if any(not m.field.endswith(".photo") for m in missing):
+            print("Fill in the details in the app, or in the scene file's cepb blocks.", file=sys.stderr)
+        print("Or write a draft with --draft.", file=sys.stderr)
         return 2
     bundle = build_bundle(scene_file, photos, catalog, draft=args.draft)
     atomic_write(output, bundle, inputs=inputs)
