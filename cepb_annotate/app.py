@@ -246,7 +246,15 @@ class AnnotateApp(PointerEvents):
         """Narrow the Object list to what was typed; when the user's typing leaves one match, choose it."""
         options = app_text.filter_choices(self._choices, text, self.catalog)
         set_options(self.panels.object, (CHOOSE, *options) if options else ("(no match)",))
-        if choose and len(options) == 1 and text.strip():
+        if not (choose and text.strip()):
+            return
+        # An exact id, name or alias ("2", "#2", "mug") chooses its object even when the
+        # filter also lists others ("2" is in "#12" and "#20" too).
+        exact = self.catalog.match(text.strip().lstrip("#"))
+        label = app_text.choice_label(self._choices, exact.id) if exact is not None else None
+        if label is not None:
+            self._choose(label)
+        elif len(options) == 1:
             self._choose(options[0])
 
     def _delete_selected(self) -> None:

@@ -95,6 +95,11 @@ class PointerEvents:
             return
         hit = s.select_at(*p, tolerance=tol)
         self._vertex = (hit.uid, hit.part, hit.ring, hit.index) if hit.kind == "vertex" else None
+        if hit.kind is None:
+            # A click that does nothing visible would leave a new user guessing.
+            self.notify(event.client, "No outline started",
+                        "Choose the object in the Object list (or type its name or id in Find object), "
+                        "then click its outline point by point.", seconds=5)
 
     def _on_shift_click(self, event: Any) -> None:
         p = self._pixel(event)
