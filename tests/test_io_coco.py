@@ -16,6 +16,7 @@ from cepb_annotate.geometry import outline_area, outline_to_geometry
 from cepb_annotate.io_coco import coco_bytes, keyhole_rings, read_coco
 from cepb_annotate.io_mask import encode_coco_rle
 from cepb_annotate.model import Image, Instance, Run, SceneFile
+from json_paths import set_path
 
 EXTERNAL = Path(__file__).parents[2] / "shared" / "fixtures" / "external"
 CATALOG = load_catalog()
@@ -241,16 +242,7 @@ def test_unmatched_keep_keeps_the_label_without_catalog_id():
 
 
 def _set(path, value):
-    def mutate(d):
-        target = d
-        for key in path[:-1]:
-            target = target[key]
-        if value is KeyError:
-            del target[path[-1]]
-        else:
-            target[path[-1]] = value
-        return d
-    return mutate
+    return lambda d: set_path(d, path, value)
 
 
 MUTATIONS = [

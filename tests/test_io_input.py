@@ -26,6 +26,7 @@ from cepb_annotate.io_input import (
 from cepb_annotate.io_mask import encode_coco_rle
 from cepb_annotate.io_scene import scene_file_to_bytes
 from cepb_annotate.model import Image, Instance, Run, SceneFile
+from json_paths import set_path
 
 CATALOG = load_catalog()
 SQUARE = ((10.0, 10.0), (50.0, 10.0), (50.0, 50.0), (10.0, 50.0))
@@ -234,14 +235,8 @@ JSON_VALUES = st.recursive(
 def test_mutated_coco_files_read_or_raise_a_user_error(mutations):
     d = copy.deepcopy(FUZZ_DOC)
     for path, value in mutations:
-        target = d
         try:
-            for key in path[:-1]:
-                target = target[key]
-            if value is KeyError:
-                del target[path[-1]]
-            else:
-                target[path[-1]] = value
+            set_path(d, path, value)
         except (KeyError, IndexError, TypeError):
             continue  # an earlier mutation removed this path
     try:
