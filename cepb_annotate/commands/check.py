@@ -125,7 +125,7 @@ def render_text(report: dict[str, Any], name: str) -> str:
                          f"{obj.get('label')!r} -> {target} ({obj.get('matched_by')})")
         gamma = trial.get("gamma")
         pct = trial.get("clutter_percentage")
-        lines.append(f"  clutter factor gamma {_num(gamma, 4)} ({_num(pct, 2)} %), scene difficulty "
+        lines.append(f"  clutter factor gamma {_num(gamma, 4)} (clutter {_num(pct, 1)} %), scene difficulty "
                      f"{_num(trial.get('scene_difficulty'))}, achievable maximum {_num(trial.get('max_score'))}")
         if any(o.get("catalog_id") is None for o in objects):
             lines.append("  to score it, map the labels to catalog objects: --map LABEL=OBJECT (repeatable) or --map-file FILE")
