@@ -157,35 +157,43 @@ def _read_zip(data: bytes, *, name: str, catalog: Any, mapping: Any, unmatched: 
         if result is None:
             raise FormatError(name, "", "the ZIP holds no annotations/instances_*.json, annotations.xml or scene file")
     images = [i for i in infos if ("/images/" in "/" + i.filename) and i.filename.lower().endswith(PHOTO_SUFFIXES)]
-    photos = _photos_for(result.scene_file, {i.filename: i for i in images}, read, notes)
-    check_photo_sizes(result.scene_file, photos, source=name)
+    photos, members = _photos_for(result.scene_file, {i.filename: i for i in images}, read, notes)
+    check_photo_sizes(result.scene_file, photos, source=name, names={k: f"{name}:{m}" for k, m in members.items()})
     return dataclasses.replace(result, photos=MappingProxyType(photos), file_notes=result.file_notes + tuple(notes))
 
 
-def _photos_for(scene_file: SceneFile, members: Mapping[str, zipfile.ZipInfo], read: Any, notes: list[str]) -> dict[str, bytes]:
-    """The ZIP photos of the scene's images, keyed by ``file_name`` (CVAT puts them in ``images/<subset>/``)."""
+def _photos_for(
+    scene_file: SceneFile, members: Mapping[str, zipfile.ZipInfo], read: Any, notes: list[str]
+) -> tuple[dict[str, bytes], dict[str, str]]:
+    """The ZIP photos of the scene's images and the members they came from, both keyed by
+    ``file_name`` (CVAT puts them in ``images/<subset>/``)."""
     photos: dict[str, bytes] = {}
+    found: dict[str, str] = {}
     for run in scene_file.runs:
         wanted = run.image.file_name.lstrip("/")
         hit = [m for m in members if m == wanted or m.endswith("/" + wanted)]
         if hit:
             photos[run.image.file_name] = read(members[hit[0]])
+            found[run.image.file_name] = hit[0]
     if members and len(photos) < len(scene_file.runs):
         notes.append(f"{len(scene_file.runs) - len(photos)} image(s) have no photo in the ZIP")
-    return photos
+    return photos, found
 
 
-def check_photo_sizes(scene_file: SceneFile, photos: Mapping[str, bytes], *, source: str) -> None:
+def check_photo_sizes(
+    scene_file: SceneFile, photos: Mapping[str, bytes], *, source: str, names: Mapping[str, str] | None = None
+) -> None:
     """Refuse photos whose upright size (EXIF orientation applied) differs from what the file records.
 
-    ``photos`` is keyed by image ``file_name`` (or just its base name).
+    ``photos`` is keyed by image ``file_name`` (or just its base name); ``names`` (same keys)
+    says where each photo came from, for the message about a photo that cannot be read.
     """
     for n, run in enumerate(scene_file.runs):
         im = run.image
         data = photos.get(im.file_name, photos.get(posixpath.basename(im.file_name)))
         if data is None:
             continue
-        w, h = photo_size(data, name=im.file_name)
+        w, h = photo_size(data, name=(names or {}).get(im.file_name, im.file_name))
         if (w, h) != (im.width, im.height):
             hint = " (the same size turned: an EXIF orientation tag the file ignored?)" if (h, w) == (im.width, im.height) else ""
             raise FormatError(

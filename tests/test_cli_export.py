@@ -111,6 +111,16 @@ def test_user_errors_are_one_line(trial_dir, capsys, monkeypatch, args, expected
     assert expected in err and err.count("\n") == 1
 
 
+@pytest.mark.parametrize("name, data", [("task.zip", b"PK\x03\x04rest"), ("annotations.xml", b"\n<annotations/>")],
+                         ids=["a CVAT ZIP", "a CVAT XML"])
+def test_a_cvat_export_is_pointed_to_convert(tmp_path, capsys, name, data):
+    (tmp_path / name).write_bytes(data)
+    assert main(["export", str(tmp_path / name), "-o", str(tmp_path / "out.zip")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"cepb-annotate export: error: {name}: a ZIP or XML file, not a scene file; make one first with "
+                   f"`cepb-annotate convert {name} -o scene.json`\n")
+
+
 def test_a_bad_photo_is_a_located_error(trial_dir, capsys):
     (trial_dir / "trial_1.png").write_bytes(b"not a photo")
     assert main(["export", str(trial_dir / "scene.json"), "-o", str(trial_dir / "s.zip")]) == 2

@@ -115,6 +115,13 @@ def test_zip_photo_of_the_wrong_size_is_refused():
         read(data, name="task.zip")
 
 
+def test_zip_photo_that_is_no_photo_is_named_by_its_member():
+    data = zipped({"annotations/instances_default.json": coco_bytes(scene()), "images/default/run1.jpg": b"not a jpeg"})
+    with pytest.raises(FormatError) as caught:
+        read(data, name="task.zip")
+    assert str(caught.value).startswith("task.zip:images/default/run1.jpg: not a photo this tool can read")
+
+
 @pytest.mark.parametrize("members, message", [
     ({"../annotations/instances_default.json": b"{}"}, "an unsafe path inside the ZIP"),
     ({"/etc/annotations.xml": b"<a/>"}, "an unsafe path inside the ZIP"),

@@ -59,7 +59,12 @@ def find_photos(scene_file: SceneFile, folder: Path) -> dict[str, Path]:
 def run(args: argparse.Namespace) -> int:
     scene_path = Path(args.scene)
     output = Path(args.output)
-    scene_file = read_scene_file(_read(scene_path, "scene file"), source=scene_path.name)
+    data = _read(scene_path, "scene file")
+    head = data[:4096].lstrip(b"\xef\xbb\xbf \t\r\n")
+    if head.startswith((b"PK", b"<")):  # a ZIP or an XML: the JSON error would not help
+        raise FormatError(scene_path.name, "", "a ZIP or XML file, not a scene file; make one first with "
+                          f"`cepb-annotate convert {scene_path.name} -o scene.json`")
+    scene_file = read_scene_file(data, source=scene_path.name)
     folder = Path(args.photos) if args.photos else scene_path.parent
     if args.photos and not folder.is_dir():
         raise FormatError(str(folder), "", "the --photos folder does not exist")
