@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from cepb_annotate.app_canvas import PHOTO_WXYZ, WORLD_LONG_SIDE, PhotoFrame, disk_mesh, display_pixels
+from cepb_annotate.app_labels import layout_labels
 from cepb_annotate.errors import CepbError
 from cepb_annotate.io_image import read_photo
 from cepb_annotate.view import HANDLE_COLOR, HANDLE_SELECTED, LINE_WIDTH, SELECTED_LINE_WIDTH
@@ -130,7 +131,8 @@ class SceneDrawer:
         The fills are one RGBA picture painted back to front: a single textured plane
         renders fast everywhere, where forty overlapping transparent meshes brought
         software WebGL down to a frame or two per second. Outlines are one line node
-        (the selected one a second, wider node) and every object has its label.
+        (the selected one a second, wider node); labels sit on what shows of each object,
+        left out where they would overlap one in front (:mod:`cepb_annotate.app_labels`).
         While a vertex is dragged only the selected outline follows: redrawing the fills,
         the labels and the other outlines at every step kept a software-rendered browser
         too busy to show the numbers; they catch up when the drag ends.
@@ -148,18 +150,20 @@ class SceneDrawer:
         for uid in set(self._labels) - present:
             self._labels.pop(uid).remove()
             self._label_state.pop(uid, None)
-        for d in instances:
-            state = (d.label, d.label_at)
-            if self._label_state.get(d.uid) == state:
+        f = self.frame
+        for placed in layout_labels(instances, outlines, max(f.width, f.height)):
+            state = (placed.text, placed.at, placed.shown)
+            if self._label_state.get(placed.uid) == state:
                 continue
-            at = tuple(self.frame.to_world([d.label_at], Z_TOP)[0])
-            label = self._labels.get(d.uid)
+            at = tuple(f.to_world([placed.at], Z_TOP)[0])
+            label = self._labels.get(placed.uid)
             if label is None:
-                self._labels[d.uid] = self.server.scene.add_label(
-                    f"/labels/{d.uid}", d.label, position=at, anchor="center-center", font_screen_scale=0.85)
+                self._labels[placed.uid] = self.server.scene.add_label(
+                    f"/labels/{placed.uid}", placed.text, position=at, anchor="center-center",
+                    font_screen_scale=0.85, visible=placed.shown)
             else:
-                label.text, label.position = d.label, at
-            self._label_state[d.uid] = state
+                label.text, label.position, label.visible = placed.text, at, placed.shown
+            self._label_state[placed.uid] = state
 
     def _draw_fills(self, instances: tuple[Any, ...], outlines: Mapping[str, Any]) -> None:
         f = self.frame

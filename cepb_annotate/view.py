@@ -68,7 +68,11 @@ class InstanceDrawing(_Drawable):
 
     uid: str
     label: str
-    """``#<rank> <name> <occluded %>``: plain text (viser labels show text literally)."""
+    """``#<rank> <name> <state>``: plain text (viser labels show text literally)."""
+    name: str
+    """The catalog name (else the file's label)."""
+    state: str
+    """``34 %``, ``n/a`` (not measurable) or ``hidden``."""
     label_at: Point
     """Where the label goes: well inside the largest part."""
     color: tuple[int, int, int]
@@ -198,6 +202,8 @@ def scene_drawing(
             InstanceDrawing(
                 uid=inst.uid,
                 label=f"#{inst.depth} {names.get(inst.uid) or inst.label} {state}",
+                name=names.get(inst.uid) or inst.label,
+                state=state,
                 label_at=label_anchor(inst.outline),
                 color=color,
                 opacity=HIDDEN_OPACITY if inst.hidden else FILL_OPACITY,
