@@ -22,11 +22,13 @@ from typing import Mapping
 from cepb_annotate.catalog import Catalog, CatalogObject
 from cepb_annotate.errors import GeometryError
 from cepb_annotate.geometry import clean_outline
-from cepb_annotate.model import Instance, Run, SceneFile
+from cepb_annotate.model import Image, Instance, Run, SceneFile
 from cepb_annotate.scoring import ScoreSummary, catalog_object, describe, scored_instances
 
 MIN_OBJECTS_FOR_OVERLAP_CHECK = 3
 """With this many outlined objects and no overlap at all, outlines are probably visible-only."""
+OUTSIDE_SLACK_PX = 1.0
+"""How far past the photo's edge an outline point may lie before the check reports it."""
 
 
 def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> tuple[str, ...]:
@@ -73,11 +75,25 @@ def run_warnings(run: Run, catalog: Catalog, fractions: Mapping[str, float]) -> 
         elif not inst.hidden and inst.uid not in fractions:
             out.append(_unmeasured(inst, objects[inst.uid]))
 
+    beyond = [describe(i, objects[i.uid]) for i in members if not i.hidden and _leaves_photo(i, run.image)]
+    if beyond:
+        out.append(f"outline reaches outside the {run.image.width} x {run.image.height} photo: {', '.join(beyond)};"
+                   " check that the file's coordinates belong to this photo")
+
     measured = [fractions[i.uid] for i in members if not i.hidden and i.uid in fractions]
     if len(measured) >= MIN_OBJECTS_FOR_OVERLAP_CHECK and all(x == 0 for x in measured):
         out.append("no outline overlaps another: outline whole objects, hidden parts included")
     # Outcomes for uids that are not in the run cannot exist: model.Run refuses them.
     return tuple(out)
+
+
+def _leaves_photo(inst: Instance, image: Image) -> bool:
+    # A pixel of slack: tools disagree on whether the photo edge is at n or n - 1.
+    slack = OUTSIDE_SLACK_PX
+    return any(
+        not (-slack <= x <= image.width + slack and -slack <= y <= image.height + slack)
+        for part in inst.outline for ring in part for x, y in ring
+    )
 
 
 def with_checks(summary: ScoreSummary, scene_file: SceneFile, catalog: Catalog) -> ScoreSummary:

@@ -58,6 +58,12 @@ CASES = [
      ["label 'zzz' (uid 1, 2) is not in the catalog"]),
     ("a catalog id outside Table I", [inst("1", 77, square(0), label="thing")], {},
      ["'thing' (uid 1) has catalog id 77, not a Table I object"]),
+    ("an outline past the photo's edge", [inst("1", 10, square(-30)), inst("2", 13, square(635, 475))], {},
+     ["outline reaches outside the 640 x 480 photo: Mug (uid 1), Bowl (uid 2); check that the file's coordinates"
+      " belong to this photo"]),
+    ("an outline on the photo's edge, within a pixel", [inst("1", 10, square(-1, -1, size=481))], {}, []),
+    ("a hidden object's outline is not checked", [inst("1", 10, square(0)), inst("2", 13, square(-50), hidden=True)], {},
+     ["Bowl (uid 2) is marked hidden; its outline is ignored"]),
     ("equipment is neither missing nor outside the subset",
      overlapping_subset_1() + [inst("12", 42, square(0, size=200), depth=12)], dict(subset=1), []),
 ]
