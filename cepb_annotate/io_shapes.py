@@ -131,6 +131,10 @@ def _unmatched_error(source: str, labels: Sequence[str], catalog: Any) -> Catalo
     )
 
 
+MAX_ORDER = 1_000_000_000
+"""The largest depth rank or layer read; past it a number is a typo (and would not fit a float)."""
+
+
 def _int_value(value: Any, *, source: str, location: str, minimum: int | None) -> int:
     """An integer attribute as CVAT writes it: int, integral float (number attributes) or digits (text)."""
     number: Any = value
@@ -139,7 +143,12 @@ def _int_value(value: Any, *, source: str, location: str, minimum: int | None) -
             number = float(value.strip())
         except ValueError:
             number = None
-    if isinstance(number, bool) or not isinstance(number, (int, float)) or not math.isfinite(number) or number != int(number):
+    if isinstance(number, bool) or not isinstance(number, (int, float)) or (isinstance(number, float) and not math.isfinite(number)):
+        raise FormatError(source, location, "must be a whole number", value)
+    # Bounded before any float arithmetic: a huge int would overflow math.isfinite.
+    if not abs(number) <= MAX_ORDER:
+        raise FormatError(source, location, f"must be within ±{MAX_ORDER:,}", value)
+    if number != int(number):
         raise FormatError(source, location, "must be a whole number", value)
     if minimum is not None and number < minimum:
         raise FormatError(source, location, f"must be >= {minimum} (1 = the front-most object)", value)

@@ -18,6 +18,7 @@ import difflib
 import functools
 import json
 import math
+import re
 from importlib import resources
 from typing import Any, Iterable, Mapping
 
@@ -35,6 +36,10 @@ _TYPE_WORDS = {
     "boolean": "true or false",
     "null": "null",
 }
+
+
+MAX_EXACT_INT = 2**53
+"""The largest whole number read from JSON."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -55,13 +60,14 @@ def parse_json(data: bytes | str, *, source: str) -> Any:
     else:
         text = data
     try:
-        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
+        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float, parse_int=_exact_int)
     except json.JSONDecodeError as e:
         raise FormatError(source, f"line {e.lineno} column {e.colno}", f"not valid JSON: {e.msg}") from None
     except _NotFinite as e:
-        raise FormatError(source, "", "numbers must be finite (NaN and infinity are not JSON)", e.text) from None
-    except ValueError:  # Python refuses integers of more than 4300 digits
-        raise FormatError(source, "", "not valid JSON: a number with too many digits") from None
+        raise FormatError(source, _where(text, e.text), "numbers must be finite (NaN and infinity are not JSON)", e.text) from None
+    except _TooLarge as e:
+        raise FormatError(source, _where(text, e.text), f"a whole number beyond ±{MAX_EXACT_INT} (2^53) is not exact in JSON",
+                          e.shown) from None
     except RecursionError:
         raise FormatError(source, "", "not valid JSON: nested too deeply") from None
 
@@ -72,8 +78,33 @@ class _NotFinite(ValueError):
         self.text = text
 
 
+def _where(text: str, token: str) -> str:
+    """``line L column C`` of the first ``token`` standing as a number (the decoder's hooks get no position)."""
+    match = re.search(r"(?<![\w.\"+-])" + re.escape(token) + r"(?![\w.\"])", text)
+    if match is None:
+        return ""
+    line = text.count("\n", 0, match.start()) + 1
+    return f"line {line} column {match.start() - (text.rfind(chr(10), 0, match.start()) + 1) + 1}"
+
+
 def _reject_constant(text: str) -> Any:
     raise _NotFinite(text)
+
+
+class _TooLarge(ValueError):
+    def __init__(self, text: str):
+        super().__init__(text)
+        self.text = text
+        self.shown = text if len(text) <= 40 else f"{text[:12]}... ({len(text.lstrip('-'))} digits)"
+
+
+def _exact_int(text: str) -> int:
+    # Beyond 2^53 JSON numbers stop being exact in most readers (RFC 7493), and such an
+    # int would overflow wherever it meets a float (a depth rank, a time).
+    digits = len(text.lstrip("-"))
+    if digits >= 16 and (digits > 20 or abs(int(text)) > MAX_EXACT_INT):
+        raise _TooLarge(text)
+    return int(text)
 
 
 def _finite_float(text: str) -> float:

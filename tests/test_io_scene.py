@@ -261,9 +261,16 @@ def raw(text: bytes) -> Callable[[dict], bytes]:
 MALFORMED = [
     ("not JSON", raw(b'{"images": [,]}'), "s.json: line 1 column 13: not valid JSON: Expecting value"),
     ("not UTF-8", raw(b'{"a": "\xff"}'), 's.json: byte 7: not UTF-8 text (got "ff227d")'),
-    ("NaN", raw(b'{"cepb": NaN}'), 's.json: numbers must be finite (NaN and infinity are not JSON) (got "NaN")'),
+    ("NaN", raw(b'{"cepb": NaN}'), 's.json: line 1 column 10: numbers must be finite (NaN and infinity are not JSON) (got "NaN")'),
+    ("infinity on line 2", raw(b'{"a": "NaN",\n "b": -Infinity}'),
+     's.json: line 2 column 7: numbers must be finite (NaN and infinity are not JSON) (got "-Infinity")'),
     ("nested too deeply", raw(b"[" * 100_000), "s.json: not valid JSON: nested too deeply"),
-    ("huge integer", raw(b'{"a": 1' + b"0" * 5000 + b"}"), "s.json: not valid JSON: a number with too many digits"),
+    ("huge integer", raw(b'{"a": 1' + b"0" * 5000 + b"}"),
+     's.json: line 1 column 7: a whole number beyond ±9007199254740992 (2^53) is not exact in JSON'
+     ' (got "100000000000... (5001 digits)")'),
+    ("integer past 2^53", raw(b'{"a": -9007199254740993}'),
+     's.json: line 1 column 7: a whole number beyond ±9007199254740992 (2^53) is not exact in JSON'
+     ' (got "-9007199254740993")'),
     ("top level a list", raw(b"[]"), "s.json: a scene file is a JSON object (got [])"),
     ("no cepb block", mutate("cepb", delete=True),
      's.json: no top-level "cepb" block, so this is not a cepb-annotate scene file'
@@ -338,8 +345,8 @@ MALFORMED = [
      's.json: cepb.submission: unknown key "robot" (did you mean "robot_model"?)'),
     ("image width zero", mutate("images.0.width", 0),
      "s.json: images[0].width: must be >= 1; the photo's width in pixels (got 0)"),
-    ("image width beyond the coordinate bound", mutate("images.0.width", 10**30),
-     "s.json: images[0].width: must be <= 1000000; the photo's width in pixels (got 1000000000000000000000000000000)"),
+    ("image width beyond the coordinate bound", mutate("images.0.width", 10**7),
+     "s.json: images[0].width: must be <= 1000000; the photo's width in pixels (got 10000000)"),
     ("image without file name", mutate("images.0.file_name", ""), "s.json: images[0].file_name: must not be empty"
      ' (got "")'),
     ("zero-area polygon", mutate("annotations.1.segmentation.0", [0, 0, 5, 0, 10, 0]),
