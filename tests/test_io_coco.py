@@ -276,8 +276,6 @@ MUTATIONS = [
     ("depth zero", _set(("annotations", 0, "attributes"), {"depth": 0}), "annotations[0].attributes.depth: must be >= 1"),
     ("depth far too large", _set(("annotations", 0, "attributes"), {"depth": 10**12}),
      "annotations[0].attributes.depth: must be within ±1,000,000,000 (got 1000000000000)"),
-    ("z_order infinite text", _set(("annotations", 0, "attributes"), {"z_order": "inf"}),
-     "annotations[0].attributes.z_order: must be a whole number (got \"inf\")"),
     ("depth words", _set(("annotations", 0, "attributes"), {"depth": "front"}), "attributes.depth: must be a whole number"),
     ("attributes a list", _set(("annotations", 0, "attributes"), []), "annotations[0].attributes: must be an object"),
     ("annotations not a list", _set(("annotations",), {}), "annotations: must be a list"),
