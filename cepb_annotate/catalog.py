@@ -215,8 +215,12 @@ class Catalog:
                 spaced = normalize(candidate)
                 score = difflib.SequenceMatcher(None, query, spaced).ratio()
                 # A word typed alone ("clamp") should find every object it is part of.
-                if len(compact) >= 3 and compact in spaced.replace(" ", ""):
+                whole = spaced.replace(" ", "")
+                if len(compact) >= 3 and compact in whole:
                     score = max(score, 0.8)
+                # ... and a label that says more than a name ("coffee mug") should find it.
+                elif len(whole) >= 3 and whole in compact:
+                    score = max(score, 0.7)
                 scored[obj.id] = max(scored.get(obj.id, 0.0), score)
         ranked = sorted((i for i, s in scored.items() if s >= 0.6), key=lambda i: (-scored[i], i))
         return tuple(self._unique_label(self._by_id[i]) for i in ranked[:n])

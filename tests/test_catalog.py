@@ -290,6 +290,8 @@ RESOLVE_ERRORS = [
     ("mustrd", "'mustrd' is not the id, name or alias of a catalog object", ("French's Mustard bottle",)),
     ("clamp", "'clamp' is not the id, name or alias", ("Small Clamp", "Clamping Plate")),
     ("Cocacola bottle", "'Cocacola bottle' is not", ("Coca-cola bottle half", "Cocal-cola bottle full")),
+    ("Coffe mug", "'Coffe mug' is not the id, name or alias", ("Mug",)),
+    ("blue scissors", "'blue scissors' is not the id, name or alias", ("Scissors",)),
     ("zzzz", "'zzzz' is not the id, name or alias of a catalog object", ()),
     ("Clear Box", "'Clear Box' names several catalog objects: 42 (YCB obj#63), 43 (IKEA obj#SAMPLA(301.029.74))",
      ("small clear box", "large clear box")),
