@@ -271,8 +271,10 @@ def score_run(
             "γ and the scores need every object outlined or marked hidden; no usable outline: " + ", ".join(unmeasured)
         )
     if unmatched:
-        labels = ", ".join(dict.fromkeys(repr(label) for label in unmatched))
-        warnings.append(f"the scene cannot be scored: label(s) {labels} are not catalog objects")
+        labels = list(dict.fromkeys(repr(label) for label in unmatched))
+        what = f"label {labels[0]} is not a catalog object" if len(labels) == 1 else \
+            f"labels {', '.join(labels)} are not catalog objects"
+        warnings.append(f"the scene cannot be scored: {what}")
     gamma = clutter_factor([o.g for o in objects], convention) if n and not unmeasured else None
 
     numbers = _scores(objects, gamma, run, convention, warnings) if gamma is not None and not unmatched else {}

@@ -50,7 +50,7 @@ def test_check_reports_the_real_cvat_export_with_boxes_and_what_cannot_be_scored
     assert code == 0
     assert "images.jpg (5184 x 3456): 16 object(s), depth order from annotation order" in out
     assert "15 object(s) drawn as boxes" in out
-    assert "the scene cannot be scored: label(s) 'person', 'car' are not catalog objects" in out
+    assert "the scene cannot be scored: labels 'person', 'car' are not catalog objects" in out
     assert "to score it, map the labels to catalog objects: --map LABEL=OBJECT" in out
     assert out.count("'person' (uid 1") == 1  # each unmatched instance is named once
 

@@ -145,10 +145,10 @@ MISSING = [
     ("an unmatched label: gamma but no D",
      lambda: score_run(Run(PHOTO, (Instance("1", "Mug", square(0), catalog_id=10), Instance("2", "teapot", square(50)))), CATALOG),
      dict(scene_difficulty=None, max_score=None, score=None), ("gamma",),
-     "the scene cannot be scored: label(s) 'teapot' are not catalog objects"),
+     "the scene cannot be scored: label 'teapot' is not a catalog object"),
     ("a catalog id that is not in Table I counts as unmatched",
      lambda: score_run(Run(PHOTO, (Instance("1", "thing", square(0), catalog_id=99),)), CATALOG),
-     dict(max_score=None), ("gamma",), "the scene cannot be scored: label(s) 'thing' are not catalog objects"),
+     dict(max_score=None), ("gamma",), "the scene cannot be scored: label 'thing' is not a catalog object"),
     ("an empty trial", lambda: score_run(Run(PHOTO), CATALOG),
      dict(gamma=None, max_score=None, time_limit_s=None), (), "the trial has no objects"),
 ]
