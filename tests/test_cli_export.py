@@ -49,9 +49,18 @@ def test_missing_details_are_listed_and_nothing_is_written(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "the submission is incomplete; missing:" in err
     for line in ("  system.gripper_type: typology of the gripper", "  system.video: the video",
-                 "  trials[1].photo: the starting photo trial_1.png", "--draft"):
+                 "  trials[1].photo: the starting photo trial_1.png", "--draft",
+                 f"Put the photos in {tmp_path} (or name their folder with --photos DIR).",
+                 "Fill in the details in the app, or in the scene file's cepb blocks."):
         assert line in err
     assert not out.exists()
+
+
+def test_missing_photos_alone_ask_for_photos_not_details(trial_dir, capsys):
+    (trial_dir / "trial_1.png").unlink()
+    assert main(["export", str(trial_dir / "scene.json"), "-o", str(trial_dir / "s.zip")]) == 2
+    err = capsys.readouterr().err
+    assert "Put the photos in" in err and "Fill in the details" not in err
 
 
 def test_draft_is_written_and_says_what_is_missing(tmp_path, capsys):
