@@ -165,6 +165,19 @@ def test_standing_sentence_is_printed_when_the_study_provides_one(
     assert "  gamma = 0.25: more cluttered than 71 % of random subset-1 scenes" in out
 
 
+def test_no_standing_sentence_for_a_trial_that_is_not_its_whole_subset(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """Three objects of subset 1 are not a subset-1 throw: their γ does not compare with the study's."""
+    scene = read_scene_file(SPEC_SAMPLE.read_bytes(), source="s.json")
+    run = scene.runs[0]
+    kept = run.instances[:3]
+    partial = dataclasses.replace(run, instances=kept, outcomes={i.uid: run.outcome_of(i.uid) for i in kept})
+    code, out, _ = score(capsys, write_scene(tmp_path, dataclasses.replace(scene, runs=(partial,))))
+    assert code == 0 and "more cluttered than" not in out
+    assert "subset 1 objects not in the trial" in out
+
+
 def test_packaged_study_places_gamma_only_under_its_own_convention(capsys: pytest.CaptureFixture[str]) -> None:
     _, out, _ = score(capsys, SPEC_SAMPLE)
     assert "  gamma = 0.25: more cluttered than " in out and "% of random subset-1 scenes" in out

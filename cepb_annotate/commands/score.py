@@ -125,6 +125,12 @@ def _trial_heading(n: int, report: RunReport, run: Run) -> str:
     return f"Trial {n}: {_printable(report.image)}" + (f" ({', '.join(facts)})" if facts else "")
 
 
+def _whole_subset(report: RunReport, run: Run) -> bool:
+    """The trial holds exactly its subset's objects: only then does its γ compare with random throws of it."""
+    ids = [o.catalog_id for o in report.objects]
+    return None not in ids and sorted(ids) == sorted(o.id for o in load_catalog().subset(run.subset))
+
+
 def format_run(n: int, report: RunReport, run: Run, standing: Standing | None) -> list[str]:
     """One trial: the object table, the scene numbers, the scores when recorded, the warnings."""
     recorded = run.outcomes is not None
@@ -163,7 +169,7 @@ def format_run(n: int, report: RunReport, run: Run, standing: Standing | None) -
         else:
             limit = _seconds(report.time_limit_s)
             lines.append(f"  timed score          {report.timed_score:.2f} (time limit {limit} s)")
-    if standing is not None and run.subset is not None and report.gamma is not None:
+    if standing is not None and run.subset is not None and report.gamma is not None and _whole_subset(report, run):
         sentence = standing(report.gamma, run.subset, report.convention)
         if sentence:
             lines.append(f"  {sentence}")
