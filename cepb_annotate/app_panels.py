@@ -52,6 +52,12 @@ def stage_from_option(option: str) -> str | None:
     return None
 
 
+def detail_label(key: str) -> str:
+    """A submission detail's field label: ``robot model``, ``time vision (s)``."""
+    words = key.split("_")
+    return " ".join(words[:-1]) + " (s)" if words[-1] == "s" else " ".join(words)
+
+
 def help_text() -> str:
     """The help panel's Markdown (the packaged ``web_assets/help.md``)."""
     return web_asset("help.md").read_text(encoding="utf-8")
@@ -127,13 +133,16 @@ class Panels:
             self.download_scene = gui.add_button("Download scene file")
             self.download_coco = gui.add_button("Download CVAT COCO", color="gray")
             self.download_xml = gui.add_button("Download CVAT XML", color="gray")
-            self.download_bundle = gui.add_button("Download submission bundle", color="green")
-            self.download_draft = gui.add_button("Download draft bundle", color="gray",
-                                                 hint="Without checking the submission details")
+            # The details come before the bundle buttons: filled in from top to bottom,
+            # the download is right under the last field.
             with gui.add_folder("Submission details", expand_by_default=False):
                 self.details_missing = gui.add_markdown("")
-                self.details = {key: gui.add_text(key.replace("_", " "), "", hint=prompt)
+                self.details = {key: gui.add_text(detail_label(key), "", hint=prompt)
                                 for key, prompt in SUBMISSION_FIELDS.items()}
+            self.download_bundle = gui.add_button("Download submission bundle", color="green",
+                                                  hint="Needs every required submission detail")
+            self.download_draft = gui.add_button("Download draft bundle", color="gray",
+                                                 hint="Without checking the submission details")
 
         with tabs.add_tab("Help", icon=None):
             gui.add_markdown(help_text())
@@ -149,7 +158,7 @@ class Panels:
         has_run = bool(s.scene_file.runs)
         p.status.content = app_text.status_markdown(s, catalog, photo_problem=photo_problem)
         set_options(p.trial, app_text.trial_options(s))
-        p.details_missing.content = app_text.details_markdown(s.scene_file.details)
+        p.details_missing.content = app_text.details_markdown(s.scene_file)
         for key, handle in p.details.items():
             if key in typing:
                 continue

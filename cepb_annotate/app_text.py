@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from cepb_annotate.model import REQUIRED_SUBMISSION_FIELDS
+from cepb_annotate import export
 from cepb_annotate.view import esc, percent
 
 SUBSET_OPTIONS: tuple[str, ...] = ("(not set)", "1", "2", "3", "4", "full")
@@ -135,10 +135,14 @@ def trials_html(summary: Any, current: int) -> str:
     return f'<table style="width:100%;font-size:0.85em">{head}{"".join(rows)}{foot}</table>{note}'
 
 
-def details_markdown(details: Any) -> str:
-    """Which required submission details are still empty."""
-    missing = [k for k in REQUIRED_SUBMISSION_FIELDS if details.get(k) in (None, "")]
+def details_markdown(scene_file: Any) -> str:
+    """Which submission details a complete bundle still needs (the times too when every
+    trial is timed: that is the category with time)."""
+    missing = export.missing_detail_fields(scene_file)
     if not missing:
         return "All required details are filled in. They are remembered for your next session."
-    names = ", ".join(esc(k.replace("_", " ")) for k in missing)
-    return f"Required before a submission: {names}. Times are optional. Filled-in details are remembered."
+    names = ", ".join(esc(k.removesuffix("_s").replace("_", " ")) for k in missing)
+    timed = any(k in export.TIME_FIELDS for k in missing)
+    times = (" The trials are timed, so the four times are needed too (clear the elapsed time in Run for "
+             "the category without time)." if timed else " Times are optional for untimed trials.")
+    return f"Required before a submission: {names}.{times} Filled-in details are remembered."

@@ -86,6 +86,16 @@ def _category(scene_file: SceneFile) -> str:
     return "with_time" if runs and all(r.elapsed_s is not None for r in runs) else "without_time"
 
 
+def missing_detail_fields(scene_file: SceneFile) -> tuple[str, ...]:
+    """The submission details (keys) a complete bundle still needs: the required ones, and
+    the times in the category with time. Cheap (no scoring): for showing while editing."""
+    details = scene_file.details
+    out = [k for k in REQUIRED_SUBMISSION_FIELDS if k in details.missing()]
+    if _category(scene_file) == "with_time":
+        out += [k for k in TIME_FIELDS if details.get(k) in (None, "")]
+    return tuple(out)
+
+
 def missing_details(
     scene_file: SceneFile, catalog: Catalog, *, photos: Mapping[str, bytes] | None = None
 ) -> tuple[Missing, ...]:

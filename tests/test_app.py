@@ -3,6 +3,7 @@ and the event glue driven by fake viser events on a real (headless) viser server
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 from dataclasses import dataclass, field
@@ -19,7 +20,7 @@ from cepb_annotate.app_canvas import MAX_TEXTURE_SIDE, PhotoFrame, display_pixel
 from cepb_annotate.app_draw import fill_picture
 from cepb_annotate.catalog import load_catalog
 from cepb_annotate.errors import CepbError, FormatError
-from cepb_annotate.model import Image, Instance, Run, SceneFile, SubmissionDetails
+from cepb_annotate.model import REQUIRED_SUBMISSION_FIELDS, Image, Instance, Run, SceneFile, SubmissionDetails
 
 CATALOG = load_catalog()
 
@@ -156,9 +157,16 @@ def test_subset_options_round_trip() -> None:
 
 
 def test_details_text_lists_what_a_submission_still_needs() -> None:
-    assert "robot model" in app_text.details_markdown(SubmissionDetails())
+    untimed = SceneFile(runs=(Run(Image(1, "a.jpg", 10, 10)),))
+    timed = SceneFile(runs=(Run(Image(1, "a.jpg", 10, 10), elapsed_s=300.0),))
+    assert "robot model" in app_text.details_markdown(untimed)
+    required = {k: "x" for k in REQUIRED_SUBMISSION_FIELDS}
+    text = app_text.details_markdown(dataclasses.replace(timed, details=SubmissionDetails(required)))
+    assert "time vision, time planning, time execution, time overall" in text and "timed" in text
+    untimed_done = dataclasses.replace(untimed, details=SubmissionDetails(required))
+    assert "All required details are filled in" in app_text.details_markdown(untimed_done)
     full = SubmissionDetails({k: "x" for k in app_files.SUBMISSION_FIELDS})
-    assert "All required details are filled in" in app_text.details_markdown(full)
+    assert "All required details are filled in" in app_text.details_markdown(dataclasses.replace(timed, details=full))
 
 
 # --- files ----------------------------------------------------------------------------------
