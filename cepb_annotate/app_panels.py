@@ -118,6 +118,7 @@ class Panels:
             self.subset = gui.add_dropdown("Subset", subset_options)
             self.stage = gui.add_dropdown("Stage", stage_options())
             self.elapsed = gui.add_text("Elapsed time (s)", "", hint="The whole task's time; empty = not recorded")
+            self.outcomes_text = gui.add_markdown("")
             self.outcome = gui.add_dropdown("Outcome of selected", outcome_options())
             self.remove_trial = gui.add_button("Remove this trial", color="red")
             self.scores = gui.add_html("")
@@ -168,7 +169,7 @@ class Panels:
             if typed != (None if value is None else str(value)) and not _same_number(typed, value):
                 handle.value = "" if value is None else str(value)
         if not has_run:
-            for h in (p.scene_numbers, p.objects_table, p.depth_list, p.trials_table, p.scores):
+            for h in (p.scene_numbers, p.objects_table, p.depth_list, p.trials_table, p.scores, p.outcomes_text):
                 h.content = ""
             p.selected.content = app_text.selected_markdown(s)
             p.warnings.content = ""
@@ -182,6 +183,7 @@ class Panels:
         p.trials_table.content = app_text.trials_html(s.summary, s.current)
         p.scores.content = tables.numbers_html
         p.selected.content = app_text.selected_markdown(s)
+        p.outcomes_text.content = app_text.outcomes_markdown(run)
         p.chart.data = tables.chart.data
         p.trial.value = app_text.trial_options(s)[s.current]
         p.subset.value = app_text.subset_option(run.subset)

@@ -146,3 +146,20 @@ def details_markdown(scene_file: Any) -> str:
     times = (" The trials are timed, so the four times are needed too (clear the elapsed time in Run for "
              "the category without time)." if timed else " Times are optional for untimed trials.")
     return f"Required before a submission: {names}.{times} Filled-in details are remembered."
+
+
+def outcomes_markdown(run: Any) -> str:
+    """The Run tab's line on the outcomes: how many are recorded, which objects still have none."""
+    if not run.instances:
+        return ""
+    if run.outcomes is None:
+        return ("_No outcome recorded yet._ Click an object on the photo, then choose its **Outcome** below; "
+                "once one is recorded, objects without one count as not attempted.")
+    placed = sum(1 for v in run.outcomes.values() if v == "placed")
+    unrecorded = [f"#{i.depth} {esc(i.label)}" for i in sorted(run.instances, key=lambda i: i.depth)
+                  if i.uid not in run.outcomes]
+    text = f"Outcomes recorded for {len(run.outcomes)} of {len(run.instances)} objects ({placed} placed)."
+    if unrecorded:
+        text += f" Not attempted (nothing recorded): {', '.join(unrecorded)}."
+    return text
+

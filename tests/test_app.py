@@ -169,6 +169,17 @@ def test_details_text_lists_what_a_submission_still_needs() -> None:
     assert "All required details are filled in" in app_text.details_markdown(dataclasses.replace(timed, details=full))
 
 
+
+def test_the_run_tab_says_which_objects_have_no_outcome_yet() -> None:
+    mug = Instance("1", "Mug", ((((0, 0), (9, 0), (9, 9)),),), depth=1)
+    clamp = Instance("2", "Small Clamp", ((((0, 0), (5, 0), (5, 5)),),), depth=2)
+    run = Run(Image(1, "a.jpg", 10, 10), instances=(mug, clamp))
+    assert "No outcome recorded yet" in app_text.outcomes_markdown(run)
+    partly = dataclasses.replace(run, outcomes={"1": "placed"})
+    assert app_text.outcomes_markdown(partly) == (
+        "Outcomes recorded for 1 of 2 objects (1 placed). Not attempted (nothing recorded): #2 Small Clamp.")
+    assert app_text.outcomes_markdown(Run(Image(1, "a.jpg", 10, 10))) == ""
+
 # --- files ----------------------------------------------------------------------------------
 
 
