@@ -154,3 +154,18 @@ def test_convert_says_what_a_cvat_file_cannot_carry(capsys, tmp_path, out_name, 
     assert code == 0
     message = "not written (CVAT files have no place for them; keep the scene file): outcomes, elapsed times, stages and subsets"
     assert (message in err) == note
+
+
+@pytest.mark.parametrize("argv", [
+    ["convert", "{spec}", "-o", "{tmp}"],
+    ["convert", "{spec}", "-o", "{tmp}/file.txt/out.json"],
+    ["export", "{spec}", "-o", "{tmp}", "--draft"],
+    ["synth", "--subset", "1", "-o", "{tmp}/file.txt"],
+], ids=["convert onto a folder", "convert under a file", "export onto a folder", "synth into a file"])
+def test_an_unwritable_output_is_one_line_not_a_traceback(capsys, tmp_path, argv):
+    (tmp_path / "file.txt").write_text("x")
+    spec = tmp_path / "trials.json"
+    spec.write_bytes(sample("spec_vector_subset1.json").read_bytes())
+    code, _, err = cli(capsys, *[a.format(spec=spec, tmp=tmp_path) for a in argv])
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert ("cannot be written" in err) or ("not a folder" in err)

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 from cepb_annotate.catalog import load_catalog
 from cepb_annotate.checks import with_checks
-from cepb_annotate.errors import FormatError
+from cepb_annotate.errors import ExportError, FormatError
+from cepb_annotate.fileio import atomic_write
 from cepb_annotate.io_image import photo_size
 from cepb_annotate.io_input import (
     ImportResult,
@@ -53,6 +55,15 @@ def read_file(path: str) -> bytes:
         return Path(path).read_bytes()
     except OSError as e:
         raise FormatError(path, "", f"cannot be read: {e.strerror or e}") from e
+
+
+def write_file(path: str | os.PathLike[str], data: bytes, *, inputs: Iterable[str | os.PathLike[str]] = ()) -> Path:
+    """:func:`~cepb_annotate.fileio.atomic_write` for a command's output: an unwritable place
+    (a folder, a missing or read-only directory) is a user error, not a traceback."""
+    try:
+        return atomic_write(path, data, inputs=inputs)
+    except OSError as e:
+        raise ExportError(f"{path}: cannot be written: {e.strerror or e}") from e
 
 
 def mapping_from(args: argparse.Namespace) -> dict[str, str | int]:

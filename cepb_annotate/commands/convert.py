@@ -12,8 +12,7 @@ import sys
 from pathlib import Path
 
 from cepb_annotate.catalog import load_catalog
-from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, read_file
-from cepb_annotate.fileio import atomic_write
+from cepb_annotate.commands.check import add_mapping_arguments, mapping_from, read_file, write_file
 from cepb_annotate.io_coco import coco_bytes
 from cepb_annotate.io_cvat import cvat_xml_bytes
 from cepb_annotate.io_input import read_input
@@ -61,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         unmatched="keep" if args.keep_unmatched else "error",
     )
     data = WRITERS[fmt](result.scene_file)
-    atomic_write(args.output, data, inputs=[args.input])
+    write_file(args.output, data, inputs=[args.input])
     runs = result.scene_file.runs
     print(f"wrote {args.output} ({fmt}): {len(runs)} image(s), {sum(len(r.instances) for r in runs)} object(s)")
     notes = list(result.file_notes) + [n for run in runs for n in result.notes.get(run.image.id, ())]

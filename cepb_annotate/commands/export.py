@@ -10,9 +10,10 @@ import zipfile
 from pathlib import Path
 
 from cepb_annotate.catalog import load_catalog
+from cepb_annotate.commands.check import write_file
 from cepb_annotate.errors import ExportError, FormatError
 from cepb_annotate.export import build_bundle, missing_details
-from cepb_annotate.fileio import atomic_write, same_file
+from cepb_annotate.fileio import same_file
 from cepb_annotate.io_scene import read_scene_file
 from cepb_annotate.model import SceneFile
 
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         print("Or write a draft with --draft.", file=sys.stderr)
         return 2
     bundle = build_bundle(scene_file, photos, catalog, draft=args.draft)
-    atomic_write(output, bundle, inputs=inputs)
+    write_file(output, bundle, inputs=inputs)
     _report(output, bundle)
     return 0
 

@@ -23,8 +23,8 @@ import time
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
+from cepb_annotate.commands.check import write_file
 from cepb_annotate.errors import CepbError
-from cepb_annotate.fileio import atomic_write
 from cepb_annotate.study import PERCENTILES, StudyResult, collect, jobs, scene_chunk
 from cepb_annotate.study_plot import histogram_png
 
@@ -140,21 +140,21 @@ def report(result: StudyResult) -> str:
 
 def write_outputs(result: StudyResult, folder: Path) -> list[Path]:
     named = [(("subset " + str(s.subset)) if s.subset != "full" else "full set", s) for s in result.subsets if s.gammas]
-    written = [atomic_write(folder / "study_stats.json",
+    written = [write_file(folder / "study_stats.json",
                             (json.dumps(result.as_dict(), indent=1) + "\n").encode("utf-8"))]
     rows = ["subset,scene,gamma,difficulty"] + [
         f"{s.subset},{i},{g!r},{d!r}" for s in result.subsets for i, (g, d) in enumerate(zip(s.gammas, s.difficulties))
     ]
-    written.append(atomic_write(folder / "scenes.csv", ("\n".join(rows) + "\n").encode("utf-8")))
+    written.append(write_file(folder / "scenes.csv", ("\n".join(rows) + "\n").encode("utf-8")))
     subsets_only = [(n, s) for n, s in named if s.subset != "full"] or named
     count = max((len(s.gammas) for _, s in named), default=0)
     if subsets_only:
-        written.append(atomic_write(folder / "difficulty.png", histogram_png(
+        written.append(write_file(folder / "difficulty.png", histogram_png(
             [(n, s.difficulties) for n, s in subsets_only],
             title=f"Scene difficulty of random throws ({count} synthetic scenes per subset)",
             xlabel="scene difficulty D = (1 + gamma) * sum of the objects' difficulties")))
     if named:
-        written.append(atomic_write(folder / "gamma.png", histogram_png(
+        written.append(write_file(folder / "gamma.png", histogram_png(
             [(n, s.gammas) for n, s in named],
             title=f"Clutter factor of random throws ({count} synthetic scenes per subset)",
             xlabel="clutter factor gamma (mean of g over the objects)")))

@@ -14,8 +14,8 @@ import sys
 from pathlib import Path
 
 from cepb_annotate.catalog import load_catalog
+from cepb_annotate.commands.check import write_file
 from cepb_annotate.errors import CepbError
-from cepb_annotate.fileio import atomic_write
 from cepb_annotate.io_image import encode_jpeg, encode_png
 from cepb_annotate.io_scene import scene_file_to_bytes
 from cepb_annotate.synth import generate_scene, scene_file, scene_run
@@ -62,9 +62,9 @@ def run(args: argparse.Namespace) -> int:
         pictures = render_scene(scene)
         photo = encode_png(pictures.rgb) if args.png else encode_jpeg(pictures.rgb, quality=92)
         run_ = scene_run(scene, catalog, image_id=1, file_name=f"{stem}.{ext}")
-        atomic_write(args.output / f"{stem}.{ext}", photo)
-        atomic_write(args.output / f"{stem}_depth.png", depth_png(pictures.depth_mm))
-        atomic_write(args.output / f"{stem}.json", scene_file_to_bytes(scene_file([run_])))
+        write_file(args.output / f"{stem}.{ext}", photo)
+        write_file(args.output / f"{stem}_depth.png", depth_png(pictures.depth_mm))
+        write_file(args.output / f"{stem}.json", scene_file_to_bytes(scene_file([run_])))
         hidden = sum(i.hidden for i in run_.instances)
         print(f"{args.output / stem}.{{{ext},json}} + _depth.png: {len(run_.instances)} objects, {hidden} hidden",
               file=sys.stderr)
