@@ -14,6 +14,7 @@ from PIL import Image as PILImage
 
 from cepb_annotate.catalog import load_catalog
 from cepb_annotate.errors import CepbError, FormatError
+from cepb_annotate.geometry import occluded_fractions
 from cepb_annotate.io_coco import coco_bytes
 from cepb_annotate.io_cvat import cvat_xml_bytes
 from cepb_annotate.io_input import (
@@ -26,6 +27,7 @@ from cepb_annotate.io_input import (
 from cepb_annotate.io_mask import encode_coco_rle
 from cepb_annotate.io_scene import scene_file_to_bytes
 from cepb_annotate.model import Image, Instance, Run, SceneFile
+from cepb_annotate.resources import sample
 from json_paths import set_path
 
 CATALOG = load_catalog()
@@ -279,3 +281,18 @@ def test_mutated_cvat_xml_files_read_or_raise_a_user_error(edits):
         read(text.encode(), name="fuzz.xml", unmatched="keep")
     except CepbError:
         pass
+
+
+def test_the_coco_and_xml_exports_of_the_sample_task_give_the_same_scene():
+    """CVAT's two exports of one task: same objects, depth ranks and occluded fractions
+    (uids differ: each format numbers its shapes its own way)."""
+    def by_label(name):
+        result = read(sample(name).read_bytes(), name=name)
+        (run,) = result.scene_file.runs
+        fractions = occluded_fractions(run.instances)
+        return result, {i.label: (i.catalog_id, i.depth, round(fractions[i.uid], 9)) for i in run.instances}
+
+    coco, coco_objects = by_label("subset1_cvat_coco.zip")
+    xml, xml_objects = by_label("subset1_cvat.xml")
+    assert coco_objects == xml_objects and len(coco_objects) == 10
+    assert coco.depth_source[1] == "attribute depth" and xml.depth_source[1] == "z_order"
