@@ -83,6 +83,10 @@ def status_markdown(session: Any, catalog: Any, *, photo_problem: str | None = N
         inst = s.selected_instance
         parts.append(f"Selected **{esc(inst.label)}**: drag its round handles; shift-click an edge adds a point; "
                      "**Delete** removes it. Pick an object in the list to outline the next one.")
+    elif not s.run.instances:
+        parts.append("**Start here:** choose the object on top of the pile in the **Object** list, then click "
+                     "its whole outline on the photo point by point, hidden parts included. The **Help** tab "
+                     "has the steps; **Files → Open the outlined example** shows a finished annotation.")
     else:
         parts.append("Choose the object to outline in the **Object** list (or press **N**), then click its "
                      "outline point by point. Click inside an outline to select it.")

@@ -144,6 +144,12 @@ def test_the_status_line_says_what_the_next_click_does(points: int, expected: st
     assert "Tomato Soup can" in app_text.status_markdown(s, CATALOG)
 
 
+
+def test_a_trial_with_nothing_outlined_says_where_to_start() -> None:
+    fresh = app_text.status_markdown(_session(), CATALOG)
+    assert "Start here" in fresh and "Open the outlined example" in fresh
+    assert "Start here" not in app_text.status_markdown(_session((Instance("1", "Mug", (SQUARE,)),)), CATALOG)
+
 def test_trial_options_name_each_trial_and_come_back_to_its_index() -> None:
     s = _session()
     s.add_run(Image(7, "second.jpg", 10, 10))
