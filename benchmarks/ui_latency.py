@@ -3,7 +3,8 @@
 Headless Chromium (software WebGL) drives the app served in this process. A vertex of a
 partly occluded object is dragged in small steps; each step is timed from the mouse move
 to the moment the objects table on the page shows changed numbers. Prints p50 and p95
-over the steps, and the share of that time the server spends on the edit and redraw.
+over the steps, the share of that time the server spends on the edit and redraw, and
+the browser's long tasks (its frames, in software WebGL) per step.
 
     python benchmarks/ui_latency.py [--steps 60]
 
@@ -98,6 +99,11 @@ def main() -> int:
         x, y = session.run.instance(uid).outline[0][ring_index][k]
         sx, sy = bh.pixel_to_screen(camera, app.drawer.frame.to_world([(x, y)])[0], box)
         page.mouse.move(sx, sy)
+        # Long tasks (> 50 ms) of the page's main thread: in software WebGL these are the
+        # frames it renders, and the numbers can only show between two of them.
+        page.evaluate("""() => { window.__longTasks = []; new PerformanceObserver(list => {
+            for (const e of list.getEntries()) window.__longTasks.push(e.duration); })
+            .observe({entryTypes: ['longtask']}); }""")
         page.mouse.down()
         timings["edit"].clear()
         for step in range(args.steps):
@@ -116,6 +122,7 @@ def main() -> int:
             if arrivals:
                 to_server.append(arrivals[0] - t0)
         page.mouse.up()
+        long_tasks = page.evaluate("() => window.__longTasks")
         ctx.close()
     app.close()
     server.stop()
@@ -132,6 +139,9 @@ def main() -> int:
     print(f"server edit + redraw per update: p50 {statistics.median(edit):.1f} ms, p95 {pct(edit, 0.95):.1f} ms "
           f"({len(edit)} updates)")
     print(f"server share of the p50: {statistics.median(edit) / statistics.median(ms):.2f}")
+    if long_tasks:
+        print(f"browser long tasks: {len(long_tasks) / max(args.steps, 1):.1f} per step, "
+              f"median {statistics.median(long_tasks):.0f} ms each")
     return 0
 
 
