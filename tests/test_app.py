@@ -444,3 +444,25 @@ def test_switching_trials_decodes_each_photo_once(app: Any, monkeypatch: pytest.
             app.session.switch_run(index)
             app.refresh()
     assert sorted(decoded) == ["b.png", "t.jpg"]
+
+
+def test_a_click_before_choosing_an_object_says_how_to_start(app: Any) -> None:
+    click(app, 50, 50)
+    assert app.session.run.instances == () and app.session.draft is None
+    assert [title for title, _ in app.fake.notes] == ["No outline started"]
+
+
+@pytest.mark.parametrize("typed, object_id", [("2", 2), ("#12", 12), ("mug", None)],
+                         ids=["id-also-inside-other-ids", "hash-id", "name"])
+def test_typing_an_exact_id_or_name_in_find_chooses_that_object(app: Any, typed: str, object_id: Any) -> None:
+    expected = object_id if object_id is not None else CATALOG.match(typed).id
+    app._filter_objects(typed, choose=True)
+    assert app.session.draft == () and app.session.draft_object == expected
+
+
+def test_the_outlined_example_is_added_as_another_trial(app: Any) -> None:
+    app_files.open_example(app, Click((0, 0, 1), (0, 0, -1), app.fake))
+    runs = app.session.scene_file.runs
+    assert len(runs) == 2 and app.session.current == 1
+    assert len(runs[1].instances) == 10 and app.session.photo(runs[1].image.id) is not None
+    assert app.fake.notes[-1][0] == "Outlined example added"
