@@ -149,7 +149,7 @@ def outline(env: Env, page: Any, find: str, points: list[tuple[int, int]]) -> No
 
 
 def test_page_opens_with_the_photo_and_the_panel(env: Env, page: Any) -> None:
-    bh.wait_for_text(page, "Choose the object to outline")
+    bh.wait_for_text(page, "Start here: choose the object on top of the pile")
     assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/photo'] != null")
     env.shot(page, "01_open")
 
