@@ -49,7 +49,7 @@ def test_without_input_the_sample_photo_opens_as_a_subset_1_trial_to_outline(tmp
     (run,) = session.scene_file.runs
     assert (run.image.file_name, run.subset, run.instances) == ("subset1_scene.jpg", 1, ())
     assert session.photo(run.image.id) is not None
-    assert where.startswith("Opened subset1_scene.jpg")
+    assert where.startswith("Opened subset1_scene.jpg (the sample photo, nothing outlined yet; --example")
 
 
 def test_example_opens_the_outlined_sample_with_its_photo(tmp_path: Path, memory: DetailsMemory) -> None:

@@ -123,7 +123,9 @@ def open_session(args: argparse.Namespace, catalog: Any, details: DetailsMemory)
     session = Session(scene_file, catalog=catalog, photos=photos, path=session_path, inputs=[path])
     for note in notes[:5]:
         print(f"note: {note}", file=sys.stderr)
-    return session, f"Opened {path.name}; the work is saved in {session_path}"
+    what = " (the sample photo, nothing outlined yet; --example opens it outlined)" if not (
+        args.input or args.example) else ""
+    return session, f"Opened {path.name}{what}; the work is saved in {session_path}"
 
 
 def run(args: argparse.Namespace) -> int:
