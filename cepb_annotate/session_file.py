@@ -27,6 +27,7 @@ from typing import Any, Mapping
 from cepb_annotate.errors import CepbError, FormatError
 from cepb_annotate.history import Snapshot, Step
 from cepb_annotate.io_scene import scene_file_to_dict
+from cepb_annotate.schema_check import parse_json
 from cepb_annotate.model import Convention, Image, Instance, Point, Run, SceneFile, SubmissionDetails, thaw
 
 SESSION_FORMAT = 1
@@ -257,11 +258,9 @@ def _points(value: Any) -> tuple[Point, ...] | None:
 def decode(data: bytes, *, source: str) -> SessionState:
     """Parse a session file; :class:`FormatError` names the file and what is wrong."""
     try:
-        doc = json.loads(data.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise FormatError(source, "", "not a session file (not UTF-8 text)") from None
-    except json.JSONDecodeError as e:
-        raise FormatError(source, f"line {e.lineno} column {e.colno}", f"not a session file: {e.msg}") from None
+        doc = parse_json(data, source=source)  # strict: no NaN or infinities, located errors
+    except FormatError as e:
+        raise FormatError(source, e.location, f"not a session file: {e.message}") from None
     if not isinstance(doc, dict) or "cepb_session" not in doc:
         raise FormatError(source, "", 'not a session file (no "cepb_session" key)')
     if doc["cepb_session"] != SESSION_FORMAT:

@@ -214,12 +214,13 @@ def test_the_session_file_carries_a_scene_file_copy(tmp_path):
 
 
 CORRUPT = [
-    (b"garbage", "not a session file: Expecting value"),
+    (b"garbage", "not a session file: not valid JSON: Expecting value"),
     (b'{"cepb_session": 1, "state": {', "line 1 column"),
     (b'{"images": []}', 'not a session file (no "cepb_session" key)'),
     (b'{"cepb_session": 2}', "session file format 1 is supported (got 2)"),
     (b'{"cepb_session": 1, "state": {}}', "not a complete session file (KeyError: 'scene')"),
-    (b"\xff\xfe{}", "not a session file (not UTF-8 text)"),
+    (b"\xff\xfe{}", "not a session file: not UTF-8 text"),
+    (b'{"cepb_session": NaN}', "not a session file: numbers must be finite (NaN and infinity are not JSON)"),
 ]
 
 

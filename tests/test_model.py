@@ -40,3 +40,25 @@ def test_invalid_values_are_user_errors(make, message: str) -> None:
 def test_convention_names_the_changed_options() -> None:
     assert Convention().name == "cepb-2024"
     assert Convention(weights="suction", time_clamp="none").name == "cepb-2024+weights=suction,time_clamp=none"
+
+
+def test_atomic_write_gives_a_new_file_the_usual_mode_and_keeps_an_old_files(tmp_path) -> None:
+    import os
+
+    from cepb_annotate.errors import ExportError
+    from cepb_annotate.fileio import atomic_write
+
+    umask = os.umask(0o022)
+    try:
+        new = atomic_write(tmp_path / "new.json", b"{}")
+        assert new.read_bytes() == b"{}"
+        assert os.stat(new).st_mode & 0o777 == 0o644
+        os.chmod(new, 0o600)
+        atomic_write(new, b"[]")
+        assert new.read_bytes() == b"[]" and os.stat(new).st_mode & 0o777 == 0o600
+        with pytest.raises(ExportError, match="refusing to overwrite an input file"):
+            atomic_write(new, b"x", inputs=[new])
+        assert new.read_bytes() == b"[]"
+        assert [p.name for p in tmp_path.iterdir()] == ["new.json"]  # no temporary file left behind
+    finally:
+        os.umask(umask)
