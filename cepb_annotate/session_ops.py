@@ -223,12 +223,7 @@ class FieldOps:
     def set_elapsed(self, seconds: float | None) -> None:
         """The whole task's elapsed time in seconds (None: not timed)."""
         if seconds is not None:
-            try:
-                seconds = float(seconds)
-            except (TypeError, ValueError):
-                raise EditError(f"the elapsed time is a number of seconds, got {seconds!r}") from None
-            if not math.isfinite(seconds) or seconds < 0:
-                raise EditError(f"the elapsed time is a number of seconds >= 0, got {seconds!r}")
+            seconds = _seconds(seconds, "the elapsed time")
         self._edit("elapsed time", run=dataclasses.replace(self.run, elapsed_s=seconds))
 
     def set_stage(self, stage: str | None) -> None:
@@ -254,12 +249,7 @@ class FieldOps:
         if isinstance(value, str):
             value = value.strip() or None
         if value is not None and key.startswith("time_"):
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise EditError(f"{key} is a number of seconds, got {value!r}") from None
-            if not math.isfinite(value) or value < 0:
-                raise EditError(f"{key} is a number of seconds >= 0, got {value!r}")
+            value = _seconds(value, key)
         values = dict(self._scene.details.values)
         if value is None:
             values.pop(key, None)
@@ -271,3 +261,14 @@ class FieldOps:
         if not isinstance(convention, Convention):
             raise EditError(f"a convention is a Convention value, got {convention!r}")
         self._edit("convention", convention=convention)
+
+
+def _seconds(value: Any, what: str) -> float:
+    """A duration typed by the user, as finite seconds >= 0 (``EditError`` otherwise)."""
+    try:
+        seconds = float(value)
+    except (TypeError, ValueError):
+        raise EditError(f"{what} is a number of seconds, got {value!r}") from None
+    if not math.isfinite(seconds) or seconds < 0:
+        raise EditError(f"{what} is a number of seconds >= 0, got {value!r}")
+    return seconds
