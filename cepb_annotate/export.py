@@ -32,13 +32,12 @@ from typing import Any, Mapping
 
 import numpy as np
 import yaml
-from PIL import Image as PILImage
 
 from cepb_annotate import __version__
 from cepb_annotate.catalog import Catalog
 from cepb_annotate.errors import ExportError
 from cepb_annotate.export_summary import summary_markdown
-from cepb_annotate.io_image import encode_jpeg, read_photo
+from cepb_annotate.io_image import encode_jpeg, encode_png, read_photo
 from cepb_annotate.io_scene import read_scene_file, scene_file_to_bytes
 from cepb_annotate.model import (
     FAILURE_CAUSES,
@@ -325,10 +324,7 @@ def overlay_bytes(run: Run, report, photo: bytes | None, *, path: str) -> bytes:
     picture = render_overlay(pixels, run, report, note=note)
     if path.endswith(".jpg"):
         return encode_jpeg(picture, quality=90)
-    # zlib level 6 without Pillow's "optimize": 1-2 % larger, a third of the time (benchmarks/export.py).
-    buf = io.BytesIO()
-    PILImage.fromarray(picture).save(buf, format="PNG", compress_level=6)
-    return buf.getvalue()
+    return encode_png(picture)
 
 
 def _check_photo_size(run: Run, pixels: np.ndarray) -> None:

@@ -220,12 +220,12 @@ def score_run(
 ) -> RunReport:
     """Score one run. ``fractions`` (uid -> x) saves recomputing them, e.g. from the app's
     :class:`~cepb_annotate.geometry.OcclusionEngine` fed with :func:`scored_instances`.
-    Fractions computed with an outlined piece of equipment among the instances would
-    count it as an occluder, so in that case they are recomputed without it."""
+    Fractions that include an outlined piece of equipment were computed with it as an
+    occluder, so in that case they are recomputed without it."""
     instances = scored_instances(run, catalog)
     kept = {i.uid for i in instances}
     equipment = [i for i in run.instances if i.uid not in kept]
-    if fractions is None or any(i.outline and not i.hidden for i in equipment):
+    if fractions is None or any(i.uid in fractions for i in equipment if i.outline and not i.hidden):
         fractions = occluded_fractions(instances)
     warnings: list[str] = []
     if equipment:

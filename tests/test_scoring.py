@@ -185,6 +185,8 @@ def test_equipment_is_not_part_of_the_run():
     assert any(w.startswith("equipment is not part of the run and is ignored: ") for w in report.warnings)
     # Fractions computed with the box as an occluder (the app's engine fed every instance) are not used.
     assert score_run(run, CATALOG, fractions=occluded_fractions(run.instances)).objects[0].occlusion == 0.0
+    # Fractions of the scored instances alone (what the session passes) are used as given.
+    assert score_run(run, CATALOG, fractions={"1": 0.25}).objects[0].occlusion == 0.25
 
 
 def test_outcomes_missing_from_a_recorded_mapping_are_not_attempted():
