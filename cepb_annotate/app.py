@@ -88,9 +88,7 @@ class AnnotateApp(PointerEvents):
         """Apply text still being typed; cancel a scene update still due (call before
         stopping the server)."""
         with self.lock:
-            for timer in list(self._typing.values()):
-                timer.cancel()
-                timer.function(*timer.args)
+            self._apply_typing()
             if self._scene_timer is not None:
                 self._scene_timer.cancel()
                 self._scene_timer = None
@@ -159,7 +157,7 @@ class AnnotateApp(PointerEvents):
         on(p.depth_moves, lambda e: self.session.move_depth(self._need_selected(), p.depth_moves.value.lower()),
            "click")
         on(p.set_rank, lambda e: self.session.set_depth(self._need_selected(), int(p.rank.value)), "click")
-        on(p.trial, lambda e: self.session.switch_run(app_text.trial_index(p.trial.value)))
+        on(p.trial, lambda e: self._switch_run(app_text.trial_index(p.trial.value)))
         on(p.subset, lambda e: self.session.set_subset(app_text.subset_from_option(p.subset.value)))
         on(p.stage, lambda e: self.session.set_stage(stage_from_option(p.stage.value)))
         on(p.elapsed, lambda e: self._after_typing(
@@ -209,6 +207,18 @@ class AnnotateApp(PointerEvents):
         if self.session.selected is None:
             raise CepbError("select an object first: click inside its outline")
         return self.session.selected
+
+    def _apply_typing(self) -> None:
+        """Apply every text field still waiting for its typing pause, now (lock held)."""
+        for field in list(self._typing):
+            timer = self._typing.pop(field)
+            timer.cancel()
+            timer.function(*timer.args)
+
+    def _switch_run(self, index: int) -> None:
+        """Typed text (the elapsed time) belongs to the trial it was typed on."""
+        self._apply_typing()
+        self.session.switch_run(index)
 
     def close_draft(self) -> None:
         """Close the outline; the object filter is cleared for picking the next object."""

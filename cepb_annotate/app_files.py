@@ -15,7 +15,7 @@ import logging
 import math
 import os
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Collection, Mapping
 
 from cepb_annotate import export, io_coco, io_cvat, io_input, io_scene
 from cepb_annotate.errors import CepbError, FormatError
@@ -66,10 +66,20 @@ def parse_seconds(text: str) -> float | None:
     return value
 
 
-def photo_image(name: str, data: bytes, image_id: int) -> Image:
-    """The scene file's record of an uploaded photo (its upright size; pixel limit checked)."""
+def photo_image(name: str, data: bytes, image_id: int, *, taken: Collection[str] = ()) -> Image:
+    """The scene file's record of an uploaded photo (its upright size; pixel limit checked).
+
+    A file name already used by another trial (phones call every upload ``image.jpg``)
+    gets a number, ``image-2.jpg``: the bundle keeps each trial's photo under its name.
+    """
     width, height = photo_size(data, name=name)
-    return Image(id=image_id, file_name=Path(name).name or "photo.jpg", width=width, height=height)
+    file_name = Path(name).name or "photo.jpg"
+    stem, suffix = Path(file_name).stem, Path(file_name).suffix
+    n = 1
+    while file_name in taken:
+        n += 1
+        file_name = f"{stem}-{n}{suffix}"
+    return Image(id=image_id, file_name=file_name, width=width, height=height)
 
 
 def _next_image_id(session: Any) -> int:
@@ -111,7 +121,8 @@ def add_trial_photo(app: Any, event: Any, uploaded: Any) -> None:
             title, body = "Photo added", f"to trial {waiting.image.file_name} ({width} x {height} px)"
         else:
             subset = s.run.subset if s.scene_file.runs else None
-            image = photo_image(uploaded.name, uploaded.content, _next_image_id(s))
+            image = photo_image(uploaded.name, uploaded.content, _next_image_id(s),
+                                taken={r.image.file_name for r in s.scene_file.runs})
             s.add_run(image, uploaded.content)
             if subset is not None:
                 s.set_subset(subset)

@@ -126,7 +126,7 @@ class Panels:
         with tabs.add_tab("Files", icon=None):
             self.upload = gui.add_upload_button(
                 "Open photo, scene file or CVAT export",
-                hint="A photo starts a new trial; a scene file, CVAT COCO/XML or ZIP replaces the session",
+                hint="A photo starts a new trial; a scene file, CVAT COCO/XML or ZIP adds its trials",
             )
             self.upload_trial = gui.add_upload_button("Add a trial photo", color="gray")
             self.open_example = gui.add_button("Open the outlined example", color="gray",
@@ -152,8 +152,8 @@ class Panels:
              typing: Collection[str] = ()) -> None:
         """Put the session's state and numbers into the widgets (call with the app's lock held).
 
-        ``typing`` names the submission-detail fields whose typed text is not yet in the
-        session: they are left as typed.
+        ``typing`` names the text fields (submission details, ``elapsed``) whose typed text
+        is not yet in the session: they are left as typed.
         """
         p, s = self, session
         has_run = bool(s.scene_file.runs)
@@ -192,7 +192,7 @@ class Panels:
         p.hidden.value = bool(inst and inst.hidden)
         outcome = run.outcome_of(inst.uid) if inst is not None else None
         p.outcome.value = OUTCOME_TEXT[outcome] if outcome else outcome_options()[0]
-        if parse_seconds_or_none(p.elapsed.value) != run.elapsed_s:
+        if "elapsed" not in typing and parse_seconds_or_none(p.elapsed.value) != run.elapsed_s:
             p.elapsed.value = "" if run.elapsed_s is None else f"{run.elapsed_s:g}"
         # The list shows the object being outlined, and otherwise asks for one: choosing
         # the same object again (a second outline) is then still a change.

@@ -48,7 +48,7 @@ from cepb_annotate import autosave, editing
 from cepb_annotate.checks import run_warnings
 from cepb_annotate.editing import EditError, Hit, describe
 from cepb_annotate.errors import GeometryError
-from cepb_annotate.geometry import OcclusionEngine, clean_outline, occluded_fractions
+from cepb_annotate.geometry import OcclusionEngine, clean_outline
 from cepb_annotate.history import History, Snapshot, Step
 from cepb_annotate.model import Convention, Instance, Point, Run, SceneFile, SubmissionDetails
 from cepb_annotate.scoring import RunReport, ScoreSummary, score_run, scored_instances, summarize
@@ -203,7 +203,7 @@ class Session(RunOps, FieldOps, TrialOps):
         cached = self._reports.get(run.image.id)
         if cached is not None and cached[0] is run and cached[1] == self._scene.convention:
             return cached[2]
-        report = score_run(run, self.catalog, self._scene.convention, fractions=occluded_fractions(run.instances))
+        report = score_run(run, self.catalog, self._scene.convention)
         self._reports[run.image.id] = (run, self._scene.convention, report)
         return report
 

@@ -244,6 +244,14 @@ def test_the_photo_record_of_an_upload_has_its_upright_size() -> None:
     assert (image.id, image.file_name, image.width, image.height) == (5, "p.png", 40, 30)
 
 
+def test_an_upload_named_like_another_trials_photo_gets_its_own_file_name() -> None:
+    from cepb_annotate.io_image import encode_png
+
+    data = encode_png(np.zeros((30, 40, 3), np.uint8))
+    assert app_files.photo_image("image.jpg", data, 2, taken={"image.jpg"}).file_name == "image-2.jpg"
+    assert app_files.photo_image("image.jpg", data, 3, taken={"image.jpg", "image-2.jpg"}).file_name == "image-3.jpg"
+
+
 # --- the fill picture -------------------------------------------------------------------------
 
 

@@ -154,10 +154,12 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("Stopping...", file=sys.stderr)
     finally:
-        saver.stop()
+        # Apply text still being typed and stop taking events before the last save,
+        # so that nothing changes the session after it.
         if app is not None:
             app.close()
         server.stop()
+        saver.stop()
         if session.path is not None and not session.dirty:
             print(f"Saved {session.path}", file=sys.stderr)
     return 0
