@@ -11,8 +11,8 @@ from a file escaped, and :func:`g_chart` the data of a uPlot chart of g(x) with 
 object as a point on the curve. The functions at the end take a
 :class:`~cepb_annotate.session.Session` and are what the app calls.
 
-Triangulations and label anchors are cached per outline, so a redraw during a vertex
-drag triangulates only the dragged outline.
+Label anchors (and triangulations, computed only when asked for) are cached per outline,
+so a redraw during a vertex drag recomputes them only for the dragged outline.
 """
 
 from __future__ import annotations
@@ -78,10 +78,7 @@ class InstanceDrawing(_Drawable):
     color: tuple[int, int, int]
     """The fill: the occluded-fraction colour (grey when it cannot be measured)."""
     opacity: float
-    fill_vertices: np.ndarray
-    """(V, 2) float."""
-    fill_faces: np.ndarray
-    """(F, 3) int: triangles covering the outline exactly, holes left out."""
+    outline: Outline
     segments: np.ndarray
     """(S, 2, 2): every ring's edges, closing edges included."""
     outline_color: tuple[int, int, int]
@@ -93,6 +90,13 @@ class InstanceDrawing(_Drawable):
     occlusion: float | None
     hidden: bool
     selected: bool
+
+    @property
+    def fill(self) -> tuple[np.ndarray, np.ndarray]:
+        """(V, 2) float vertices and (F, 3) int triangles covering the outline exactly, holes
+        left out: for a client that draws fills as meshes. Computed on demand (and cached per
+        outline), so a drag step pays nothing for it when fills are drawn another way."""
+        return triangulate(self.outline)
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,7 +200,6 @@ def scene_drawing(
     for stack, (inst, x) in enumerate(zip(order, xs)):
         color = UNMEASURED_COLOR if x is None else (int(ramp[stack][0]), int(ramp[stack][1]), int(ramp[stack][2]))
         state = "hidden" if inst.hidden else percent(x)
-        fill_v, fill_f = triangulate(inst.outline)
         chosen = inst.uid == selected
         drawings.append(
             InstanceDrawing(
@@ -207,8 +210,7 @@ def scene_drawing(
                 label_at=label_anchor(inst.outline),
                 color=color,
                 opacity=HIDDEN_OPACITY if inst.hidden else FILL_OPACITY,
-                fill_vertices=fill_v,
-                fill_faces=fill_f,
+                outline=inst.outline,
                 segments=_segments(inst.outline),
                 outline_color=SELECTED_OUTLINE if chosen else color,
                 line_width=SELECTED_LINE_WIDTH if chosen else LINE_WIDTH,
