@@ -35,6 +35,7 @@ import yaml
 
 from cepb_annotate import __version__
 from cepb_annotate.catalog import Catalog
+from cepb_annotate.checks import with_checks
 from cepb_annotate.errors import ExportError
 from cepb_annotate.export_summary import summary_markdown
 from cepb_annotate.io_image import encode_jpeg, encode_png, read_photo
@@ -50,7 +51,7 @@ from cepb_annotate.model import (
 )
 from cepb_annotate.overlay import render_overlay
 from cepb_annotate.schema_check import check_against_schema
-from cepb_annotate.scoring import score_scene_file
+from cepb_annotate.scoring import ScoreSummary, score_scene_file
 
 SCHEMA_VERSION = 1
 SCHEMA = "submission.schema.json"
@@ -103,7 +104,12 @@ def missing_details(
     ``photos`` (file name -> bytes) is checked when given; ``None`` skips the photo check.
     """
     scene_file, _ = _as_written(scene_file)
-    return _missing(scene_file, score_scene_file(scene_file, catalog), photos)
+    return _missing(scene_file, _scored(scene_file, catalog), photos)
+
+
+def _scored(scene_file: SceneFile, catalog: Catalog) -> ScoreSummary:
+    """The scores with every warning of the scene checks, as ``score`` and ``check`` show them."""
+    return with_checks(score_scene_file(scene_file, catalog), scene_file, catalog)
 
 
 def _missing(scene_file: SceneFile, summary, photos: Mapping[str, bytes] | None) -> tuple[Missing, ...]:
@@ -235,7 +241,7 @@ def build_submission(
     paper's "at least three consecutive trials" is a warning, not a refusal.
     """
     scene_file, _ = _as_written(scene_file)
-    return _submission(scene_file, score_scene_file(scene_file, catalog), draft=draft, photos=photos)
+    return _submission(scene_file, _scored(scene_file, catalog), draft=draft, photos=photos)
 
 
 def _as_written(scene_file: SceneFile) -> tuple[SceneFile, bytes]:
@@ -351,7 +357,7 @@ def build_bundle(
     unless ``draft``.
     """
     scene_file, scene_bytes = _as_written(scene_file)
-    summary = score_scene_file(scene_file, catalog)
+    summary = _scored(scene_file, catalog)
     submission = _submission(scene_file, summary, draft=draft, photos=photos)
     paths = bundle_paths(scene_file)
     buf = io.BytesIO()

@@ -356,3 +356,20 @@ def test_summary_shows_the_elapsed_time_without_losing_the_fraction(elapsed, sho
     scene = SceneFile(runs=(make_run(1, elapsed=elapsed),), details=SubmissionDetails(DETAILS))
     text = summary_markdown(build_submission(scene, CATALOG, draft=True))
     assert shown in text
+
+
+def test_the_submission_carries_the_scene_checks_warnings() -> None:
+    from cepb_annotate.catalog import load_catalog
+    from cepb_annotate.export import build_submission
+    from cepb_annotate.model import Image, Instance, Run, SceneFile
+
+    def sq(x: float) -> tuple:
+        return ((((x, 0.0), (x + 10.0, 0.0), (x + 10.0, 10.0), (x, 10.0)),),)
+
+    # Three outlines that touch nothing: the check suspects visible-only outlines.
+    run = Run(Image(1, "p.jpg", 200, 100), tuple(Instance(str(k), "x", sq(20.0 * k), depth=k, catalog_id=k)
+                                               for k in (1, 2, 3)), subset=1, stage="clutter")
+    submission = build_submission(SceneFile((run,)), load_catalog(), draft=True)
+    warnings = submission["trials"][0]["warnings"]
+    assert any(w.startswith("no outline overlaps another") for w in warnings)
+    assert any(w.startswith("subset 1 objects not in the trial: Scissors") for w in warnings)
