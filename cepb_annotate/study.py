@@ -148,7 +148,7 @@ def standing(gamma: float | None, subset: Any, convention: Convention = DEFAULT_
         return None
     stats = packaged_stats()
     entry = stats.get("subsets", {}).get(subset_key(subset))
-    if not entry or not entry.get("gamma_quantiles") or stats.get("convention", {}).get("name") != convention.name:
+    if not entry or not entry.get("gamma_quantiles") or not _same_gamma(stats.get("convention", {}), convention):
         return None
     q = np.asarray(entry["gamma_quantiles"], dtype=float)
     share = float(np.interp(gamma, q, np.linspace(0, 100, len(q)), left=0.0, right=100.0))
@@ -159,3 +159,9 @@ def standing(gamma: float | None, subset: Any, convention: Convention = DEFAULT_
         share = (lo + hi) / 2
     name = "full-set" if subset_key(subset) == "full" else f"subset-{subset}"
     return f"gamma = {gamma:.2f}: more cluttered than {share:.0f} % of random {name} scenes"
+
+
+def _same_gamma(stored: Mapping[str, Any], convention: Convention) -> bool:
+    """Whether the study's gamma is comparable: only the sigmoid and its aggregation
+    shape gamma (the weights and the time clamp do not)."""
+    return stored.get("sigmoid") == convention.sigmoid and stored.get("gamma") == convention.gamma

@@ -95,6 +95,14 @@ def test_standing_sentence(monkeypatch, gamma, subset, expected):
 def test_standing_refuses_another_convention(monkeypatch):
     monkeypatch.setattr(study, "packaged_stats", lambda: FAKE)
     assert standing(0.2, 1, Convention(sigmoid="printed")) is None
+    assert standing(0.2, 1, Convention(gamma="sum")) is None
+
+
+def test_standing_holds_for_conventions_that_leave_gamma_alone(monkeypatch):
+    monkeypatch.setattr(study, "packaged_stats", lambda: FAKE)
+    expected = standing(0.2, 1)
+    assert expected is not None
+    assert standing(0.2, 1, Convention(weights="suction", time_clamp="none")) == expected
 
 
 def test_packaged_statistics_cover_every_subset_with_sorted_quantiles():
