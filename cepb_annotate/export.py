@@ -96,6 +96,15 @@ def missing_detail_fields(scene_file: SceneFile) -> tuple[str, ...]:
     return tuple(out)
 
 
+class IncompleteSubmission(ExportError):
+    """The refusal to write a submission that lacks something; ``missing`` lists it all."""
+
+    def __init__(self, missing: tuple[Missing, ...]):
+        self.missing = missing
+        super().__init__("the submission is incomplete, missing: " + "; ".join(map(str, missing))
+                         + " (fill them in, or export a draft)")
+
+
 def missing_details(
     scene_file: SceneFile, catalog: Catalog, *, photos: Mapping[str, bytes] | None = None
 ) -> tuple[Missing, ...]:
@@ -257,10 +266,7 @@ def _as_written(scene_file: SceneFile) -> tuple[SceneFile, bytes]:
 def _submission(scene_file: SceneFile, summary, *, draft: bool, photos: Mapping[str, bytes] | None) -> dict[str, Any]:
     missing = _missing(scene_file, summary, photos)
     if missing and not draft:
-        raise ExportError(
-            "the submission is incomplete, missing: " + "; ".join(map(str, missing))
-            + " (fill them in, or export a draft)"
-        )
+        raise IncompleteSubmission(missing)
     runs = scene_file.runs
     stage, subset = _common(runs, "stage"), _common(runs, "subset")
     paths = bundle_paths(scene_file)

@@ -12,7 +12,7 @@ from pathlib import Path
 from cepb_annotate.catalog import load_catalog
 from cepb_annotate.commands.check import write_file
 from cepb_annotate.errors import ExportError, FormatError
-from cepb_annotate.export import build_bundle, missing_details
+from cepb_annotate.export import IncompleteSubmission, build_bundle
 from cepb_annotate.fileio import same_file
 from cepb_annotate.io_scene import read_scene_file
 from cepb_annotate.model import SceneFile
@@ -76,8 +76,10 @@ def run(args: argparse.Namespace) -> int:
             raise ExportError(f"{output}: refusing to overwrite an input file; choose another output name")
     photos = {name: _read(path, "photo") for name, path in photo_paths.items()}
     catalog = load_catalog()
-    missing = missing_details(scene_file, catalog, photos=photos)
-    if missing and not args.draft:
+    try:
+        bundle = build_bundle(scene_file, photos, catalog, draft=args.draft)
+    except IncompleteSubmission as refusal:
+        missing = refusal.missing
         print(f"cepb-annotate export: {scene_path.name}: the submission is incomplete; missing:", file=sys.stderr)
         for m in missing:
             print(f"  {m.field}: {m.description}", file=sys.stderr)
@@ -87,7 +89,6 @@ def run(args: argparse.Namespace) -> int:
             print("Fill in the details in the app, or in the scene file's cepb blocks.", file=sys.stderr)
         print("Or write a draft with --draft.", file=sys.stderr)
         return 2
-    bundle = build_bundle(scene_file, photos, catalog, draft=args.draft)
     write_file(output, bundle, inputs=inputs)
     _report(output, bundle)
     return 0
