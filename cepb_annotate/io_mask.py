@@ -27,6 +27,7 @@ from shapely.geometry import MultiPolygon, Polygon
 
 from cepb_annotate.errors import FormatError
 from cepb_annotate.model import Outline
+from cepb_annotate.outlines import geometry_to_outline
 
 SIMPLIFY_TOLERANCE = 0.5
 """Pixels a simplified vertex may stray from the traced pixel boundary."""
@@ -160,17 +161,6 @@ def mask_to_geometry(mask: np.ndarray, *, offset: tuple[int, int] = (0, 0)) -> P
     boxes = shapely.box(sx[starts] + ox, sy[starts] + oy, ex[starts] + ox, sy[ends] + 1 + oy)
     region = shapely.union_all(boxes)
     return shapely.simplify(region, 0)  # drops the collinear vertices the union leaves
-
-
-def geometry_to_outline(geom: Any) -> Outline:
-    """A shapely (Multi)Polygon (other parts of a collection ignored) as an :data:`Outline`."""
-    parts = []
-    for poly in getattr(geom, "geoms", [geom]):
-        if not isinstance(poly, Polygon) or poly.is_empty:
-            continue
-        rings = [poly.exterior, *poly.interiors]
-        parts.append(tuple(tuple((float(x), float(y)) for x, y in ring.coords[:-1]) for ring in rings))
-    return tuple(parts)
 
 
 def mask_to_outline(

@@ -304,13 +304,18 @@ def _polygonal(geom: BaseGeometry) -> BaseGeometry:
     return polys[0] if len(polys) == 1 else MultiPolygon(polys)
 
 
-def _to_outline(geom: BaseGeometry) -> Outline:
-    def ring(coords) -> Ring:
-        return tuple((float(x), float(y)) for x, y in list(coords)[:-1])
+def geometry_to_outline(geom: BaseGeometry, *, digits: int | None = None) -> Outline:
+    """A shapely (Multi)Polygon as an :data:`Outline` (other pieces of a collection are
+    ignored), vertices rounded to ``digits`` decimals when given."""
 
-    return tuple(
-        (ring(poly.exterior.coords), *(ring(h.coords) for h in poly.interiors)) for poly in shapely.get_parts(geom)
-    )
+    def ring(coords) -> Ring:
+        pts = list(coords)[:-1]
+        if digits is None:
+            return tuple((float(x), float(y)) for x, y in pts)
+        return tuple((round(float(x), digits), round(float(y), digits)) for x, y in pts)
+
+    polys = [p for p in shapely.get_parts(geom) if isinstance(p, Polygon) and not p.is_empty]
+    return tuple((ring(p.exterior.coords), *(ring(h.coords) for h in p.interiors)) for p in polys)
 
 
 def clean_outline(outline: Outline, *, uid: str = "") -> tuple[Outline, tuple[Repair, ...]]:
@@ -324,7 +329,7 @@ def clean_outline(outline: Outline, *, uid: str = "") -> tuple[Outline, tuple[Re
         return (), ()
     geom = policy.outline_region(outline)
     if policy.changed:
-        return _to_outline(geom), tuple(policy.repairs)
+        return geometry_to_outline(geom), tuple(policy.repairs)
     deduped = tuple(
         tuple(tuple((float(x), float(y)) for x, y in policy.points[(p, r)]) for r in range(len(part)))
         for p, part in enumerate(outline)

@@ -40,7 +40,8 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.geometry import occluded_fractions
-from cepb_annotate.model import Image, Instance, Outline, Run, SceneFile
+from cepb_annotate.model import Image, Instance, Run, SceneFile
+from cepb_annotate.outlines import geometry_to_outline
 from cepb_annotate.synth_shapes import Part, Pose, shape_of
 
 HIDDEN_PX = 20.0
@@ -313,20 +314,10 @@ def generate_scene(subset: Any, seed: int = 0, index: int = 0, *, catalog: Any) 
     return SynthScene(subset, int(seed), int(index), setup, tuple(placed))
 
 
-def geometry_to_outline(geom: BaseGeometry, digits: int = 3) -> Outline:
-    """A shapely (Multi)Polygon as a model Outline, vertices rounded to ``digits``."""
-    polys = [g for g in getattr(geom, "geoms", [geom]) if isinstance(g, shapely.Polygon) and not g.is_empty]
-
-    def ring(r: Any) -> tuple[tuple[float, float], ...]:
-        return tuple((round(x, digits), round(y, digits)) for x, y in list(r.coords)[:-1])
-
-    return tuple((ring(p.exterior), *(ring(h) for h in p.interiors)) for p in polys)
-
-
 def scene_outlines(scene: SynthScene) -> tuple[Instance, ...]:
     """The scene's objects as instances (uid = drop order + 1), before hidden-marking."""
     return tuple(
-        Instance(uid=str(i + 1), label=str(o.catalog_id), outline=geometry_to_outline(g),
+        Instance(uid=str(i + 1), label=str(o.catalog_id), outline=geometry_to_outline(g, digits=3),
                  depth=r, catalog_id=o.catalog_id)
         for i, (o, g, r) in enumerate(zip(scene.objects, scene.silhouettes, scene.ranks))
     )

@@ -34,7 +34,8 @@ from cepb_annotate.io_cvat import cvat_xml_bytes
 from cepb_annotate.io_image import encode_jpeg
 from cepb_annotate.io_scene import scene_file_to_bytes
 from cepb_annotate.model import Instance, Run
-from cepb_annotate.synth import generate_scene, geometry_to_outline, scene_file, scene_run
+from cepb_annotate.outlines import geometry_to_outline
+from cepb_annotate.synth import generate_scene, scene_file, scene_run
 from cepb_annotate.synth_render import depth_png, render_scene
 
 SUBSET = 1
