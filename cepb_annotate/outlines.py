@@ -135,7 +135,7 @@ class _Policy:
 
     def _repair_crossing(self, poly: Polygon, pts: np.ndarray, where: str) -> BaseGeometry | None:
         reason = _reason(poly)
-        fixed, specks = _drop_specks(_polygonal(shapely.make_valid(poly, method="structure", keep_collapsed=False)))
+        fixed, specks = _drop_specks(polygonal(shapely.make_valid(poly, method="structure", keep_collapsed=False)))
         enclosed = _enclosed_area(pts)
         if enclosed == 0:
             self.reject(where, "the ring encloses no area (its points are collinear)")
@@ -189,7 +189,7 @@ class _Policy:
                     self.repair(f"{_where(p, r)}: overlaps ring {q}; merged")
             cut.append((r + 1, hole))
         region = exterior.difference(shapely.union_all([h for _, h in cut])) if cut else exterior
-        region = _polygonal(region)
+        region = polygonal(region)
         if region.area < MIN_RING_AREA:
             self.reject(f"part {p + 1}", "nothing is left after cutting out its holes")
             return _EMPTY
@@ -233,7 +233,7 @@ class _Policy:
                 if ga.intersects(gb) and ga.intersection(gb).length + ga.intersection(gb).area > 0:
                     self.repair(f"parts {pa + 1} and {pb + 1} overlap or share an edge; merged")
         self.changed = True
-        return _polygonal(shapely.union_all([g for _, g in kept]))
+        return polygonal(shapely.union_all([g for _, g in kept]))
 
 
 def _reason(poly: Polygon) -> str:
@@ -294,7 +294,7 @@ def _drop_specks(geom: BaseGeometry) -> tuple[BaseGeometry, int]:
     return (kept[0] if len(kept) == 1 else MultiPolygon(kept)), dropped
 
 
-def _polygonal(geom: BaseGeometry) -> BaseGeometry:
+def polygonal(geom: BaseGeometry) -> BaseGeometry:
     """Only the areal pieces of a geometry (make_valid and overlays may add lines or points)."""
     if isinstance(geom, (Polygon, MultiPolygon)):
         return geom

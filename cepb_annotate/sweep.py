@@ -27,8 +27,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
+
+from cepb_annotate.outlines import polygonal
 
 TILE_SCALE = 110.0
 """The grid is k x k with k = floor(sqrt(n · sqrt(v) / 110)) for n objects of v vertices
@@ -41,13 +42,6 @@ def _grid_size(geoms: Sequence[BaseGeometry]) -> int:
     n = len(geoms)
     vertices = float(shapely.get_num_coordinates(np.array(geoms, dtype=object)).sum()) / n
     return max(1, math.floor(math.sqrt(n * math.sqrt(vertices) / TILE_SCALE)))
-
-
-def _polygonal(geom: BaseGeometry) -> BaseGeometry:
-    if isinstance(geom, (Polygon, MultiPolygon)):
-        return geom
-    polys = [g for g in shapely.get_parts(geom) if isinstance(g, Polygon) and not g.is_empty]
-    return MultiPolygon(polys) if polys else Polygon()
 
 
 class _Tiles:
@@ -81,11 +75,11 @@ class _Tiles:
         out = []
         for i, j in cells:
             rect = (self.xs[i], self.ys[j], self.xs[i + 1], self.ys[j + 1])
-            piece = _polygonal(shapely.clip_by_rect(geom, *rect))
+            piece = polygonal(shapely.clip_by_rect(geom, *rect))
             if piece.is_empty:
                 continue
             if not piece.is_valid:  # clip_by_rect is fast but may leave slivers on the cut
-                piece = _polygonal(shapely.intersection(geom, shapely.box(*rect)))
+                piece = polygonal(shapely.intersection(geom, shapely.box(*rect)))
             out.append(((i, j), piece))
         return out
 
