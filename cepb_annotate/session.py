@@ -274,6 +274,8 @@ class Session(RunOps, FieldOps, TrialOps):
         if draft_object is not _KEEP:
             self.draft_object = draft_object
         after = Snapshot(run=run, convention=convention, details=details, **self._ui())
+        if after == before:
+            return  # nothing changed (the same value typed again): no undo step
         self._history().record(Step(label, before, after, drag_id))
         self._apply(after)
 

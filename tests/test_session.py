@@ -185,7 +185,7 @@ def test_150_steps_undo_and_redo():
     s, a, b = two_squares()
     start = state(s)
     for k in range(150):
-        s.move_vertex(b, 0, 0, 1, 150 + k, 0)
+        s.move_vertex(b, 0, 0, 1, 151 + k, 0)  # (150, 0) is where the vertex already is
     end = state(s)
     for _ in range(150):
         assert s.undo()
@@ -193,6 +193,16 @@ def test_150_steps_undo_and_redo():
     for _ in range(150):
         assert s.redo()
     assert state(s) == end and not s.can_redo
+
+
+def test_an_edit_that_changes_nothing_records_no_undo_step():
+    s, a, b = two_squares()
+    s.set_elapsed(120.0)
+    version = s.version
+    s.set_elapsed(120.0)  # the same time typed again
+    s.move_vertex(b, 0, 0, 1, 150, 0)  # a vertex "moved" to where it is
+    assert s.version == version
+    assert s.undo() and s.run.elapsed_s is None  # the one real step
 
 
 def test_history_keeps_the_newest_steps_per_trial():
