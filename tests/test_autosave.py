@@ -323,3 +323,51 @@ def test_a_snapshot_restores_into_an_equal_session_that_edits_on_the_same(tmp_pa
         session.undo()
     same_state(s, r)
     assert s.add_hidden(3) == r.add_hidden(3)  # new uids above the same floor
+
+
+# --- the intermediate phases ------------------------------------------------------------------
+
+SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+
+
+@pytest.mark.parametrize("name", ["vision_subset1.json", "picking_subset1.json", "unknown_picking.json",
+                                  "sequential_subset1.json"])
+def test_the_session_file_keeps_every_phase_the_scene_file_holds(tmp_path, name):
+    from cepb_annotate.formats.scene_file import read_scene_file
+
+    scene = read_scene_file((SAMPLES / name).read_bytes(), source=name)
+    assert scene.phase_trials or any(r.sequence is not None for r in scene.runs)
+    photos = {v.image.id: f"photo {v.image.id}".encode() for t in scene.vision_trials for v in t.views}
+    path = tmp_path / "p.session.json"
+    s = Session(scene, catalog=CATALOG, photos=photos, path=path)
+    s.save()
+    restored = Session.restore(path, catalog=CATALOG)
+    assert restored.scene_file == scene
+    assert restored.photos == s.photos  # the Vision photos are copied beside the session file too
+    assert [r.sequence for r in restored.scene_file.runs] == [r.sequence for r in scene.runs]
+    assert [r.placed_order for r in restored.scene_file.runs] == [r.placed_order for r in scene.runs]
+
+
+def test_a_session_file_from_before_the_phases_still_loads(tmp_path):
+    path = tmp_path / "old.session.json"
+    busy_session(path).save()
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    del doc["phases"]  # written before the phases were kept: no pool, no run keys
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    restored = Session.restore(path, catalog=CATALOG)
+    assert restored.scene_file.phase_trials == ()
+    same_state(busy_session(tmp_path / "again.session.json"), restored)
+
+
+def test_a_damaged_phases_entry_names_where_in_the_session_file(tmp_path):
+    from cepb_annotate.formats.scene_file import read_scene_file
+
+    scene = read_scene_file((SAMPLES / "picking_subset1.json").read_bytes())
+    path = tmp_path / "p.session.json"
+    Session(scene, catalog=CATALOG, path=path).save()
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    doc["phases"][0]["cepb"]["trials"][0]["attempts"][0]["outcome"] = "picked"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    with pytest.raises(FormatError, match=r"phases\[0\]\.cepb\.trials\[0\]\.attempts\[0\]\.outcome") as e:
+        Session.restore(path, catalog=CATALOG)
+    assert str(path) in str(e.value)

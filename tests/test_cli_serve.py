@@ -105,3 +105,68 @@ def test_remembered_details_fill_a_new_session(tmp_path: Path, memory: DetailsMe
 def test_a_missing_input_is_one_located_error(tmp_path: Path, memory: DetailsMemory) -> None:
     with pytest.raises(FormatError, match=r"nope\.json: cannot be read"):
         serve.open_session(args(tmp_path, str(tmp_path / "nope.json")), CATALOG, memory)
+
+
+# --- a killed server keeps every phase ----------------------------------------------------------
+
+
+def _serve_until_saved(scene: Path, session: Path, tmp: Path) -> str:
+    """Run `serve` on a scene file until its session file holds the current state, then SIGKILL it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = dict(os.environ, XDG_STATE_HOME=str(tmp / "state"), XDG_CONFIG_HOME=str(tmp / "config"),
+               PYTHONUNBUFFERED="1")
+    before = session.stat().st_mtime_ns if session.exists() else None
+    proc = subprocess.Popen([sys.executable, "-m", "cepb_annotate", "serve", str(scene), "--session", str(session),
+                             "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    out = []
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            out.append(line)
+            if "is running" in line:
+                break
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and (not session.exists() or session.stat().st_mtime_ns == before):
+            if before is not None:
+                break  # a continued session is written only when something changes
+            time.sleep(0.1)
+        time.sleep(0.8)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    return "".join(out)
+
+
+@pytest.mark.slow
+def test_a_killed_server_restarts_with_every_phase_intact(tmp_path: Path, memory: DetailsMemory) -> None:
+    from cepb_annotate.formats.inputs import read_input
+    from cepb_annotate.formats.scene_file import read_scene_file, scene_file_to_bytes
+    from cepb_annotate.session.session import Session
+
+    here = tmp_path / "work"
+    shutil.copytree(sample("vision_subset1"), here / "vision_subset1")
+    shutil.copy(sample("subset1_scene.jpg"), here / "subset1_scene.jpg")
+    combined = Session(read_scene_file(sample("sequential_subset1.json").read_bytes()), catalog=CATALOG)
+    for name in ("vision_subset1.json", "picking_subset1.json"):
+        combined.import_result(read_input(sample(name).read_bytes(), name=name, catalog=CATALOG))
+    scene_path = here / "all_phases.json"
+    scene_path.write_bytes(scene_file_to_bytes(combined.scene_file))
+    scene = read_scene_file(scene_path.read_bytes())
+    assert scene.vision_trials and scene.picking_trials and scene.runs[0].sequence and scene.configurations.names
+
+    session_path = tmp_path / "all.session.json"
+    first = _serve_until_saved(scene_path, session_path, tmp_path)
+    assert "warning" not in first, first
+    again = _serve_until_saved(scene_path, session_path, tmp_path)
+    assert "Continuing" in again, again
+    restored = Session.restore(session_path, catalog=CATALOG)
+    assert restored.scene_file.phase_trials == scene.phase_trials
+    assert restored.scene_file.configurations == scene.configurations
+    assert restored.scene_file.runs == scene.runs
+    views = [v for t in scene.vision_trials for v in t.views]
+    assert all(restored.photo(v.image.id) == (here / v.image.file_name).read_bytes() for v in views)

@@ -23,7 +23,7 @@ from cepb_annotate.core.catalog import Catalog, load_catalog
 from cepb_annotate.commands._common import add_mapping_arguments, mapping_from, read_file
 from cepb_annotate.core.errors import FormatError
 from cepb_annotate.formats.inputs import match_photos, read_input
-from cepb_annotate.core.model import Run, SceneFile, read_subset
+from cepb_annotate.core.model import Run, SceneFile, filed_photos, read_subset
 from cepb_annotate.formats.resources import sample
 
 if TYPE_CHECKING:
@@ -77,7 +77,7 @@ def _photos_beside(path: Path, scene_file: SceneFile, given: list[str]) -> dict[
     if given:
         return match_photos(scene_file, {p: read_file(p) for p in given}, source=path.name)
     photos: dict[str, bytes] = {}
-    for run in scene_file.runs:
+    for run in filed_photos(scene_file):  # the trials' photos and the Vision photos
         name = Path(run.image.file_name)
         for candidate in (path.parent / name, path.parent / name.name, path.parent / "images" / name.name):
             if candidate.is_file():
@@ -98,22 +98,6 @@ def open_input(path: Path, catalog: Catalog, args: argparse.Namespace) -> tuple[
         photos.setdefault(name, photo)
     notes = tuple(result.file_notes) + tuple(n for ns in result.notes.values() for n in ns)
     return result.scene_file, photos, notes
-
-
-def not_kept_by_the_app(scene_file: SceneFile) -> list[str]:
-    """What the file holds that the app neither shows nor keeps yet (it stays in the input file)."""
-    kinds = {
-        "Vision, Picking and UnknownPicking trials": bool(scene_file.phase_trials),
-        "configuration lists": bool(scene_file.configurations.names),
-        "Stage 3 pick sequences and placing orders": any(
-            r.sequence is not None or r.placed_order is not None or r.sequence_overrides for r in scene_file.runs
-        ),
-    }
-    held = [what for what, present in kinds.items() if present]
-    if not held:
-        return []
-    return [f"the app does not show or keep the file's {', '.join(held)}: a scene file saved from the app leaves "
-            "them out (the input file keeps them; `cepb-annotate score` and `export` read them)"]
 
 
 def _with_subset(scene_file: SceneFile, subset: str | None) -> SceneFile:
@@ -137,8 +121,6 @@ def open_session(args: argparse.Namespace, catalog: Catalog, details: DetailsMem
         session = Session.restore(session_path, catalog=catalog, inputs=[path])
         return session, f"Continuing {session_path} (--fresh starts over from {path.name})"
     scene_file, photos, notes = open_input(path, catalog, args)
-    for line in not_kept_by_the_app(scene_file):
-        print(f"warning: {line}", file=sys.stderr)
     subset = args.subset or (SAMPLE_SUBSET if not (args.input or args.example) else None)
     scene_file = details.fill(_with_subset(scene_file, subset))
     session = Session(scene_file, catalog=catalog, photos=photos, path=session_path, inputs=[path])

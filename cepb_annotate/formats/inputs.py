@@ -39,7 +39,7 @@ from cepb_annotate.formats.images import photo_size
 from cepb_annotate.formats.scene_file import looks_like_scene_file, read_scene_file_with_repairs
 from cepb_annotate.formats.shapes import ImportResult
 from cepb_annotate.core.catalog import load_catalog
-from cepb_annotate.core.model import SceneFile
+from cepb_annotate.core.model import SceneFile, filed_photos
 from cepb_annotate.formats.json_docs import parse_json, unencodable_text
 
 __all__ = ["ImportResult", "check_photo_sizes", "load_mapping", "parse_map_options", "read_input"]
@@ -244,7 +244,7 @@ def match_photos(scene_file: SceneFile, named: Mapping[str, bytes], *, source: s
 
     A single photo for a single image is paired whatever its name; a photo matching no image is refused.
     """
-    runs = scene_file.runs
+    runs = filed_photos(scene_file)  # the trials' photos and the Vision photos
     if len(runs) == 1 and len(named) == 1:
         return {runs[0].image.file_name: next(iter(named.values()))}
     by_base = {posixpath.basename(run.image.file_name): run.image.file_name for run in runs}

@@ -119,7 +119,12 @@ def read_scene_file_with_repairs(
     data: bytes | str, *, source: str = "scene.json"
 ) -> tuple[SceneFile, tuple[Repair, ...]]:
     """Like :func:`read_scene_file`, also returning the outline repairs the validity policy made."""
-    doc = parse_json(data, source=source)
+    return scene_file_from_dict(parse_json(data, source=source), source=source)
+
+
+def scene_file_from_dict(doc: Any, *, source: str = "scene.json") -> tuple[SceneFile, tuple[Repair, ...]]:
+    """A parsed scene file (what :func:`scene_file_to_dict` gives) read and checked as the file
+    would be, with the outline repairs made; the session file keeps its scene this way."""
     if not isinstance(doc, dict):
         raise FormatError(source, "", "a scene file is a JSON object", doc)
     if "cepb" not in doc:

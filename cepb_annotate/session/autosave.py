@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cepb_annotate.core.errors import CepbError, FormatError
+from cepb_annotate.core.model import filed_photos
 from cepb_annotate.formats.atomic import atomic_write
 from cepb_annotate.session import file as session_file
 from cepb_annotate.session.history import HISTORY_LIMIT
@@ -114,14 +115,14 @@ class SessionWriter:
         current one keep their newest :data:`OTHER_TRIALS_HISTORY` undo steps."""
         runs = state.scene_file.runs
         pending = []
-        for run in runs:
+        for run in filed_photos(state.scene_file):  # the trials' photos and the Vision photos
             data = photos.get(run.image.id)
             if data is not None and self._written.get(run.image.id) is not data:
                 pending.append((run.image.id, _photo_name(run.image.id, run.image.file_name), data))
         for image_id, name, _ in pending:
             self._files[image_id] = name
         current = runs[state.current].image.id if runs else None
-        ids = {r.image.id for r in runs}
+        ids = {r.image.id for r in filed_photos(state.scene_file)}
         histories = {}
         for image_id, (undo, redo) in state.histories.items():
             if image_id not in ids and not (undo or redo):
@@ -160,7 +161,7 @@ def load_photos(path: Path, state: session_file.SessionState) -> tuple[dict[int,
     """The photos of a restored session, and a note per photo that could not be read."""
     folder = photos_dir(path)
     photos, missing = {}, {}
-    names = {r.image.id: r.image.file_name for r in state.scene_file.runs}
+    names = {r.image.id: r.image.file_name for r in filed_photos(state.scene_file)}
     for image_id, name in state.photo_files.items():
         try:
             photos[image_id] = (folder / name).read_bytes()

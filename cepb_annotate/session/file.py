@@ -5,8 +5,10 @@ Layout (``"cepb_session": 1``)::
     {"cepb_session": 1,
      "state": {"current", "selected", "draft", "draft_object", "uid_floor", "image_floor",
                "photos": {"<image id>": "<file in the photos folder>"}, "notes": {...}},
-     "scene": {"runs": [run index...], "convention": {...}, "details": {...}, "extra": {...}},
+     "scene": {"runs": [run index...], "convention": {...}, "details": {...}, "extra": {...},
+               "phases": phases index},           # only when the scene has phase trials or configurations
      "runs": [...], "instances": [...],          # pools: each frozen value written once
+     "phases": [...],                             # the intermediate phases, in the scene file's own form
      "history": {"<image id>": {"undo": [step...], "redo": [step...]}},
      "scene_file": {...}}                        # a copy in the scene-file format
 
@@ -16,6 +18,15 @@ to by index. The pools keep outlines exactly as edited (vertex numbers included)
 ``scene_file`` is a copy written with :func:`cepb_annotate.formats.scene_file.scene_file_to_dict`
 for anyone rescuing work by hand (take that block and save it as a scene file); restore
 does not read it.
+
+The intermediate phases (Vision and Picking trials, the configuration lists) are written
+by the scene file's own codec: each ``phases`` entry is what
+:func:`~cepb_annotate.formats.scene_file.scene_file_to_dict` writes for a scene file holding
+only them, read back with :func:`~cepb_annotate.formats.scene_file.scene_file_from_dict`, so
+the session file keeps every field the scene file has, by the same rules (a Vision
+instance comes back as the scene file reads it: numbered and repaired as filed). A
+trial's pick sequence, placing order and overrides are kept in its pooled run. A
+session file written before these were kept still loads (it has none of them).
 """
 
 from __future__ import annotations
@@ -26,11 +37,25 @@ from typing import Any, Mapping
 
 from cepb_annotate.core.errors import CepbError, FormatError
 from cepb_annotate.session.history import Snapshot, Step
-from cepb_annotate.formats.scene_file import scene_file_to_dict
+from cepb_annotate.formats.scene_file import scene_file_from_dict, scene_file_to_dict
 from cepb_annotate.formats.json_docs import parse_json
-from cepb_annotate.core.model import Convention, Image, Instance, Point, Run, SceneFile, SubmissionDetails, thaw
+from cepb_annotate.core.model import (
+    Configurations,
+    Convention,
+    Image,
+    Instance,
+    PhaseTrial,
+    Point,
+    Run,
+    SceneFile,
+    SubmissionDetails,
+    thaw,
+)
 
 SESSION_FORMAT = 1
+
+Phases = tuple[tuple[PhaseTrial, ...], Configurations]
+"""A scene's intermediate phases: its phase trials and its configuration lists."""
 
 
 @dataclass(frozen=True)
@@ -57,8 +82,23 @@ class _Pools:
     def __init__(self) -> None:
         self.runs: list[dict[str, Any]] = []
         self.instances: list[dict[str, Any]] = []
+        self.phases: list[dict[str, Any]] = []
         self._run_index: dict[int, tuple[Run, int]] = {}
         self._inst_index: dict[int, tuple[Instance, int]] = {}
+        self._phase_index: dict[tuple[int, int], tuple[Phases, int]] = {}
+
+    def phase(self, phases: Phases) -> int | None:
+        """The phase trials and configurations, in the scene file's form (None: there are none)."""
+        trials, configurations = phases
+        if not trials and not configurations.names and configurations.imported_from is None:
+            return None
+        key = (id(trials), id(configurations))
+        hit = self._phase_index.get(key)
+        if hit is not None and hit[0][0] is trials and hit[0][1] is configurations:
+            return hit[1]
+        self.phases.append(scene_file_to_dict(SceneFile(phase_trials=trials, configurations=configurations)))
+        self._phase_index[key] = (phases, len(self.phases) - 1)
+        return len(self.phases) - 1
 
     def instance(self, inst: Instance) -> int:
         hit = self._inst_index.get(id(inst))
@@ -84,6 +124,13 @@ class _Pools:
             "outcomes": thaw(run.outcomes) if run.outcomes is not None else None,
             "elapsed_s": run.elapsed_s, "stage": run.stage, "subset": run.subset, "extra": thaw(run.extra),
         })  # fmt: skip
+        out = self.runs[-1]
+        if run.sequence is not None:
+            out["sequence"] = list(run.sequence)
+        if run.placed_order is not None:
+            out["placed_order"] = list(run.placed_order)
+        if run.sequence_overrides:
+            out["sequence_overrides"] = thaw(run.sequence_overrides)
         self._run_index[id(run)] = (run, len(self.runs) - 1)
         return len(self.runs) - 1
 
@@ -115,7 +162,16 @@ def encode(state: SessionState) -> dict[str, Any]:
     """The session file's content (pure: it only reads frozen values)."""
     pools = _Pools()
     scene = state.scene_file
-    doc = {
+    scene_block: dict[str, Any] = {
+        "runs": [pools.run(r) for r in scene.runs],
+        "convention": _convention(scene.convention),
+        "details": thaw(scene.details.values),
+        "extra": thaw(scene.extra),
+    }
+    phases = pools.phase((scene.phase_trials, scene.configurations))
+    if phases is not None:
+        scene_block["phases"] = phases
+    doc: dict[str, Any] = {
         "cepb_session": SESSION_FORMAT,
         "state": {
             "current": state.current,
@@ -127,18 +183,13 @@ def encode(state: SessionState) -> dict[str, Any]:
             "photos": {str(k): v for k, v in state.photo_files.items()},
             "notes": {str(k): list(v) for k, v in state.notes.items()},
         },
-        "scene": {
-            "runs": [pools.run(r) for r in scene.runs],
-            "convention": _convention(scene.convention),
-            "details": thaw(scene.details.values),
-            "extra": thaw(scene.extra),
-        },
+        "scene": scene_block,
         "history": {
             str(image_id): {"undo": [_step(s, pools) for s in undo], "redo": [_step(s, pools) for s in redo]}
             for image_id, (undo, redo) in state.histories.items()
         },
     }
-    doc["runs"], doc["instances"] = pools.runs, pools.instances
+    doc["runs"], doc["instances"], doc["phases"] = pools.runs, pools.instances, pools.phases
     try:
         doc["scene_file"] = scene_file_to_dict(scene)
     except CepbError:
@@ -164,6 +215,7 @@ class _Decoder:
         self.doc, self.source = doc, source
         self._runs: dict[int, Run] = {}
         self._insts: dict[int, Instance] = {}
+        self._phases: dict[int, Phases] = {}
 
     def fail(self, location: str, message: str, value: Any = FormatError._MISSING) -> FormatError:
         return FormatError(self.source, location, message, value)
@@ -192,13 +244,29 @@ class _Decoder:
                 self._runs[k] = Run(
                     image=image, instances=tuple(self.instance(i, f"runs[{k}]") for i in d["instances"]),
                     outcomes=d["outcomes"], elapsed_s=d["elapsed_s"], stage=d["stage"], subset=d["subset"],
-                    extra=d["extra"] or {},
+                    extra=d["extra"] or {}, sequence=d.get("sequence"), placed_order=d.get("placed_order"),
+                    sequence_overrides=d.get("sequence_overrides") or {},
                 )  # fmt: skip
             except FormatError:
                 raise
             except (KeyError, IndexError, TypeError, ValueError) as e:
                 raise self.fail(f"runs[{k}]", f"not a valid trial ({e})", where) from None
         return self._runs[k]
+
+    def phase(self, k: Any, where: str) -> Phases:
+        """A ``phases`` entry, read by the scene file's reader (its errors located inside it)."""
+        if k not in self._phases:
+            try:
+                entry = self.doc["phases"][k]
+            except (KeyError, IndexError, TypeError) as e:
+                raise self.fail(where, f"no phases entry {k!r} ({e})") from None
+            try:
+                scene, _ = scene_file_from_dict(entry, source=self.source)
+            except FormatError as e:
+                raise self.fail(f"phases[{k}].{e.location}".rstrip("."), e.message,
+                                *((e.value,) if e.has_value else ())) from None
+            self._phases[k] = (scene.phase_trials, scene.configurations)
+        return self._phases[k]
 
     def snapshot(self, d: Mapping[str, Any], where: str) -> Snapshot:
         try:
@@ -221,11 +289,14 @@ class _Decoder:
         doc = self.doc
         try:
             st, sc = doc["state"], doc["scene"]
+            trials, configurations = self.phase(sc["phases"], "scene.phases") if "phases" in sc else ((), Configurations())
             scene = SceneFile(
                 runs=tuple(self.run(k, f"scene.runs[{n}]") for n, k in enumerate(sc["runs"])),
                 convention=Convention(**sc["convention"]),
                 details=SubmissionDetails(sc["details"]),
                 extra=sc["extra"] or {},
+                phase_trials=trials,
+                configurations=configurations,
             )
             histories = {}
             for key, h in doc["history"].items():

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-from cepb_annotate.core.model import SceneFile
+from cepb_annotate.core.model import SceneFile, filed_photos
 
 
 class TrialPhotos:
@@ -44,7 +44,7 @@ def photos_by_id(scene_file: SceneFile, photos: Mapping[int, bytes] | Mapping[st
     """Photos keyed by image id, from a mapping keyed by image id or by file name."""
     keyed: dict[int | str, bytes] = dict(photos.items())
     out: dict[int, bytes] = {}
-    for run in scene_file.runs:
+    for run in filed_photos(scene_file):  # the trials' photos and the Vision photos
         image = run.image
         data = keyed.get(image.id)
         if data is None:

@@ -61,6 +61,7 @@ from cepb_annotate.core.model import (
     OUTCOMES,
     STAGES,
     SUBMISSION_FIELDS,
+    Configurations,
     Convention,
     Image,
     Instance,
@@ -70,6 +71,8 @@ from cepb_annotate.core.model import (
     SceneFile,
     Stage,
     SubmissionDetails,
+    VisionTrial,
+    filed_photos,
     read_subset,
     seconds,
 )
@@ -550,17 +553,34 @@ class Session:
             if notes[original]:
                 self._photos.notes[image_id] = notes[original]
             new_runs.append(run)
-        s.saw_uids(imported.runs)
-        if not new_runs:
+        new_trials = []
+        for trial in imported.phase_trials:
+            if isinstance(trial, VisionTrial):
+                views = []
+                for view in trial.views:
+                    image_id = s.new_image_id(view.image.id)
+                    if view.image.id in by_id:
+                        self._photos.put(image_id, by_id[view.image.id])
+                    views.append(dataclasses.replace(view, image=dataclasses.replace(view.image, id=image_id)))
+                trial = dataclasses.replace(trial, views=tuple(views))
+            new_trials.append(trial)
+        s.saw_uids(filed_photos(imported))
+        if not new_runs and not new_trials:
             raise EditError("the file holds no trial to import")
-        self._leave_trial()
+        if new_runs:
+            self._leave_trial()
         details = dict(imported.details.values)
         details.update({k: v for k, v in s.scene_file.details.values.items() if v not in (None, "")})
         first = len(s.scene_file.runs)
         s.scene_file = dataclasses.replace(
-            s.scene_file, runs=(*s.scene_file.runs, *new_runs), details=SubmissionDetails(details)
+            s.scene_file, runs=(*s.scene_file.runs, *new_runs), details=SubmissionDetails(details),
+            phase_trials=(*s.scene_file.phase_trials, *new_trials),
+            configurations=merged_configurations(s.scene_file.configurations, imported.configurations),
         )
-        self._show_trial(first)
+        if new_runs:
+            self._show_trial(first)
+        else:
+            s.bump()
         return first
 
     def replace_scene_file(
@@ -641,3 +661,13 @@ class Session:
         photos, missing = autosave.load_photos(path, state)
         writer = autosave.SessionWriter(path, inputs, photo_files=state.photo_files, written=photos)
         return cls.from_state(state, catalog=catalog, photos=photos, missing_photos=missing, writer=writer)
+
+
+def merged_configurations(ours: Configurations, theirs: Configurations) -> Configurations:
+    """Configuration lists after an import: each object's names, ours first, then the
+    imported names we do not have yet; the list's origin is ours when we have one."""
+    names = dict(ours.names)
+    for object_id, extra in theirs.names.items():
+        have = names.get(object_id, ())
+        names[object_id] = (*have, *(n for n in extra if n not in have))
+    return Configurations(names=names, imported_from=ours.imported_from or theirs.imported_from)

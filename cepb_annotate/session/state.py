@@ -17,7 +17,7 @@ from typing import Any, Final
 
 from cepb_annotate.core import editing
 from cepb_annotate.core.editing import EditError
-from cepb_annotate.core.model import Convention, Instance, Point, Run, SceneFile, SubmissionDetails, max_numeric_uid
+from cepb_annotate.core.model import Convention, Instance, Point, Run, SceneFile, SubmissionDetails, filed_photos, max_numeric_uid
 from cepb_annotate.session.history import History, Snapshot, Step
 
 
@@ -48,7 +48,7 @@ class EditState:
         """The catalog id of the object the next outline is of."""
         self.histories: dict[int, History] = {}
         """The undo history of each trial, by image id."""
-        self.uid_floor = max_numeric_uid(scene_file.runs)
+        self.uid_floor = max_numeric_uid(filed_photos(scene_file))
         """The largest uid the session has seen or handed out: new uids are above it."""
         self.image_floor = max((r.image.id for r in scene_file.runs), default=0)
         """The largest image id the session has used: a new trial never takes the id of a
