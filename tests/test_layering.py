@@ -6,6 +6,7 @@ an import the table does not allow, fails here. Arrows point down only:
     cli, commands  ->  app  ->  view  ->  session  ->  formats  ->  core
                    app  ->  submission  ->  formats  ->  core
                    synth  ->  formats  ->  core
+    commands, app  ->  assist  ->  core
 """
 
 from __future__ import annotations
@@ -25,12 +26,15 @@ LAYERS: dict[str, tuple[set[str], set[str]]] = {
     "core": (set(), {"numpy", "shapely", "yaml"}),
     "formats": ({"core"}, {"numpy", "shapely", "pycocotools", "cv2", "PIL", "jsonschema", "yaml"}),
     "synth": ({"core", "formats"}, {"numpy", "shapely", "cv2", "PIL"}),
+    # pure like the core (arrays in, outlines out, no I/O), but it needs OpenCV (GrabCut,
+    # template matching, contours), which the core never loads
+    "assist": ({"core"}, {"numpy", "shapely", "cv2"}),
     "submission": ({"core", "formats"}, {"numpy", "shapely", "PIL", "yaml"}),
     "session": ({"core", "formats"}, {"numpy", "shapely"}),
     "view": ({"core", "session"}, {"numpy", "shapely"}),
-    "app": ({"core", "formats", "submission", "session", "view"}, {"numpy", "shapely", "cv2", "PIL", "viser"}),
+    "app": ({"core", "formats", "submission", "session", "view", "assist"}, {"numpy", "shapely", "cv2", "PIL", "viser"}),
     "commands": (
-        {"core", "formats", "synth", "submission", "session", "view", "app"},
+        {"core", "formats", "synth", "submission", "session", "view", "app", "assist"},
         {"numpy", "shapely"},
     ),
     # the top-level modules: the package's version, ``python -m`` and the command line

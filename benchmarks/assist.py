@@ -1,0 +1,249 @@
+"""The assist, measured: one click per object on synthetic scenes, with and without depth,
+clean and degraded.
+
+A simulated user outlines each scene front to back (depth rank 1 first, hidden objects
+skipped) with one click per object at the point of its visible part farthest from that
+part's edge; every outline already accepted counts as in front. Without depth, the
+scale comes from the proposals accepted before on the same photo
+(:func:`~cepb_annotate.assist.propose.scale_from_accepted`), as in the app. Up to two
+more clicks go to the centre of the largest visible error (a positive click where the
+proposal misses the object, a negative one where it covers something else).
+
+It prints, per subset and overall, for each condition (depth or not; the clean render or
+a degraded copy: sensor noise, blur, uneven light, JPEG at quality 60; the degraded
+depth has more noise and more holes):
+
+* the median and 10th-percentile IoU of the proposal with the true amodal outline;
+* the share of objects at IoU >= 0.9 after one click and after up to three;
+* the median absolute error of the occluded fraction, and of each scene's γ, when
+  every outline is the accepted (one-click) proposal;
+* the proposal time p50 / p95;
+* how many vertices a hand-placed outline needs to reach IoU 0.9 on the same objects
+  (the true outline simplified until its IoU with itself drops to 0.9: the fewest
+  clicks a careful annotator would place).
+
+Scenes use seeds 9000 and up (the tests use others).
+
+    python benchmarks/assist.py                   # 2 scenes per subset 1-4, 1 full scene
+    python benchmarks/assist.py --scenes 1 --conditions depth
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import cv2
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from cepb_annotate.assist.propose import propose, scale_from_accepted
+from cepb_annotate.core.catalog import load_catalog
+from cepb_annotate.core.model import Outline
+from cepb_annotate.core.occlusion import occluded_fractions
+from cepb_annotate.core.outlines import outline_to_geometry
+from cepb_annotate.core.scoring import score_run
+from cepb_annotate.core.shape_table import load_shape_table
+from cepb_annotate.synth.generator import generate_scene, scene_run
+from cepb_annotate.synth.render import Rendering, render_scene
+
+SEED = 9000
+CONDITIONS = ("depth", "no-depth", "degraded+depth", "degraded")
+
+
+def degrade(r: Rendering, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A copy as a worse camera would give it: uneven light, blur, noise, JPEG; noisier depth with more holes."""
+    rng = np.random.default_rng(seed)
+    h, w = r.rgb.shape[:2]
+    img = r.rgb.astype(np.float32) / 255
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    light = 0.75 + 0.45 * (xx / w) * (0.6 + 0.4 * yy / h)  # a lamp off to one side
+    img *= light[..., None]
+    img = cv2.GaussianBlur(img, (0, 0), 1.3)
+    k = np.zeros((7, 7), np.float32)
+    k[3, :] = 1 / 7  # a little motion blur
+    img = cv2.filter2D(img, -1, k)
+    img += rng.normal(0, 0.03, img.shape).astype(np.float32)
+    rgb = np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8)
+    _, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 60])
+    rgb = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    z = r.depth_mm.astype(np.float32)
+    z = z + rng.normal(0, 3.0, z.shape).astype(np.float32)
+    holes = rng.random(z.shape) < 0.08
+    depth = np.clip(np.round(z), 0, 65535).astype(np.uint16)
+    depth[holes | (r.depth_mm == 0)] = 0
+    return rgb, depth
+
+
+def deepest_point(mask: np.ndarray) -> tuple[float, float]:
+    d = cv2.distanceTransform(np.pad(mask.astype(np.uint8), 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    i, j = np.unravel_index(int(np.argmax(d)), d.shape)
+    return float(j) + 0.5, float(i) + 0.5
+
+
+def iou(a: BaseGeometry, b: BaseGeometry) -> float:
+    u = a.union(b).area
+    return a.intersection(b).area / u if u else 0.0
+
+
+def raster(geom: BaseGeometry, shape: tuple[int, int]) -> np.ndarray:
+    from cepb_annotate.synth.render import geometry_mask
+
+    return geometry_mask(geom, shape)
+
+
+def vertices_for(geom: BaseGeometry, target: float = 0.9) -> int:
+    """The fewest vertices of a simplification of the true outline at IoU >= target."""
+    lo, hi = 0.01, max(geom.bounds[2] - geom.bounds[0], geom.bounds[3] - geom.bounds[1])
+    best = sum(len(p.exterior.coords) - 1 for p in shapely.get_parts(geom))
+    for _ in range(18):
+        mid = (lo + hi) / 2
+        s = geom.simplify(mid)
+        if not s.is_empty and iou(s, geom) >= target:
+            best = min(best, sum(len(p.exterior.coords) - 1 for p in shapely.get_parts(s) if p.geom_type == "Polygon"))
+            lo = mid
+        else:
+            hi = mid
+    return best
+
+
+@dataclass
+class Tally:
+    ious: list[float] = field(default_factory=list)
+    ious3: list[float] = field(default_factory=list)
+    frac_err: list[float] = field(default_factory=list)
+    gamma_err: list[float] = field(default_factory=list)
+    seconds: list[float] = field(default_factory=list)
+    vertices: list[int] = field(default_factory=list)
+    visible_only: int = 0
+
+    def add(self, other: Tally) -> None:
+        for name in ("ious", "ious3", "frac_err", "gamma_err", "seconds", "vertices"):
+            getattr(self, name).extend(getattr(other, name))
+        self.visible_only += other.visible_only
+
+
+def run_scene(subset: object, index: int, condition: str, extra_clicks: bool) -> Tally:
+    catalog = load_catalog()
+    table = load_shape_table()
+    scene = generate_scene(subset, SEED, index, catalog=catalog)  # type: ignore[arg-type]
+    r = render_scene(scene)
+    rgb, depth = (degrade(r, SEED + index) if condition.startswith("degraded") else (r.rgb, r.depth_mm))
+    use_depth = condition in ("depth", "degraded+depth")
+    truth = scene_run(scene, catalog)
+    shape = r.visible.shape
+    tally = Tally()
+    accepted: list[Outline] = []
+    scales: list[float] = []
+    by_uid: dict[str, Outline] = {}
+    order = sorted(range(len(scene.objects)), key=lambda i: scene.ranks[i])
+    for i in order:
+        inst = truth.instances[i]
+        vis = r.visible == i
+        if inst.hidden or vis.sum() < 30:
+            continue
+        gt = scene.silhouettes[i]
+        clicks = [deepest_point(vis)]
+        negatives: list[tuple[float, float]] = []
+        kw = dict(shape=table.shape(scene.objects[i].catalog_id), in_front=list(accepted),
+                  depth=depth if use_depth else None, scale=None if use_depth else scale_from_accepted(scales))
+        p = propose(rgb, clicks=clicks, **kw)  # type: ignore[arg-type]
+        first = p
+        score = iou(outline_to_geometry(p.outline), gt)
+        tally.ious.append(score)
+        tally.seconds.append(p.seconds)
+        tally.vertices.append(vertices_for(gt))
+        tally.visible_only += p.visible_only
+        best = score
+        if extra_clicks:
+            for _ in range(2):
+                if best >= 0.9:
+                    break
+                got = raster(outline_to_geometry(p.outline), shape)
+                miss = vis & ~got
+                extra = got & (r.visible >= 0) & ~vis & ~_front(accepted, shape)
+                err = miss | extra
+                if err.sum() < 4:
+                    break
+                _, labels, stats, _ = cv2.connectedComponentsWithStats(err.astype(np.uint8))
+                big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+                pt = deepest_point(labels == big)
+                if miss[int(pt[1]), int(pt[0])]:
+                    clicks.append(pt)
+                else:
+                    negatives.append(pt)
+                p = propose(rgb, clicks=clicks, negatives=negatives, **kw)  # type: ignore[arg-type]
+                best = max(best, iou(outline_to_geometry(p.outline), gt))
+        tally.ious3.append(best)
+        accepted.append(first.outline)
+        if first.px_per_mm is not None:
+            scales.append(first.px_per_mm)
+        by_uid[inst.uid] = first.outline
+    # Occluded fractions and γ with every outline the accepted one-click proposal.
+    proposed = replace(truth, instances=tuple(replace(inst, outline=by_uid.get(inst.uid, inst.outline))
+                                               for inst in truth.instances))
+    true_x = occluded_fractions([i for i in truth.instances if not i.hidden])
+    prop_x = occluded_fractions([i for i in proposed.instances if not i.hidden])
+    tally.frac_err += [abs(true_x[u] - prop_x[u]) for u in by_uid if u in true_x and u in prop_x]
+    g_true, g_prop = score_run(truth, catalog).gamma, score_run(proposed, catalog).gamma
+    if g_true is not None and g_prop is not None:
+        tally.gamma_err.append(abs(g_true - g_prop))
+    return tally
+
+
+def _front(outlines: Sequence[Outline], shape: tuple[int, int]) -> np.ndarray:
+    out = np.zeros(shape, bool)
+    for o in outlines:
+        out |= raster(outline_to_geometry(o), shape)
+    return out
+
+
+def pct(values: Sequence[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else float("nan")
+
+
+def line(name: str, t: Tally) -> str:
+    n = len(t.ious)
+    at9 = sum(v >= 0.9 for v in t.ious) / n if n else 0.0
+    at9_3 = sum(v >= 0.9 for v in t.ious3) / n if n else 0.0
+    return (f"{name:<10} {n:>4} {statistics.median(t.ious) if n else 0:>7.3f} {pct(t.ious, 10):>7.3f} {at9:>7.0%} "
+            f"{at9_3:>7.0%} {statistics.median(t.frac_err) if t.frac_err else 0:>8.3f} "
+            f"{statistics.median(t.gamma_err) if t.gamma_err else 0:>8.4f} {pct(t.seconds, 50):>6.2f} "
+            f"{pct(t.seconds, 95):>6.2f} {statistics.median(t.vertices) if t.vertices else 0:>6.0f} {t.visible_only:>5}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenes", type=int, default=2, help="scenes per subset 1-4 (default 2)")
+    ap.add_argument("--full", type=int, default=1, help="scenes of the full set (default 1)")
+    ap.add_argument("--conditions", default=",".join(CONDITIONS), help=f"comma-separated, of {', '.join(CONDITIONS)}")
+    ap.add_argument("--one-click", action="store_true", help="skip the extra clicks (faster)")
+    ap.add_argument("--subsets", default="1,2,3,4,full")
+    args = ap.parse_args(argv)
+    subsets: list[object] = [s if s == "full" else int(s) for s in args.subsets.split(",")]
+    header = (f"{'subset':<10} {'n':>4} {'IoU p50':>7} {'p10':>7} {'>=0.9':>7} {'<=3 clk':>7} {'|dx| p50':>8} "
+              f"{'|dγ| p50':>8} {'t p50':>6} {'t p95':>6} {'verts':>6} {'vis.':>5}")
+    for condition in args.conditions.split(","):
+        print(f"\n== {condition} ==")
+        print(header)
+        overall = Tally()
+        for subset in subsets:
+            t = Tally()
+            for index in range(args.full if subset == "full" else args.scenes):
+                t.add(run_scene(subset, index, condition, not args.one_click))
+            overall.add(t)
+            print(line(str(subset), t), flush=True)
+        print(line("overall", overall), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    started = time.perf_counter()
+    code = main()
+    print(f"\n({time.perf_counter() - started:.0f} s)", file=sys.stderr)
+    raise SystemExit(code)

@@ -1,0 +1,395 @@
+"""One or more clicks on an object to a proposal of its whole outline.
+
+:func:`propose` takes the photo (H x W x 3 uint8), optionally the aligned depth image
+(H x W, mm, 0 = no reading), the object's shape from the shape table (or None for a
+label outside the catalog), the clicks (photo pixels; negative ones too) and the
+outlines already drawn in front of it, and returns a :class:`Proposal`:
+
+1. the working window: around the clicks, large enough for the object's largest pose
+   at the expected scale, resampled so that the object spans about
+   :data:`WORK_EXTENT_PX` working pixels;
+2. the visible region (:mod:`~cepb_annotate.assist.segment`);
+3. the fit of every pose's silhouette (:mod:`~cepb_annotate.assist.fit`);
+4. the amodal outline: the best fit's exact silhouette in photo pixels; or, when no
+   silhouette applies (a label outside the catalog, a deformable object) or fits (the
+   agreement is under :data:`MIN_AGREEMENT`), the visible region completed by its convex
+   hull where the hull lies under what is in front, flagged ``visible_only``.
+
+The expected scale: with a depth image, the distance to the object's visible top plus
+the pose's height is the distance to its base (within +-1.5 %); without one, the
+``scale`` range given (pixels per mm on the object's base plane; the app passes what
+the proposals accepted on the same photo found), else the default camera 400-1000 mm
+away (:data:`DEFAULT_DISTANCE_MM`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from cepb_annotate.assist.camera import Intrinsics, Placement, default_intrinsics, part_pixels, silhouette
+from cepb_annotate.assist.fit import KEEP, Fit, Search, turns
+from cepb_annotate.assist.segment import Expected, visible_region
+from cepb_annotate.assist.window import Window, fill_work
+from cepb_annotate.core.errors import CepbError
+from cepb_annotate.core.model import Outline
+from cepb_annotate.core.outlines import geometry_to_outline, outline_contains, outlines_to_geometries, polygonal
+from cepb_annotate.core.shape_table import Pose, Shape
+
+WORK_EXTENT_PX = 96.0
+"""The working scale makes the object's largest pose about this many working pixels long."""
+DEFAULT_DISTANCE_MM = (400.0, 1000.0)
+"""Without depth or a scale: the camera-to-base distances tried (a top view of a box on a table)."""
+DEPTH_SLACK = 0.015
+"""With depth: the distances to the base tried, +- this share around the measured one."""
+MIN_AGREEMENT = 0.55
+"""Below this agreement no silhouette is taken to fit: the visible-only fallback applies."""
+MOSTLY_HIDDEN = 0.35
+"""A fit with less of itself visible than this is flagged: the pose is a guess."""
+FREE_SIZE_MM = 300.0
+"""A label outside the catalog: the window is sized for an object up to this long."""
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One fitted pose (the best turn and place for it)."""
+
+    pose: str
+    placement: Placement
+    outline: Outline
+    agreement: float
+    score: float
+
+
+@dataclass(frozen=True)
+class Proposal:
+    outline: Outline
+    """The amodal outline, photo pixels."""
+    visible: Outline
+    """The visible region's outline."""
+    pose: str | None
+    visible_only: bool
+    agreement: float
+    confidence: float
+    seconds: float
+    warnings: tuple[str, ...]
+    candidates: tuple[Candidate, ...] = ()
+    """The fits of every pose, best first (the first is the proposal unless ``visible_only``)."""
+    px_per_mm: float | None = None
+    """The fitted scale on the object's base plane (feeds the next proposal without depth)."""
+
+
+def _check_point(p: tuple[float, float], size: tuple[int, int], what: str) -> tuple[float, float]:
+    x, y = p
+    w, h = size
+    if not (math.isfinite(x) and math.isfinite(y)) or not (0 <= x < w and 0 <= y < h):
+        raise CepbError(f"{what} {_fmt(x)},{_fmt(y)} is outside the {w}x{h} photo")
+    return float(x), float(y)
+
+
+def _fmt(v: float) -> str:
+    return f"{v:g}"
+
+
+def check_inputs(photo: np.ndarray, depth: np.ndarray | None, clicks: Sequence[tuple[float, float]],
+                 negatives: Sequence[tuple[float, float]]) -> None:
+    """:class:`CepbError` for inputs the assist cannot use (each message says what and where)."""
+    if photo.ndim != 3 or photo.shape[2] != 3 or photo.dtype != np.uint8:
+        raise CepbError(f"the photo must be H x W x 3 uint8 RGB, got shape {photo.shape} {photo.dtype}")
+    h, w = photo.shape[:2]
+    if depth is not None:
+        if depth.ndim != 2:
+            raise CepbError(f"the depth image must have one channel, got shape {depth.shape}")
+        if depth.shape != (h, w):
+            raise CepbError(f"the depth image is {depth.shape[1]}x{depth.shape[0]}, the photo {w}x{h}: "
+                            "they must be aligned, of the same size")
+    if not clicks:
+        raise CepbError("at least one click on the object is needed")
+    for p in clicks:
+        _check_point(p, (w, h), "click")
+    for p in negatives:
+        _check_point(p, (w, h), "negative click")
+
+
+def propose(
+    photo: np.ndarray,
+    *,
+    shape: Shape | None,
+    clicks: Sequence[tuple[float, float]],
+    negatives: Sequence[tuple[float, float]] = (),
+    in_front: Sequence[Outline] = (),
+    depth: np.ndarray | None = None,
+    camera: Intrinsics | None = None,
+    scale: tuple[float, float] | None = None,
+) -> Proposal:
+    """The proposal for the object under ``clicks`` (see the module's description)."""
+    start = time.perf_counter()
+    check_inputs(photo, depth, clicks, negatives)
+    h, w = photo.shape[:2]
+    cam = camera or default_intrinsics(w, h)
+    warnings: list[str] = []
+    fittable = shape is not None and not shape.deformable
+    cx = float(np.mean([p[0] for p in clicks]))
+    cy = float(np.mean([p[1] for p in clicks]))
+    at_click = _depth_at(depth, clicks)
+    if depth is not None and at_click is None:
+        warnings.append("the depth image has no reading at the click: the scale is estimated instead")
+    dists = _distances(shape, at_click, cam, scale)
+    # The window: large enough for the largest pose at the nearest distance.
+    size_mm = max(shape.size_mm) if shape is not None else FREE_SIZE_MM
+    longest_px = size_mm * cam.fx / min(d for d in dists)
+    half = 1.15 * longest_px + 12.0
+    k = min(1.0, WORK_EXTENT_PX / max(longest_px, 1.0))
+    win = Window.around(cx, cy, half, k, (w, h))
+    image = win.image(photo)
+    blocking = [o for o in in_front if not any(outline_contains(o, x, y) for x, y in clicks)]
+    if len(blocking) < len(in_front):
+        warnings.append("a click lies inside an outline drawn in front: that outline is not taken as in front here")
+    in_front = blocking
+    front = _front_mask(win, in_front)
+    work_clicks = [tuple(win.to_work(np.array(p))) for p in clicks]
+    work_neg = [tuple(win.to_work(np.array(p))) for p in negatives]
+    expected = _expected(shape, cam, win, dists, (cx, cy))
+    seg = visible_region(
+        image,
+        clicks=[(float(x), float(y)) for x, y in work_clicks],
+        negatives=[(float(x), float(y)) for x, y in work_neg],
+        in_front=front,
+        inside=win.inside,
+        expected=expected,
+        depth=win.depth(depth) if depth is not None and at_click is not None else None,
+        max_height_mm=max((p.height for p in shape.poses), default=0.0) if shape is not None else size_mm,
+    )
+    visible_geom = _mask_geometry(seg.region, win)
+    visible = geometry_to_outline(visible_geom, digits=2)
+    if not seg.region.any():
+        warnings.append("nothing was found under the click: click inside the object, away from its edge")
+    candidates: list[Candidate] = []
+    fits: list[Fit] = []
+    if fittable and shape is not None and seg.region.any():
+        top = seg.top_mm
+        if top is not None:
+            bases = {p.name: [top + p.height] for p in shape.poses}
+        else:
+            # Scales at which the whole silhouette would be smaller than what is seen are not tried.
+            seen_area = float(seg.region.sum()) / win.scale ** 2
+            bases = {p.name: [d for d in dists if _area_at(cam, p, (cx, cy), d) >= 0.8 * seen_area] or [min(dists)]
+                     for p in shape.poses}
+        search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
+                        [(float(x), float(y)) for x, y in work_neg])
+        trial = [Placement(p, (cx, cy), a, zb) for p in shape.poses for a in turns(p) for zb in bases[p.name]]
+        ranked = search.coarse(trial)
+        picked: list[tuple[float, Placement]] = []
+        for name in [p.name for p in shape.poses]:  # the best of each pose
+            best = next((t for t in ranked if t[1].pose.name == name), None)
+            if best is not None:
+                picked.append(best)
+        picked.sort(key=lambda t: -t[0])
+        for t in ranked:  # then the next best of any pose, a different turn
+            if len(picked) >= max(KEEP, len(shape.poses)):
+                break
+            if all(t[1].pose.name != q.pose.name or _turn_gap(t[1], q) > math.radians(20) for _, q in picked):
+                picked.append(t)
+        step = math.radians(10.0)
+        for _, placement in picked:
+            refined, val = search.refine(placement, step, rescale=top is None)
+            if top is not None:
+                for factor in (1 - DEPTH_SLACK, 1 + DEPTH_SLACK):
+                    cand, v = search.score(replace(refined, base_mm=refined.base_mm * factor))
+                    if v > val:
+                        refined, val = cand, v
+            fits.append(search.evaluate(refined, val))
+        fits.sort(key=lambda f: -f.score)
+        seen: set[str] = set()
+        for f in fits:
+            geom = _clip(silhouette(cam, f.placement), w, h)
+            name = f.placement.pose.name
+            if name in seen and len(candidates) >= len(shape.poses):
+                continue
+            seen.add(name)
+            candidates.append(Candidate(name, f.placement, geometry_to_outline(geom, digits=2), f.agreement, f.score))
+    if shape is None:
+        warnings.append("the label is not a catalog object: only the visible region is outlined; check the hidden part")
+    elif shape.deformable:
+        warnings.append("a deformable object has no fixed silhouette: the visible region is completed by its convex "
+                        "hull under what is in front; check the hidden part")
+    best_fit = fits[0] if fits else None
+    if best_fit is not None and best_fit.agreement < MIN_AGREEMENT:
+        warnings.append(f"no pose's silhouette fits the visible region (agreement {best_fit.agreement:.2f}): only the "
+                        "visible region is outlined, completed by its convex hull; check the hidden part")
+    if candidates and best_fit is not None and best_fit.agreement >= MIN_AGREEMENT:
+        first = candidates[0]
+        outline = first.outline
+        agreement = best_fit.agreement
+        ambiguity = _ambiguity(candidates, w, h)
+        confidence = agreement * (1.0 - 0.5 * ambiguity)
+        if best_fit.visible_share < MOSTLY_HIDDEN:
+            warnings.append(f"only {best_fit.visible_share:.0%} of the fitted outline is visible: check the pose")
+            confidence *= 0.7
+        if seg.top_mm is None and depth is None and scale is None:
+            warnings.append("no depth image: the object's scale was estimated from the photo")
+        if best_fit.placement.squash != (1.0, 1.0):
+            warnings.append("the object seems tilted: its outline is foreshortened")
+        pose: str | None = first.pose
+        visible_only = False
+        px_per_mm: float | None = cam.fx / best_fit.placement.base_mm
+    else:
+        outline = geometry_to_outline(_completed(visible_geom, in_front, w, h), digits=2)
+        agreement = best_fit.agreement if best_fit is not None else 0.0
+        confidence = 0.0 if not seg.region.any() else 0.3
+        pose, visible_only, px_per_mm = None, True, None
+    return Proposal(outline, visible, pose, visible_only, round(agreement, 4), round(confidence, 4),
+                    round(time.perf_counter() - start, 4), tuple(warnings), tuple(candidates), px_per_mm)
+
+
+def _area_at(cam: Intrinsics, pose: Pose, at: tuple[float, float], base: float) -> float:
+    return float(silhouette(cam, Placement(pose, at, 0.0, base)).area)
+
+
+def _turn_gap(a: Placement, b: Placement) -> float:
+    d = abs(a.angle - b.angle) % (2 * math.pi)
+    return min(d, 2 * math.pi - d)
+
+
+def _depth_at(depth: np.ndarray | None, clicks: Sequence[tuple[float, float]]) -> float | None:
+    if depth is None:
+        return None
+    vals = []
+    for x, y in clicks:
+        j, i = int(x), int(y)
+        sub = depth[max(i - 6, 0) : i + 7, max(j - 6, 0) : j + 7]
+        vals.append(sub[sub > 0])
+    got = np.concatenate(vals)
+    return float(np.median(got)) if got.size >= 5 else None
+
+
+def _distances(shape: Shape | None, at_click: float | None, cam: Intrinsics,
+               scale: tuple[float, float] | None) -> list[float]:
+    """The camera-to-base distances to try (mm)."""
+    if at_click is not None:
+        heights = [p.height for p in shape.poses] if shape is not None else [0.0]
+        return [at_click + hgt for hgt in heights]
+    if scale is not None:
+        lo, hi = sorted(scale)
+        near, far = cam.fx / hi, cam.fx / lo
+    else:
+        near, far = DEFAULT_DISTANCE_MM
+    n = max(2, int(math.ceil(math.log(far / near) / math.log(1.12))) + 1)
+    return [float(near * (far / near) ** (i / (n - 1))) for i in range(n)]
+
+
+def _expected(shape: Shape | None, cam: Intrinsics, win: Window, dists: list[float],
+              at: tuple[float, float]) -> Expected:
+    if shape is None:
+        d = max(dists)
+        extent = 40.0 * cam.fx / d * win.scale
+        return Expected(extent, (FREE_SIZE_MM * cam.fx / min(dists) * win.scale) ** 2)
+    widths, areas = [], []
+    for pose in shape.poses:
+        far = Placement(pose, at, 0.0, max(dists) + pose.height)
+        near = Placement(pose, at, 0.0, min(dists) + pose.height)
+        pts = np.concatenate(part_pixels(cam, far)) * win.scale
+        rect = cv2.minAreaRect(pts.astype(np.float32))
+        widths.append(min(rect[1]))
+        areas.append(silhouette(cam, near).area * win.scale ** 2)
+    return Expected(float(min(widths)), float(max(areas)))
+
+
+def _front_mask(win: Window, in_front: Sequence[Outline]) -> np.ndarray:
+    """The working pixels covered by the outlines in front (their holes left open)."""
+    out = np.zeros((win.height, win.width), bool)
+    for geom in outlines_to_geometries(list(in_front)):
+        for poly in shapely.get_parts(geom):
+            if poly.geom_type != "Polygon" or poly.is_empty:
+                continue
+            one = np.zeros((win.height, win.width), np.uint8)
+            fill_work(one, [win.to_work(np.asarray(poly.exterior.coords))])
+            if poly.interiors:
+                fill_work(one, [win.to_work(np.asarray(r.coords)) for r in poly.interiors], 0)
+            out |= one.astype(bool)
+    return out
+
+
+def _mask_geometry(mask: np.ndarray, win: Window) -> BaseGeometry:
+    """A working-grid mask as photo-pixel polygons (pixel edges, not centres: the traced
+    boundary is grown by half a working pixel)."""
+    if not mask.any():
+        return shapely.Polygon()
+    contours, hier = cv2.findContours(mask.astype(np.uint8), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    polys = []
+    for idx, c in enumerate(contours):
+        if hier[0][idx][3] != -1 or len(c) < 3:
+            continue
+        ext = win.to_photo(c.reshape(-1, 2) + 0.5)
+        holes = []
+        child = hier[0][idx][2]
+        while child != -1:
+            hc = contours[child].reshape(-1, 2)
+            if len(hc) >= 3:
+                holes.append(win.to_photo(hc + 0.5))
+            child = hier[0][child][0]
+        poly: BaseGeometry = shapely.Polygon(ext, holes)
+        if not poly.is_valid:
+            poly = polygonal(shapely.make_valid(poly))
+        polys.append(poly)
+    geom: BaseGeometry = shapely.union_all(polys).buffer(0.5 / win.scale, join_style="mitre")
+    geom = geom.simplify(0.35 / win.scale)
+    w, h = win.photo_size
+    return polygonal(_clip(geom, w, h))
+
+
+def _clip(geom: BaseGeometry, w: int, h: int) -> BaseGeometry:
+    return polygonal(geom.intersection(shapely.box(0, 0, w, h)))
+
+
+def _completed(visible: BaseGeometry, in_front: Sequence[Outline], w: int, h: int) -> BaseGeometry:
+    """The visible region, and its convex hull where the hull lies under what is in front."""
+    if visible.is_empty:
+        return visible
+    front = shapely.union_all(outlines_to_geometries(list(in_front))) if in_front else shapely.Polygon()
+    hull = visible.convex_hull
+    return _clip(polygonal(shapely.union_all([visible, hull.intersection(front)])), w, h)
+
+
+def _ambiguity(candidates: list[Candidate], w: int, h: int) -> float:
+    """How much a different, almost as good fit would change the outline (0: none)."""
+    if len(candidates) < 2:
+        return 0.0
+    best = candidates[0]
+    other = candidates[1]
+    if best.score <= 0:
+        return 1.0
+    ratio = max(0.0, min(1.0, other.score / best.score))
+    ga, gb = _geom(best.outline), _geom(other.outline)
+    union = ga.union(gb).area
+    iou = ga.intersection(gb).area / union if union else 1.0
+    # Only a close second counts: a ratio of 0.8 or less is no ambiguity.
+    return max(0.0, (ratio - 0.8) / 0.2) * (1.0 - iou)
+
+
+def _geom(outline: Outline) -> BaseGeometry:
+    return outlines_to_geometries([outline])[0]
+
+
+def with_candidate(proposal: Proposal, index: int) -> Proposal:
+    """The proposal showing another of its candidates (the app's pose cycling)."""
+    cand = proposal.candidates[index % len(proposal.candidates)]
+    return replace(proposal, outline=cand.outline, pose=cand.pose, agreement=round(cand.agreement, 4),
+                   visible_only=False)
+
+
+def scale_from_accepted(px_per_mm: Sequence[float]) -> tuple[float, float] | None:
+    """The scale range for a proposal without depth, from the proposals accepted on the
+    same photo: their extremes, widened by a fifth either way (objects higher in the pile
+    look larger). None until two are known."""
+    got = [v for v in px_per_mm if v > 0 and math.isfinite(v)]
+    if len(got) < 2:
+        return None
+    return (min(got) / 1.2, max(got) * 1.2)
