@@ -120,7 +120,7 @@ OPERATIONS = [
     ("set_subset", lambda s, a, b: s.set_subset("2")),
     ("set_detail", lambda s, a, b: s.set_detail("team", "  Lab X ")),
     ("set_convention", lambda s, a, b: s.set_convention(Convention(gamma="sum"))),
-    ("begin_outline", lambda s, a, b: s.begin_outline(SOUP)),
+    ("first draft point", lambda s, a, b: (s.begin_outline(SOUP), s.add_draft_point(3, 4))),
     ("remove_run", lambda s, a, b: (s.add_run(Image(7, "t2.jpg", 10, 10)), s.remove_run(0))),
 ]
 
@@ -138,7 +138,11 @@ def test_every_edit_is_one_undo_step_and_redo_reapplies_it(op):
     assert state(s) == s_undone and s_undone != after
 
 
-@pytest.mark.parametrize("op", [op for _, op in OPERATIONS[:-1]], ids=[name for name, _ in OPERATIONS[:-1]])
+# Undoing the first draft point leaves the outline open without points; a removed trial comes back elsewhere.
+EXACT = [(name, op) for name, op in OPERATIONS if name not in ("first draft point", "remove_run")]
+
+
+@pytest.mark.parametrize("op", [op for _, op in EXACT], ids=[name for name, _ in EXACT])
 def test_undo_restores_exactly_the_state_before_the_edit(op):
     s, a, b = two_squares()
     before = state(s)
@@ -147,6 +151,35 @@ def test_undo_restores_exactly_the_state_before_the_edit(op):
     version = s.version
     assert s.undo() is True
     assert state(s) == before and s.version > version
+
+
+def test_starting_or_cancelling_an_outline_without_points_is_no_undo_step():
+    s, a, b = two_squares()
+    labels = s.history_labels
+    s.begin_outline(SOUP)
+    s.begin_outline("banana")  # the filter chose another object: still no step
+    assert s.draft == () and s.history_labels == labels
+    s.cancel_draft()
+    assert s.draft is None and s.history_labels == labels
+
+
+def test_find_add_hidden_then_undo_every_step_shows_a_change_and_says_what():
+    """The sequence of the friction report: choosing an object (which starts an
+    outline), Add hidden object, then undo repeatedly: each undo changes the objects
+    or the outline being drawn, and its label says which."""
+    s, a, b = two_squares()
+    s.delete_instance(a)
+    s.begin_outline("padlock")
+    hidden = s.add_hidden("padlock")
+    seen = []
+    while s.can_undo:
+        label = s.history_labels["undo"]
+        before = (s.run.instances, s.draft)
+        s.undo()
+        assert (s.run.instances, s.draft) != before, label
+        seen.append(label)
+    assert seen[0] == "add hidden object Padlock" and seen[1].startswith("delete ")
+    assert hidden not in {i.uid for i in s.run.instances}
 
 
 def test_undo_right_after_closing_reopens_the_draft():
@@ -167,7 +200,7 @@ def test_a_drag_is_one_undo_step_and_the_fraction_follows_it_live():
         s.move_vertex(b, 0, 0, 3, 50 - k * 2.5, 100, drag_id="drag-1")
         seen.append(s.fractions[b])
     assert seen[0] < seen[-1] and seen[-1] == pytest.approx((100 - 2.5) / (150 - 2.5))
-    assert s.history_labels["undo"] == "move vertex"
+    assert s.history_labels["undo"] == f"move a point of {s.run.instance(b).label}"
     s.undo()
     assert state(s) == before
     s.redo()
@@ -239,7 +272,7 @@ def test_depth_moves_with_ties_through_the_session():
     assert {i.uid: i.depth for i in s.run.instances} == {a: 1, c: 2, b: 3}
     version = s.version
     s.move_depth(a, "forward")  # already front-most: nothing, no undo step
-    assert s.version == version and s.history_labels["undo"] == "depth forward"
+    assert s.version == version and s.history_labels["undo"] == f"move {s.run.instance(c).label} one rank forward"
     s.set_depth(b, 1)  # tie with a: they occlude each other
     assert s.fractions[a] == pytest.approx(0.5) and s.fractions[b] == pytest.approx(0.5)
 
@@ -251,9 +284,21 @@ def test_select_at_selects_the_front_most_object_and_nothing_clears():
     s, a, b = two_squares()
     assert s.select_at(75, 50, tolerance=2).uid == a
     assert s.selected == a
+    # Inside b, 1 px from the edge of a (in front): the outline containing the click wins.
     hit = s.select_at(101, 50, tolerance=2)
-    assert (hit.kind, hit.uid, hit.index) == ("edge", a, 1)
+    assert (hit.kind, hit.uid) == ("inside", b)
     assert s.select_at(900, 700, tolerance=2).kind is None and s.selected is None
+    # Just outside every outline, on an edge: that object.
+    hit = s.select_at(25, -1, tolerance=2)
+    assert (hit.kind, hit.uid) == ("edge", a)
+
+
+def test_a_repeated_click_at_the_same_place_cycles_through_the_outlines_there():
+    s, a, b = two_squares()
+    assert s.select_at(75, 50, tolerance=2).uid == a  # front-most first
+    assert s.select_at(75, 50, tolerance=2, again=True).uid == b
+    assert s.select_at(75, 50, tolerance=2, again=True).uid == a  # round again
+    assert s.select_at(75, 50, tolerance=2).uid == a  # a fresh click: the front-most
 
 
 def test_selection_is_not_an_undo_step():

@@ -19,14 +19,12 @@ import viser
 from cepb_annotate.app.files import parse_seconds_or_none
 from cepb_annotate.view import scene, text
 from cepb_annotate.core.catalog import Catalog
-from cepb_annotate.core.model import OUTCOME_TEXT, OUTCOMES, STAGE_TEXT, STAGES, SUBMISSION_FIELDS
+from cepb_annotate.core.model import STAGE_TEXT, STAGES, SUBMISSION_FIELDS
 from cepb_annotate.formats.resources import web_asset
 from cepb_annotate.session.session import Session
 
 NO_STAGE = "(not set)"
 """The stage dropdown's entry for a run whose stage is not recorded."""
-NOT_RECORDED = "(not recorded)"
-"""The outcome dropdown's entry for a run whose outcomes are not recorded yet."""
 DEPTH_MOVES = ("Front", "Forward", "Backward", "Back")
 T = TypeVar("T")
 
@@ -34,17 +32,21 @@ CHOOSE = "(choose an object)"
 """The first entry of the object lists: picking a real entry is then always a change."""
 
 
-def outcome_options() -> tuple[str, ...]:
-    """The outcome dropdown's entries: "not recorded" first, then the spec's outcomes in words."""
-    return (NOT_RECORDED, *(OUTCOME_TEXT[o] for o in OUTCOMES))
+STATUS_LINES, SELECTED_LINES = 4, 2
+"""Lines kept for the status line and the selected object's line: text of any length
+never moves the controls below them (a click aimed at one lands on it)."""
+
+OUTCOME_KEYS_HELP = (
+    "<small>A click on a row selects its object. Its outcome: the row's list, or a key (each entry "
+    "shows its own: **P** placed, **1**-**8** the failure causes, **9** not attempted, **0** none); "
+    "a key then selects the next row.</small>"
+)
 
 
-def outcome_from_option(option: str) -> str | None:
-    """The model's outcome for a dropdown entry (None for "not recorded")."""
-    for key in OUTCOMES:
-        if OUTCOME_TEXT[key] == option:
-            return key
-    return None
+def fixed_height(markdown: str, lines: int) -> str:
+    """Markdown in a box of ``lines`` lines, whatever its length (longer text is cut)."""
+    return (f"<div style='height:{1.55 * lines:.2f}em;overflow:hidden;line-height:1.55em'>\n\n"
+            f"{markdown}\n\n</div>")
 
 
 def stage_options() -> tuple[str, ...]:
@@ -77,6 +79,11 @@ class Panels:
         gui.main_panel.dock_right()
         gui.set_panel_label("CEPB annotate")
         self.status = gui.add_markdown("")
+        # The row channel: rows of the objects table and the depth list send it
+        # "select <uid> " or "outcome <uid> <key>" (see cepb_annotate.view.scene.send_js).
+        self.rows = gui.add_button_group("rows", ("select",), visible=False)
+        self.rows_channel: str = self.rows._impl.uuid
+        """The widget id the rows' messages are addressed to (viser 1.1.1 keeps it in ``_impl``)."""
         tabs = gui.add_tab_group()
 
         with tabs.add_tab("Annotate", icon=None):
@@ -92,10 +99,15 @@ class Panels:
                 self.hidden = gui.add_checkbox("Hidden (cannot be seen at all)", False)
                 self.set_object = gui.add_dropdown("Is", (CHOOSE, *object_options), initial_value=CHOOSE,
                                                    hint="Which catalog object the selected outline is")
-                self.delete = gui.add_button("Delete object", color="red")
             self.history = gui.add_button_group("History", ("Undo (Z)", "Redo (Y)"))
-            with gui.add_folder("Numbers"):
+            with gui.add_folder("Objects and outcomes"):
+                self.all_placed = gui.add_button(
+                    "Every object without an outcome: placed", color="teal",
+                    hint="Then mark the failures: a row's outcome list, or select the row and press its key")
+                gui.add_markdown(OUTCOME_KEYS_HELP)
                 self.objects_table = gui.add_html("")
+                self.outcomes_text = gui.add_markdown("")
+            with gui.add_folder("Numbers"):
                 self.scene_numbers = gui.add_html("")
                 self.chart = gui.add_uplot(
                     data=(np.array([0.0, 1.0]), np.array([0.0, 0.5]), np.array([np.nan, np.nan])),
@@ -110,6 +122,9 @@ class Panels:
                     height=180,
                 )
             self.warnings = gui.add_markdown("")
+            # Destructive, and rarely used: last in the tab, away from the frequent controls (Z undoes it).
+            self.delete = gui.add_button("Delete the selected object (Del)", color="red",
+                                         hint="Removes the object and its outcome; Z undoes it")
 
         with tabs.add_tab("Depth", icon=None):
             gui.add_markdown("Rank 1 is on top of the pile (nearest the camera). Equal ranks occlude each other.")
@@ -124,10 +139,12 @@ class Panels:
             self.subset = gui.add_dropdown("Subset", subset_options)
             self.stage = gui.add_dropdown("Stage", stage_options())
             self.elapsed = gui.add_text("Elapsed time (s)", "", hint="The whole task's time; empty = not recorded")
-            self.outcomes_text = gui.add_markdown("")
-            self.outcome = gui.add_dropdown("Outcome of selected", outcome_options())
-            self.remove_trial = gui.add_button("Remove this trial", color="red")
+            gui.add_markdown("_Outcomes_: in the objects table of the **Annotate** tab.")
             self.scores = gui.add_html("")
+            gui.add_divider()
+            # Destructive: last, and confirmed (undo from the trial shown next also brings it back).
+            self.remove_trial = gui.add_button("Remove this trial…", color="red",
+                                               hint="Asks first; Z on the trial shown next brings it back")
 
         with tabs.add_tab("Files", icon=None):
             self.upload = gui.add_upload_button(
@@ -163,7 +180,7 @@ class Panels:
         """
         p, s = self, session
         has_run = bool(s.scene_file.runs)
-        p.status.content = text.status_markdown(s, catalog, photo_problem=photo_problem)
+        p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem), STATUS_LINES)
         set_options(p.trial, text.trial_options(s))
         p.details_missing.content = text.details_markdown(s.scene_file)
         for key, handle in p.details.items():
@@ -177,18 +194,18 @@ class Panels:
         if not has_run:
             for h in (p.scene_numbers, p.objects_table, p.depth_list, p.trials_table, p.scores, p.outcomes_text):
                 h.content = ""
-            p.selected.content = text.selected_markdown(s)
+            p.selected.content = fixed_height(text.selected_markdown(s), SELECTED_LINES)
             p.warnings.content = ""
             return
         run = s.run
-        tables = scene.tables(s)
+        tables = scene.tables(s, channel=p.rows_channel)
         p.scene_numbers.content = tables.numbers_html
         p.objects_table.content = tables.objects_html
         p.warnings.content = tables.warnings_html
         p.depth_list.content = tables.depth_html
         p.trials_table.content = text.trials_html(s.summary, s.current)
         p.scores.content = tables.numbers_html
-        p.selected.content = text.selected_markdown(s)
+        p.selected.content = fixed_height(text.selected_markdown(s), SELECTED_LINES)
         p.outcomes_text.content = text.outcomes_markdown(run)
         p.chart.data = tables.chart.data
         set_value(p.trial, text.trial_options(s)[s.current])
@@ -196,8 +213,6 @@ class Panels:
         set_value(p.stage, STAGE_TEXT[run.stage] if run.stage else stage_options()[0])
         inst = s.selected_instance
         set_value(p.hidden, bool(inst and inst.hidden))
-        outcome = run.outcome_of(inst.uid) if inst is not None else None
-        set_value(p.outcome, OUTCOME_TEXT[outcome] if outcome else outcome_options()[0])
         if "elapsed" not in typing and parse_seconds_or_none(p.elapsed.value) != run.elapsed_s:
             set_value(p.elapsed, "" if run.elapsed_s is None else f"{run.elapsed_s:g}")
         # The list shows the object being outlined, and otherwise asks for one: choosing
@@ -208,7 +223,8 @@ class Panels:
         set_options(p.set_object, (CHOOSE, *choices))
         set_value(p.set_object, own if own is not None else CHOOSE)
         set_value(p.rank, inst.depth if inst is not None else p.rank.value)
-        for widget in (p.set_rank, p.delete, p.set_object, p.hidden, p.outcome):
+        p.all_placed.disabled = not run.instances or all(i.uid in (run.outcomes or {}) for i in run.instances)
+        for widget in (p.set_rank, p.delete, p.set_object, p.hidden):
             widget.disabled = inst is None
         p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None
 

@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import threading
 
 import numpy as np
 import viser
 
 from cepb_annotate.app.host import AppHost
+from cepb_annotate.core import editing
 from cepb_annotate.core.errors import CepbError
 
 log = logging.getLogger("cepb_annotate.app.shell")
@@ -42,6 +44,8 @@ class Pointer:
         self._drag: tuple[int, str, tuple[int, int, int]] | None = None
         self._fits: dict[int, np.ndarray] = {}
         """Per tab: the camera position of the last fit (the user has not moved it since)."""
+        self._last_pick: tuple[int, float, float] | None = None
+        """(tab, x, y) of the last click that selected: a click there again picks the next outline."""
 
     @property
     def dragging(self) -> bool:
@@ -123,8 +127,18 @@ class Pointer:
             else:
                 s.add_draft_point(*p)
             return
-        hit = s.select_at(*p, tolerance=tol)
+        last = self._last_pick
+        again = (last is not None and last[0] == event.client.client_id
+                 and math.hypot(p[0] - last[1], p[1] - last[2]) <= tol)
+        hit = s.select_at(*p, tolerance=tol, again=again)
+        self._last_pick = (event.client.client_id, p[0], p[1])
         self.vertex = hit.at if hit.kind == "vertex" else None
+        under = editing.objects_at(s.run, *p)
+        if hit.kind == "inside" and len(under) > 1 and hit.uid in under:
+            inst = s.selected_instance
+            self.app.notify(event.client, f"{under.index(hit.uid) + 1} of {len(under)} outlines here",
+                            f"{inst.label if inst else ''} selected; click again at the same place for the next one.",
+                            seconds=3)
         if hit.kind is None:
             # A click that does nothing visible would leave a new user guessing.
             self.app.notify(event.client, "No outline started",

@@ -20,14 +20,14 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import viser
 
 from cepb_annotate.app import files
 from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.app.host import NoteColor
-from cepb_annotate.app.panels import CHOOSE, Panels, outcome_from_option, set_options, set_value, stage_from_option
+from cepb_annotate.app.panels import CHOOSE, Panels, set_options, set_value, stage_from_option
 from cepb_annotate.app.pointer import Pointer
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.errors import CepbError
@@ -168,8 +168,8 @@ class AnnotateApp:
         clicked(p.add_hidden, lambda e: self._add_hidden())
         changed(p.hidden, lambda e: self.session.set_hidden(self._need_selected(), bool(p.hidden.value)))
         changed(p.set_object, lambda e: self._set_selected_object(p.set_object.value))
-        clicked(p.delete, lambda e: self._delete_selected())
-        clicked(p.history, lambda e: self.session.undo() if p.history.value.startswith("Undo") else self.session.redo())
+        clicked(p.delete, lambda e: self._delete_selected(e.client))
+        clicked(p.history, lambda e: self._undo(e.client) if p.history.value.startswith("Undo") else self._redo(e.client))
         clicked(p.depth_moves, lambda e: self.session.move_depth(self._need_selected(), p.depth_moves.value.lower()))
         clicked(p.set_rank, lambda e: self.session.set_depth(self._need_selected(), int(p.rank.value)))
         changed(p.trial, lambda e: self._switch_run(text.trial_index(p.trial.value)))
@@ -177,9 +177,9 @@ class AnnotateApp:
         changed(p.stage, lambda e: self.session.set_stage(stage_from_option(p.stage.value)))
         changed(p.elapsed, lambda e: self._after_typing(
             "elapsed", e, lambda: self.session.set_elapsed(files.parse_seconds(p.elapsed.value))), locked=False)
-        changed(p.outcome,
-                lambda e: self.session.set_outcome(self._need_selected(), outcome_from_option(p.outcome.value)))
-        clicked(p.remove_trial, lambda e: self.session.remove_run(self.session.current))
+        clicked(p.rows, lambda e: self._row_message(e, p.rows.value))
+        clicked(p.all_placed, lambda e: self._all_placed())
+        clicked(p.remove_trial, lambda e: self._confirm_remove_trial(e.client))
         uploaded(p.upload, lambda e: files.open_upload(self, e, p.upload.value))
         uploaded(p.upload_trial, lambda e: files.add_trial_photo(self, e, p.upload_trial.value))
         clicked(p.open_example, lambda e: files.open_example(self, e), locked=False)
@@ -199,19 +199,24 @@ class AnnotateApp:
             ("Close outline (Enter)", "enter", None, lambda e: self.close_draft()),
             ("Cancel outline", "escape", None, lambda e: self.session.cancel_draft()),
             ("Remove last point", "backspace", None, lambda e: self._backspace()),
-            ("Delete point or object", "delete", None, lambda e: self._delete_key()),
-            ("Undo", "Z", None, lambda e: self.session.undo()),
-            ("Redo", "Y", None, lambda e: self.session.redo()),
-            ("Undo (Ctrl+Z)", "Z", "cmd/ctrl", lambda e: self.session.undo()),
-            ("Redo (Ctrl+Shift+Z)", "Z", "cmd/ctrl+shift", lambda e: self.session.redo()),
+            ("Delete point or object", "delete", None, lambda e: self._delete_key(e.client)),
+            ("Undo", "Z", None, lambda e: self._undo(e.client)),
+            ("Redo", "Y", None, lambda e: self._redo(e.client)),
+            ("Undo (Ctrl+Z)", "Z", "cmd/ctrl", lambda e: self._undo(e.client)),
+            ("Redo (Ctrl+Shift+Z)", "Z", "cmd/ctrl+shift", lambda e: self._redo(e.client)),
             ("Fit photo", "F", None, lambda e: self.pointer.fit(e.client) if e.client is not None else None),
             ("Hidden on/off", "H", None, lambda e: self._toggle_hidden()),
             ("Move forward", "pageup", None, lambda e: self.session.move_depth(self._need_selected(), "forward")),
             ("Move backward", "pagedown", None, lambda e: self.session.move_depth(self._need_selected(), "backward")),
         )
-        for label, key, modifier, fn in table:
-            command = gui.add_command(label, hotkey=key, modifier=modifier)
+        outcome_keys: tuple[tuple[str, HotkeyKey, KeyModifier | None, Callable[[viser.CommandEvent], object]], ...] = tuple(
+            (f"Outcome: {scene.OUTCOME_SHORT[o] if o else 'none'}", cast("HotkeyKey", k), None,
+             functools.partial(self._outcome_key, o))
+            for k, o in scene.OUTCOME_KEYS.items())
+        for label, _key, _modifier, fn in table:
             fn.__name__ = label
+        for label, key, modifier, fn in (*table, *outcome_keys):
+            command = gui.add_command(label, hotkey=key, modifier=modifier)
             command.on_trigger(self.guard(fn))
 
     # --- small helpers behind the events ------------------------------------------------------
@@ -248,11 +253,7 @@ class AnnotateApp:
         s = self.session
         if s.draft_object is None or s.draft is None:
             raise CepbError("choose the hidden object in the Object list first, then press Add hidden object")
-        if s.draft:
-            raise CepbError("an outline is being drawn: close or cancel it first")
-        object_id = s.draft_object
-        s.cancel_draft()
-        s.add_hidden(object_id)
+        s.add_hidden(s.draft_object)
 
     def _set_selected_object(self, option: str) -> None:
         object_id = self._choices.get(option)
@@ -283,22 +284,98 @@ class AnnotateApp:
         elif len(options) == 1:
             self._choose(options[0])
 
-    def _delete_selected(self) -> None:
+    def _delete_selected(self, client: viser.ClientHandle | None) -> None:
+        inst = self.session.selected_instance
         self.session.delete_instance(self._need_selected())
         self.pointer.vertex = None
+        if inst is not None:
+            self.notify(client, f"Deleted {inst.label}", "Z (undo) brings it back.", color="gray", seconds=5)
 
     def _backspace(self) -> None:
         if self.session.draft is not None:
             self.session.remove_last_draft_point()
         else:
-            self._delete_key()
+            self._delete_key(None)
 
-    def _delete_key(self) -> None:
+    def _delete_key(self, client: viser.ClientHandle | None) -> None:
         s = self.session
         if s.draft is not None:
             s.remove_last_draft_point()
         elif not self.pointer.delete_key():
-            self._delete_selected()
+            self._delete_selected(client)
+
+    # --- undo that says what it did -------------------------------------------------------
+
+    def _undo(self, client: viser.ClientHandle | None) -> None:
+        label = self.session.history_labels["undo"]
+        if not self.session.undo():
+            self.notify(client, "Nothing to undo", "This trial has no earlier edit.", color="gray", seconds=3)
+            return
+        self.pointer.vertex = None
+        self.notify(client, "Undone", f"{label} (Y redoes it)", color="gray", seconds=4)
+
+    def _redo(self, client: viser.ClientHandle | None) -> None:
+        label = self.session.history_labels["redo"]
+        if not self.session.redo():
+            self.notify(client, "Nothing to redo", "No undone edit to bring back.", color="gray", seconds=3)
+            return
+        self.notify(client, "Redone", f"{label}", color="gray", seconds=4)
+
+    # --- outcomes: the rows of the objects table, the bulk button, the keys ---------------
+
+    def _row_message(self, event: viser.GuiEvent[Any], message: str) -> None:
+        """A message from a row (``select <uid> `` or ``outcome <uid> <key>``; a uid may hold spaces)."""
+        action, _, rest = message.partition(" ")
+        uid, _, value = rest.rpartition(" ")
+        if not self._has_run() or all(i.uid != uid for i in self.session.run.instances):
+            return  # a row of a table already redrawn (the object was deleted meanwhile)
+        if action == "select":
+            self.session.select(uid)
+            self.pointer.vertex = None
+        elif action == "outcome":
+            self.session.select(uid)
+            self.session.set_outcome(uid, None if value == "none" else value)
+
+    def _all_placed(self) -> None:
+        run = self.session.run
+        recorded = run.outcomes or {}
+        todo = {i.uid: "placed" for i in run.instances if i.uid not in recorded}
+        if todo:
+            self.session.set_outcomes(todo, f"{len(todo)} objects placed")
+
+    def _outcome_key(self, outcome: str | None, event: viser.CommandEvent) -> None:
+        """A key recording the selected object's outcome; the next object (front to back) is then selected."""
+        s = self.session
+        uid = self._need_selected()
+        s.set_outcome(uid, outcome)
+        order = [i.uid for i in sorted(s.run.instances, key=lambda i: (i.depth, i.uid))]
+        k = order.index(uid)
+        if k + 1 < len(order):
+            s.select(order[k + 1])
+
+    def _confirm_remove_trial(self, client: viser.ClientHandle | None) -> None:
+        """Removing a trial asks first, in a dialog of the tab that asked."""
+        if client is None:
+            return
+        s = self.session
+        run = s.run
+        if len(s.scene_file.runs) == 1:
+            raise CepbError("a scene file keeps at least one trial; add another before removing this one")
+        index = s.current
+        with client.gui.add_modal(f"Remove trial {index + 1}?") as modal:
+            client.gui.add_markdown(
+                f"Trial {index + 1} ({scene.esc(run.image.file_name)}, {len(run.instances)} objects) leaves the "
+                "session. Z on the trial shown next brings it back.")
+            remove = client.gui.add_button("Remove the trial", color="red")
+            keep = client.gui.add_button("Keep it", color="gray")
+
+        def do_remove(_: viser.GuiEvent[Any]) -> None:
+            modal.close()
+            if index < len(s.scene_file.runs) and s.scene_file.runs[index] is run:
+                s.remove_run(index)
+
+        remove.on_click(self.guard(do_remove))
+        keep.on_click(lambda _: modal.close())
 
     def _toggle_hidden(self) -> None:
         inst = self.session.selected_instance

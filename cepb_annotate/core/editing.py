@@ -260,6 +260,39 @@ def _area(outline: Outline) -> float:
     return sum(_ring_area(part[0]) - sum(_ring_area(h) for h in part[1:]) for part in outline)
 
 
+def objects_at(run: Run, x: float, y: float) -> tuple[str, ...]:
+    """The uids of the objects whose outline contains photo pixel ``(x, y)``, front-most
+    first (among tied ones the smallest first, so a small object on a large one comes
+    before it): what a click there picks, and what repeated clicks cycle through."""
+    p = finite_point(x, y)
+    inside = [i for i in run.instances if i.outline and _contains(i.outline, *p)]
+    return tuple(i.uid for i in sorted(inside, key=lambda i: (i.depth, _area(i.outline))))
+
+
+def pick(run: Run, x: float, y: float, *, tolerance: float, selected: str | None = None, again: bool = False) -> Hit:
+    """What a plain click at photo pixel ``(x, y)`` selects.
+
+    In this order: a vertex of the selected object within ``tolerance`` (to drag or
+    delete it); then the front-most object whose outline contains the point
+    (:func:`objects_at`), or, with ``again`` (the click repeats the previous one at
+    the same place), the one after the selected object in that list, cycling; then
+    an outline passing within ``tolerance`` (a thin object clicked on its edge). An
+    edge of an object in front never takes a click that lands inside another object.
+    """
+    p = finite_point(x, y)
+    if selected is not None:
+        hit = hit_test(run, *p, tolerance=tolerance, selected=selected)
+        if hit.kind == "vertex" and hit.uid == selected:
+            return hit
+    under = objects_at(run, *p)
+    if under:
+        if again and selected in under:
+            return Hit("inside", under[(under.index(selected) + 1) % len(under)])
+        return Hit("inside", under[0])
+    hit = hit_test(run, *p, tolerance=tolerance, selected=selected)
+    return hit if hit.kind in ("vertex", "edge") else NO_HIT
+
+
 def hit_test(run: Run, x: float, y: float, *, tolerance: float, selected: str | None = None) -> Hit:
     """What a click at photo pixel ``(x, y)`` touches, ``tolerance`` photo pixels around it.
 

@@ -21,7 +21,8 @@ Editing model (``docs/editing.md`` says the same for users):
 * **Depth** ranks are dense 1..K after every depth edit; see :mod:`cepb_annotate.core.editing`.
 * **Undo** (:mod:`cepb_annotate.session.history`): every edit is one step, a vertex drag (many
   ``move_vertex`` calls with one ``drag_id``) included; draft points too, so undoing
-  right after closing an outline reopens the draft. Each trial has its own history
+  right after closing an outline reopens the draft. Starting an outline, and cancelling
+  one without points, are not steps (they show nothing to undo). Each trial has its own history
   (500 steps). Selecting, choosing the next object and switching trials are not edits.
   Removing a trial is undone from the trial shown afterwards; adding or importing
   trials is undone by removing them; opening a scene file starts afresh.
@@ -33,7 +34,7 @@ Editing model (``docs/editing.md`` says the same for users):
 
 Beyond the agreed API: ``summary`` (every trial's report and the means),
 ``run_report(i)``, ``history_labels``, ``dirty``, ``draft_closes_at``,
-``selected_instance``, ``photo_notes``, ``set_photo``, ``import_result(replace=True)``;
+``selected_instance``, ``set_outcomes``, ``photo_notes``, ``set_photo``, ``import_result(replace=True)``;
 ``inputs`` lists files the session file must never overwrite; :meth:`Session.snapshot`
 and :meth:`Session.from_state` are the frozen state autosave writes and restores.
 
@@ -250,7 +251,8 @@ class Session:
     def begin_outline(self, catalog_id: int | str | None = None) -> None:
         """Start drawing an outline of ``catalog_id`` (default: the chosen object).
 
-        While a draft without points is open this only changes its object.
+        While a draft without points is open this only changes its object. Not an undo
+        step: an outline without points shows nothing to take back (its points are steps).
         """
         s = self._state
         s.run  # noqa: B018 - raises when there is no trial
@@ -259,7 +261,14 @@ class Session:
         object_id = s.draft_object if catalog_id is None else self._catalog_object(catalog_id).id
         if s.draft:
             raise EditError(f"an outline with {len(s.draft)} point(s) is being drawn: close or cancel it first")
-        s.edit("start outline", draft=(), draft_object=object_id, selected=None)
+        if (s.draft, s.draft_object, s.selected) != ((), object_id, None):
+            s.draft, s.draft_object, s.selected = (), object_id, None
+            s.bump()
+
+    def _draft_name(self) -> str:
+        """The name of the object being outlined (for the undo labels)."""
+        object_id = self._state.draft_object
+        return self.catalog.get(object_id).name if object_id is not None else "new"
 
     def _need_draft(self) -> tuple[Point, ...]:
         if self._state.draft is None:
@@ -272,13 +281,16 @@ class Session:
         p = editing.finite_point(x, y)
         if draft and draft[-1] == p:
             return
-        self._state.edit("add point", draft=(*draft, p))
+        if not draft:
+            # The outline begins with its first point: undoing it leaves no outline open.
+            self._state.draft = None
+        self._state.edit(f"point {len(draft) + 1} of the {self._draft_name()} outline", draft=(*draft, p))
 
     def remove_last_draft_point(self) -> None:
         draft = self._need_draft()
         if not draft:
             raise EditError("the outline being drawn has no point to remove")
-        self._state.edit("remove point", draft=draft[:-1])
+        self._state.edit(f"remove point {len(draft)} of the {self._draft_name()} outline", draft=draft[:-1])
 
     def draft_closes_at(self, x: float, y: float, *, tolerance: float) -> bool:
         """Whether a click here would close the draft: near its first point, with >= 3 points."""
@@ -309,8 +321,14 @@ class Session:
         return uid
 
     def cancel_draft(self) -> None:
-        self._need_draft()
-        self._state.edit("cancel outline", draft=None)
+        """Stop drawing: an undo step when the outline had points (undo brings them back)."""
+        draft = self._need_draft()
+        s = self._state
+        if draft:
+            s.edit(f"cancel the {self._draft_name()} outline ({len(draft)} points)", draft=None)
+        else:
+            s.draft = None
+            s.bump()
 
     # --- selection and hits ------------------------------------------------------------------
 
@@ -326,9 +344,11 @@ class Session:
             self._state.selected = uid
             self._state.bump()
 
-    def select_at(self, x: float, y: float, *, tolerance: float) -> Hit:
-        """Select what a click touches (nothing when it touches nothing); returns the hit."""
-        hit = self.hit_test(x, y, tolerance=tolerance)
+    def select_at(self, x: float, y: float, *, tolerance: float, again: bool = False) -> Hit:
+        """Select what a plain click picks (:func:`cepb_annotate.core.editing.pick`: the
+        front-most outline containing the point; ``again``, a repeated click at the same
+        place, the next one there); nothing when it touches nothing. Returns the hit."""
+        hit = editing.pick(self.run, x, y, tolerance=tolerance, selected=self.selected, again=again)
         self.select(hit.uid)
         return hit
 
@@ -341,20 +361,21 @@ class Session:
         s = self._state
         inst = s.instance(uid)
         outline = editing.moved_vertex(inst, part, ring, index, x, y)
-        s.edit("move vertex", run=s.with_instance(inst, outline=outline), selected=uid, drag_id=drag_id)
+        s.edit(f"move a point of {inst.label}", run=s.with_instance(inst, outline=outline), selected=uid,
+               drag_id=drag_id)
 
     def insert_vertex(self, uid: str, part: int, ring: int, after_index: int, x: float, y: float) -> None:
         s = self._state
         inst = s.instance(uid)
         outline = editing.inserted_vertex(inst, part, ring, after_index, x, y)
-        s.edit("insert vertex", run=s.with_instance(inst, outline=outline), selected=uid)
+        s.edit(f"add a point to {inst.label}", run=s.with_instance(inst, outline=outline), selected=uid)
 
     def delete_vertex(self, uid: str, part: int, ring: int, index: int) -> None:
         """Delete a vertex (a triangle's is refused; see :func:`cepb_annotate.core.editing.deleted_vertex`)."""
         s = self._state
         inst = s.instance(uid)
         outline = editing.deleted_vertex(inst, part, ring, index)
-        s.edit("delete vertex", run=s.with_instance(inst, outline=outline), selected=uid)
+        s.edit(f"delete a point of {inst.label}", run=s.with_instance(inst, outline=outline), selected=uid)
 
     # --- objects --------------------------------------------------------------------------
 
@@ -375,7 +396,7 @@ class Session:
         s = self._state
         inst = s.instance(uid)
         obj = self._catalog_object(catalog_id)
-        s.edit(f"object of {inst.label}", run=s.with_instance(inst, label=obj.name, catalog_id=obj.id))
+        s.edit(f"{inst.label} is {obj.name}", run=s.with_instance(inst, label=obj.name, catalog_id=obj.id))
 
     def set_hidden(self, uid: str, hidden: bool) -> None:
         """Mark an object as not visible at all (occluded fraction 1); its outline is kept."""
@@ -383,17 +404,22 @@ class Session:
             raise EditError(f"hidden is true or false, got {hidden!r}")
         s = self._state
         inst = s.instance(uid)
-        s.edit(f"hidden {inst.label}", run=s.with_instance(inst, hidden=hidden))
+        s.edit(f"mark {inst.label} {'hidden' if hidden else 'visible'}", run=s.with_instance(inst, hidden=hidden))
 
     def add_hidden(self, catalog_id: int | str) -> str:
-        """Add an object that is in the box but cannot be seen (no outline); returns its uid."""
+        """Add an object that is in the box but cannot be seen (no outline); returns its uid.
+
+        An outline being drawn without points is closed by the same step; one with points
+        must be closed or cancelled first."""
         s = self._state
         s.run  # noqa: B018 - raises when there is no trial
         obj = self._catalog_object(catalog_id)
+        if s.draft:
+            raise EditError("an outline is being drawn: close or cancel it first")
         uid = s.new_uid()
         inst = Instance(uid, obj.name, (), depth=editing.back_rank(s.run), hidden=True, catalog_id=obj.id)
         run = dataclasses.replace(s.run, instances=(*s.run.instances, inst))
-        s.edit(f"hidden {obj.name}", run=run, selected=uid)
+        s.edit(f"add hidden object {obj.name}", run=run, selected=uid, draft=None)
         return uid
 
     # --- depth -------------------------------------------------------------------------------
@@ -405,7 +431,10 @@ class Session:
         instances = editing.moved_depth(s.run.instances, uid, how)
         if instances == s.run.instances:
             return  # already there: no step
-        s.edit(f"depth {how}", run=dataclasses.replace(s.run, instances=instances), selected=uid)
+        where = {"front": "to the front", "back": "to the back", "forward": "one rank forward",
+                 "backward": "one rank backward"}.get(how, how)
+        s.edit(f"move {s.instance(uid).label} {where}", run=dataclasses.replace(s.run, instances=instances),
+               selected=uid)
 
     def set_depth(self, uid: str, rank: int) -> None:
         """Put an object on a rank, tied with the objects there; ranks then 1..K."""
@@ -414,7 +443,7 @@ class Session:
         instances = editing.with_depth(s.run.instances, uid, rank)
         if instances == s.run.instances:
             return
-        s.edit(f"depth rank {rank}", run=dataclasses.replace(s.run, instances=instances), selected=uid)
+        s.edit(f"{s.instance(uid).label} to rank {rank}", run=dataclasses.replace(s.run, instances=instances), selected=uid)
 
     # --- the trial's own fields and the scene-wide ones -----------------------------------
 
@@ -433,6 +462,21 @@ class Session:
         else:
             outcomes[uid] = cast(Outcome, outcome)  # one of OUTCOMES, checked above
         s.edit(f"outcome of {inst.label}", run=dataclasses.replace(s.run, outcomes=outcomes or None))
+
+    def set_outcomes(self, changes: Mapping[str, str | None], label: str = "outcomes") -> None:
+        """Record several outcomes as one undo step (None clears one): "all placed", then
+        the failures one by one."""
+        s = self._state
+        outcomes = dict(s.run.outcomes or {})
+        for uid, outcome in changes.items():
+            s.instance(uid)
+            if outcome is not None and outcome not in OUTCOMES:
+                raise EditError(f"an outcome is one of {', '.join(OUTCOMES)}, got {outcome!r}")
+            if outcome is None:
+                outcomes.pop(uid, None)
+            else:
+                outcomes[uid] = cast(Outcome, outcome)  # one of OUTCOMES, checked above
+        s.edit(label, run=dataclasses.replace(s.run, outcomes=outcomes or None))
 
     def set_elapsed(self, value: float | str | None) -> None:
         """The whole task's elapsed time in seconds (None: not timed)."""
@@ -462,7 +506,8 @@ class Session:
             values.pop(key, None)
         else:
             values[key] = value
-        self._state.edit(f"detail {key}", details=SubmissionDetails(values))
+        self._state.edit(f"submission detail {key.removesuffix('_s').replace('_', ' ')}",
+                         details=SubmissionDetails(values))
 
     def set_convention(self, convention: Convention) -> None:
         if not isinstance(convention, Convention):
@@ -475,7 +520,7 @@ class Session:
         """Before showing another trial: an outline being drawn is cancelled (undoably)."""
         s = self._state
         if s.has_run and s.draft is not None:
-            s.edit("cancel outline", draft=None)
+            self.cancel_draft()
         s.selected = None
 
     def _show_trial(self, index: int) -> None:

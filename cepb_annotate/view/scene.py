@@ -31,7 +31,15 @@ from shapely.ops import polylabel
 
 from cepb_annotate.core.colors import UNMEASURED_COLOR, occlusion_colors
 from cepb_annotate.core.occlusion import outline_to_geometry
-from cepb_annotate.core.model import DEFAULT_CONVENTION, OUTCOME_TEXT, Convention, Outline, Point, Run
+from cepb_annotate.core.model import (
+    DEFAULT_CONVENTION,
+    FAILURE_CAUSES,
+    OUTCOME_TEXT,
+    Convention,
+    Outline,
+    Point,
+    Run,
+)
 from cepb_annotate.core.scoring import RunReport, ScoreSummary, g
 from cepb_annotate.session.session import Session
 
@@ -259,22 +267,96 @@ def _num(value: float | None, digits: int = 2) -> str:
     return "—" if value is None else f"{value:.{digits}f}"
 
 
-def objects_table_html(report: RunReport, selected: str | None = None) -> str:
-    """The objects table: rank, name, difficulty, occluded %, g, outcome (front to back)."""
+OUTCOME_KEYS: Mapping[str, str | None] = {
+    "P": "placed",
+    **{str(k): cause for k, cause in enumerate(FAILURE_CAUSES, start=1)},
+    str(len(FAILURE_CAUSES) + 1): "not_attempted",
+    "0": None,
+}
+"""The keys that record the selected object's outcome: P placed, 1-8 the failure causes
+(in the spec's order), 9 not attempted, 0 clears it."""
+
+OUTCOME_SHORT: Mapping[str, str] = {
+    "placed": "placed",
+    "path_planning_failed": "no path planned",
+    "path_not_followed": "path not followed",
+    "grasp_failed": "grasp failed",
+    "dropped": "dropped",
+    "fell_or_broke": "fell off / broke",
+    "system_blocked": "system blocked",
+    "wrong_detection": "wrong detection",
+    "sequence_not_respected": "sequence not kept",
+    "not_attempted": "not attempted",
+}
+"""Each outcome in a few words, for the table's outcome control (the full text is its tooltip)."""
+
+
+def outcome_choice(outcome: str | None) -> str:
+    """An outcome as the table's control lists it, with its key: ``3 grasp failed``, ``P placed``."""
+    key = next(k for k, v in OUTCOME_KEYS.items() if v == outcome)
+    return f"{key} {OUTCOME_SHORT[outcome]}" if outcome is not None else "— (no outcome)"
+
+
+def send_js(channel: str, action: str, value: str) -> str:
+    """An ``onclick``/``onchange`` attribute value sending ``"<action> <uid> <value>"`` to the
+    app's row channel (a hidden viser button group: viser 1.1.1 exposes its message sender
+    as ``window.__viserMutable.sendMessage``). ``value`` is a JavaScript expression; the uid
+    is read from the element's ``data-uid``, so no text from a file is ever part of the script."""
+    uuid = html.escape(channel, quote=True)
+    return (f"window.__viserMutable.sendMessage({{type:'GuiUpdateMessage',uuid:'{uuid}',"
+            f"updates:{{value:'{action} '+this.closest('[data-uid]').dataset.uid+' '+{value}}}}})")
+
+
+SELECT_VALUE = "''"
+"""The (empty) value part of a row's select message."""
+
+
+def _outcome_select(uid: str, outcome: str | None, channel: str) -> str:
+    options = "".join(
+        f"<option value='{key or 'none'}'{' selected' if key == outcome else ''} "
+        f"title='{esc(OUTCOME_TEXT[key]) if key else ''}'>{esc(outcome_choice(key))}</option>"
+        for key in (None, "placed", *FAILURE_CAUSES, "not_attempted")
+    )
+    return (f"<select aria-label='outcome' data-uid='{esc(uid)}' style='font-size:1em;width:100%' "
+            f"onclick='event.stopPropagation()' onchange=\"{send_js(channel, 'outcome', 'this.value')}\">"
+            f"{options}</select>")
+
+
+def objects_table_html(report: RunReport, selected: str | None = None, channel: str | None = None,
+                       recorded: Mapping[str, str] | None = None) -> str:
+    """The objects table: rank, name, difficulty, occluded %, g, outcome (front to back).
+
+    With the app's row ``channel`` (see :func:`send_js`) a click on a row selects its
+    object and each row's outcome is a control showing and recording the outcome in
+    ``recorded`` (the run's outcomes as recorded; an object without one is not attempted).
+    """
     rows = []
     for o in sorted(report.objects, key=lambda o: (o.depth_rank, o.uid)):
         name = o.name if o.name is not None else f"{o.label} (not in the catalog)"
         occ = "hidden" if o.hidden else percent(o.occlusion)
-        outcome = OUTCOME_TEXT.get(o.outcome, o.outcome) if o.outcome is not None else "—"
-        style = ' style="font-weight:bold;background:rgba(32,110,180,0.15)"' if o.uid == selected else ""
+        chosen = o.uid == selected
+        style = "font-weight:bold;background:rgba(32,110,180,0.18);" if chosen else ""
+        if channel is None:
+            outcome = esc(OUTCOME_TEXT.get(o.outcome, o.outcome) if o.outcome is not None else "—")
+            rows.append(f"<tr style='{style}'><td>{o.depth_rank}</td><td>{esc(name)}</td><td>{_num(o.difficulty)}</td>"
+                        f"<td>{occ}</td><td>{_num(o.g, 3)}</td><td>{outcome}</td></tr>")
+            continue
         rows.append(
-            f"<tr{style}><td>{o.depth_rank}</td><td>{esc(name)}</td><td>{_num(o.difficulty)}</td>"
-            f"<td>{occ}</td><td>{_num(o.g, 3)}</td><td>{esc(outcome)}</td></tr>"
+            f"<tr data-uid='{esc(o.uid)}' style='{style}cursor:pointer;height:1.9em' title='click to select' "
+            f"onclick=\"{send_js(channel, 'select', SELECT_VALUE)}\"><td>{o.depth_rank}</td>"
+            f"<td style='overflow:hidden;text-overflow:ellipsis' title='{esc(name)}'>{esc(name)}</td>"
+            f"<td>{_num(o.difficulty)}</td><td>{occ}</td><td>{_num(o.g, 3)}</td>"
+            f"<td>{_outcome_select(o.uid, (recorded or {}).get(o.uid), channel)}</td></tr>"
         )
     if not rows:
         rows.append('<tr><td colspan="6">No object outlined yet.</td></tr>')
-    head = "<tr><th>#</th><th>object</th><th>d</th><th>occluded</th><th>g</th><th>outcome</th></tr>"
-    return f'<table style="width:100%;font-size:0.85em">{head}{"".join(rows)}</table>'
+    head = "<tr><th title='depth rank: 1 = on top of the pile'>rank</th><th>object</th><th>d</th><th>occluded</th><th>g</th><th>outcome</th></tr>"
+    if channel is None:
+        return f'<table style="width:100%;font-size:0.85em">{head}{"".join(rows)}</table>'
+    # Fixed column widths and one line per row: recording an outcome never moves a row or a control.
+    cols = "".join(f"<col style='width:{w}'>" for w in ("2.6em", "auto", "2.6em", "4.2em", "3em", "9.5em"))
+    return (f"<table style='width:100%;font-size:0.85em;table-layout:fixed;border-collapse:collapse;"
+            f"white-space:nowrap'><colgroup>{cols}</colgroup>{head}{''.join(rows)}</table>")
 
 
 def numbers_html(report: RunReport, summary: ScoreSummary | None = None) -> str:
@@ -308,13 +390,20 @@ def warnings_html(warnings: Sequence[str]) -> str:
     return "<ul style='font-size:0.85em;padding-left:1.2em'>" + "".join(f"<li>{esc(w)}</li>" for w in warnings) + "</ul>"
 
 
-def depth_list_html(run: Run, fractions: Mapping[str, float], selected: str | None = None) -> str:
-    """Front to back, one line per rank; tied objects share a line (they occlude each other)."""
+def depth_list_html(run: Run, fractions: Mapping[str, float], selected: str | None = None,
+                    channel: str | None = None) -> str:
+    """Front to back, one line per rank; tied objects share a line (they occlude each other).
+    With the app's row ``channel`` (:func:`send_js`) a click on an object selects it."""
     by_rank: dict[int, list[str]] = {}
     for inst in run.instances:
         x = 1.0 if inst.hidden else fractions.get(inst.uid)
         text = f"{esc(inst.label)} ({'hidden' if inst.hidden else percent(x)})"
-        by_rank.setdefault(inst.depth, []).append(f"<b>{text}</b>" if inst.uid == selected else text)
+        if inst.uid == selected:
+            text = f"<b style='background:rgba(32,110,180,0.18)'>{text}</b>"
+        if channel is not None:
+            text = (f"<span data-uid='{esc(inst.uid)}' style='cursor:pointer' title='click to select' "
+                    f"onclick=\"{send_js(channel, 'select', SELECT_VALUE)}\">{text}</span>")
+        by_rank.setdefault(inst.depth, []).append(text)
     if not by_rank:
         return "<small>No object yet.</small>"
     lines = []
@@ -366,19 +455,22 @@ class Tables:
     """The control panel's read-only content for the current trial (HTML, escaped)."""
 
     objects_html: str
+    """The objects table, its rows selecting and recording outcomes through the app's row channel."""
     numbers_html: str
     warnings_html: str
     depth_html: str
     chart: GChart
 
 
-def tables(session: Session) -> Tables:
-    """The panel's tables of the current trial (EditError when there is none)."""
+def tables(session: Session, channel: str | None = None) -> Tables:
+    """The panel's tables of the current trial (EditError when there is none); ``channel``
+    is the app's row channel (:func:`send_js`): rows of the objects table and the depth
+    list then select their object."""
     report = session.run_report(session.current)
     return Tables(
-        objects_html=objects_table_html(report, session.selected),
+        objects_html=objects_table_html(report, session.selected, channel, session.run.outcomes),
         numbers_html=numbers_html(report, session.summary),
         warnings_html=warnings_html(session.warnings),
-        depth_html=depth_list_html(session.run, session.fractions, session.selected),
+        depth_html=depth_list_html(session.run, session.fractions, session.selected, channel),
         chart=g_chart(report, session.scene_file.convention),
     )
