@@ -138,7 +138,7 @@ class Pointer:
             inst = s.selected_instance
             self.app.notify(event.client, f"{under.index(hit.uid) + 1} of {len(under)} outlines here",
                             f"{inst.label if inst else ''} selected; click again at the same place for the next one.",
-                            seconds=3)
+                            seconds=6)
         if hit.kind is None:
             # A click that does nothing visible would leave a new user guessing.
             self.app.notify(event.client, "No outline started",
