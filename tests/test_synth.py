@@ -28,6 +28,7 @@ from cepb_annotate.synth.generator import (
 )
 from cepb_annotate.synth.render import depth_png, render_scene
 from cepb_annotate.synth.shapes import SHAPES
+from cepb_annotate.synth.visibility import ranks_from_counts, top_order
 from profiles import examples
 
 CATALOG = load_catalog()
@@ -36,7 +37,8 @@ CATALOG = load_catalog()
 @pytest.fixture(scope="module")
 def rendered():
     """Two rendered subset scenes (rendering is the slow part: do it once)."""
-    scenes = [generate_scene(1, 3, 0, catalog=CATALOG), generate_scene(3, 8, 2, catalog=CATALOG)]
+    scenes = [generate_scene(1, 3, 0, catalog=CATALOG), generate_scene(3, 8, 2, catalog=CATALOG),
+              generate_scene(1, 8901, 0, catalog=CATALOG)]
     return [(s, render_scene(s)) for s in scenes]
 
 
@@ -123,15 +125,37 @@ def test_an_objects_top_looks_larger_than_its_footprint():
         assert size_top > size_bottom
 
 
-def test_depth_ranks_follow_the_height_of_the_tops():
+def test_an_object_wholly_above_another_is_ranked_in_front_of_it():
+    checked = 0
     for index in range(4):
         scene = generate_scene(4, 1, index, catalog=CATALOG)
-        ranks, tops = scene.ranks, [o.top for o in scene.objects]
+        ranks = scene.ranks
         assert sorted(ranks) == list(range(1, len(ranks) + 1))
-        for i in range(len(ranks)):
-            for j in range(len(ranks)):
-                if tops[i] > tops[j]:
-                    assert ranks[i] < ranks[j]
+        counts = scene.visibility.counts
+        for i, a in enumerate(scene.objects):
+            for j, b in enumerate(scene.objects):
+                if a.base > b.top and counts[i, j] + counts[j, i] > 0:
+                    assert counts[j, i] == 0 and ranks[i] < ranks[j]
+                    checked += 1
+    assert checked >= 3
+
+
+@pytest.mark.parametrize(
+    "counts, tiebreak, ranks, broken",
+    [
+        # 0 over 1 over 2: a chain
+        ([[0, 5, 0], [1, 0, 7], [0, 0, 0]], [2, 1, 0], (1, 2, 3), ()),
+        # a cycle 0 > 1 > 2 > 0: the edge of fewest pixels (2 over 0, 3 px) goes
+        ([[0, 9, 0], [0, 0, 8], [3, 0, 0]], [0, 1, 2], (1, 2, 3), ((2, 0),)),
+        # no overlaps: the tiebreak alone orders
+        ([[0, 0, 0], [0, 0, 0], [0, 0, 0]], [2, 0, 1], (3, 1, 2), ()),
+        # a pair seen both ways equally gives no edge
+        ([[0, 4, 0], [4, 0, 0], [0, 0, 0]], [1, 0, 2], (2, 1, 3), ()),
+    ],
+    ids=["chain", "cycle-broken-at-fewest-pixels", "free", "even-pair"],
+)
+def test_ranks_from_pixel_counts_by_hand(counts, tiebreak, ranks, broken):
+    assert ranks_from_counts(np.array(counts), tiebreak) == (ranks, broken)
 
 
 @settings(max_examples=examples(12), deadline=None)
@@ -164,12 +188,15 @@ def test_ground_truth_run_is_a_valid_scene_file_round_trip():
 
 
 def test_ground_truth_matches_a_raster_count_of_the_rendered_masks(rendered):
+    """Objects the single-rank model describes exactly (no conflict pixels) have the
+    polygon occluded fraction the label image shows."""
     checked = 0
     for scene, pictures in rendered:
         fractions = occluded_fractions(scene_outlines(scene))
+        involved = {k for a, b, _ in scene.visibility.conflicts for k in (a, b)}
         for i, mask in enumerate(pictures.masks):
             area = int(mask.sum())
-            if area < 5000:
+            if area < 5000 or i in involved:
                 continue
             seen = int(((pictures.visible == i) & mask).sum())
             assert 1 - seen / area == pytest.approx(fractions[str(i + 1)], abs=0.005), scene.objects[i].catalog_id
@@ -177,11 +204,127 @@ def test_ground_truth_matches_a_raster_count_of_the_rendered_masks(rendered):
     assert checked >= 10
 
 
-def test_rendered_masks_are_the_silhouettes(rendered):
-    scene, pictures = rendered[0]
-    for mask, geom in zip(pictures.masks, scene.silhouettes):
-        if geom.area > 5000:
-            assert mask.sum() == pytest.approx(geom.area, rel=0.003)
+def _pair_counts(pictures) -> np.ndarray:
+    n = len(pictures.masks)
+    counts = np.zeros((n, n), np.int64)
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                counts[i, j] = int((pictures.masks[i] & pictures.masks[j] & (pictures.visible == i)).sum())
+    return counts
+
+
+def test_rendered_photo_gives_the_geometry_paths_ranks(rendered):
+    for scene, pictures in rendered:
+        counts = _pair_counts(pictures)
+        assert np.array_equal(counts, scene.visibility.counts)
+        assert ranks_from_counts(counts, top_order(scene.objects))[0] == scene.ranks
+
+
+def test_every_overlap_shows_the_label_the_ranks_say_except_reported_pixels(rendered):
+    for scene, pictures in rendered:
+        cover = np.sum(pictures.masks, axis=0)
+        said = np.full(cover.shape, -1)
+        for i in sorted(range(len(scene.objects)), key=lambda k: -scene.ranks[k]):
+            said[pictures.masks[i]] = i
+        overlap = cover >= 2
+        wrong = overlap & (said != pictures.visible)
+        vis = scene.visibility
+        assert vis.overlap_px == int(overlap.sum()) and vis.wrong_px == int(wrong.sum())
+        reported = {(a, b): p for a, b, p in vis.conflicts}
+        seen_pairs = {}
+        for a, b in zip(pictures.visible[wrong], said[wrong]):
+            seen_pairs[(int(a), int(b))] = seen_pairs.get((int(a), int(b)), 0) + 1
+        assert seen_pairs == reported
+        # every conflict is a pair seen both ways (or a broken cycle), never a pair seen one way
+        for a, b, _ in vis.conflicts:
+            assert vis.counts[a, b] > 0 and (vis.counts[b, a] > 0 or (b, a) in vis.broken)
+        assert 0 <= vis.wrong_share < 0.1
+
+
+def _marched_height(scene, obj, x: float, y: float, step: float = 0.5) -> float:
+    """Where the ray of photo point (x, y) first meets the object, marched down from its
+    top through the interpolated layer sections (shapely), independent of the renderer."""
+    cam = scene.setup.camera
+    u, v = (x - cam.cx) / cam.fx, (y - cam.cy) / cam.fy
+    for z in np.arange(obj.top, obj.base - step, -step):
+        d = cam.above_floor_mm - z
+        point = shapely.Point(u * d, v * d)
+        for part in obj.pose.parts:
+            pts = obj.part_points(part)
+            zs = pts[:, 0, 2]
+            if not zs[0] <= z <= zs[-1]:
+                continue
+            k = min(int(np.searchsorted(zs, z, side="right")) - 1, len(zs) - 2)
+            t = (z - zs[k]) / (zs[k + 1] - zs[k]) if zs[k + 1] > zs[k] else 0.0
+            ring = pts[k, :, :2] * (1 - t) + pts[k + 1, :, :2] * t  # the section at z
+            if shapely.Polygon(ring).covers(point):
+                return float(z)
+    return float(obj.base)
+
+
+def test_depth_image_reads_the_surface_of_the_object_seen(rendered):
+    rng = np.random.default_rng(5)
+    for scene, pictures in rendered[:2]:
+        cam = scene.setup.camera
+        diffs = []
+        for i, obj in enumerate(scene.objects):
+            if any(p.open_top for p in obj.pose.parts) or scene.objects[i].pose.holes:
+                continue
+            rows, cols = np.nonzero((pictures.visible == i) & (pictures.depth_mm > 0))
+            for k in rng.choice(len(rows), size=min(10, len(rows)), replace=False):
+                z = _marched_height(scene, obj, cols[k] + 0.5, rows[k] + 0.5)
+                diffs.append(float(pictures.depth_mm[rows[k], cols[k]]) - (cam.above_floor_mm - z))
+        diffs = np.abs(np.asarray(diffs))
+        assert len(diffs) >= 70
+        assert np.median(diffs) < 2.0 and np.percentile(diffs, 95) < 6.0
+
+
+def test_issue_example_the_mustard_bottle_no_longer_paints_over_the_meat_can(rendered):
+    """``synth --subset 1 --seed 8901``: the standing bottle's base used to be painted over
+    the meat can lying in front of it, 20 mm farther from the camera than the can's top."""
+    scene, pictures = rendered[2]
+    ids = [o.catalog_id for o in scene.objects]
+    bottle, can = ids.index(2), ids.index(9)
+    assert scene.objects[bottle].pose.name == "upright" and scene.objects[can].pose.name == "flat"
+    cam = scene.setup.camera
+    can_top = cam.above_floor_mm - scene.objects[can].top
+    overlap = pictures.masks[bottle] & pictures.masks[can] & (pictures.depth_mm > 0)
+    on_can = overlap & (pictures.visible == can)
+    on_bottle = overlap & (pictures.visible == bottle)
+    assert on_can.sum() > 300 and on_bottle.sum() > 300  # each shows part of the overlap
+    # where the can shows, the camera mostly reads the can's top
+    assert np.median(pictures.depth_mm[on_can]) == pytest.approx(can_top, abs=2)
+    # and wherever one of them shows, its surface is nearer than the other's there
+    rng = np.random.default_rng(1)
+    for seen, other, where in ((bottle, can, on_bottle), (can, bottle, on_can)):
+        rows, cols = np.nonzero(where)
+        for k in rng.choice(len(rows), 12, replace=False):
+            x, y = cols[k] + 0.5, rows[k] + 0.5
+            near = _marched_height(scene, scene.objects[seen], x, y)
+            far = _marched_height(scene, scene.objects[other], x, y)
+            assert near >= far - 1.0
+            assert pictures.depth_mm[rows[k], cols[k]] <= cam.above_floor_mm - far + 6
+    # the ranks follow the majority of the overlap, the rest is reported
+    front, behind = (bottle, can) if on_bottle.sum() > on_can.sum() else (can, bottle)
+    assert scene.ranks[front] < scene.ranks[behind]
+    conflict = {(a, b): p for a, b, p in scene.visibility.conflicts}
+    assert conflict[(behind, front)] >= int((pictures.masks[bottle] & pictures.masks[can]
+                                             & (pictures.visible == behind)).sum()) * 0.9
+
+
+def test_scene_file_reports_how_far_the_ranks_are_from_the_photo():
+    scene = generate_scene(1, 8901, 0, catalog=CATALOG)
+    run = scene_run(scene, CATALOG)
+    again = read_scene_file(scene_file_to_bytes(scene_file([run]))).runs[0]
+    meta = again.extra["synthetic"]
+    assert meta["generator"] == {"subset": 1, "seed": 8901, "index": 0}
+    order = meta["depth_order"]
+    assert order["overlap_px"] == scene.visibility.overlap_px > 0
+    assert order["wrong_px"] == sum(c["pixels"] for c in order["conflicts"])
+    assert order["wrong_share"] == pytest.approx(order["wrong_px"] / order["overlap_px"], abs=1e-6)
+    uids = {i.uid for i in run.instances}
+    assert all(c["seen"] in uids and c["ranked_in_front"] in uids for c in order["conflicts"])
 
 
 def test_photo_and_depth_have_the_cameras_format(rendered):

@@ -16,10 +16,12 @@ What is modelled (``docs/synthetic.md`` has the numbers and the reasons):
   under its footprint, read from a 4 mm height map of the pile (see
   :meth:`_HeightMap.rest_height`).
 * **The photo.** Each object's amodal silhouette is its perspective projection: the top
-  of a tall object appears larger than its base. The **depth rank** follows the height
-  of the object's top (the nearest point to the camera, Algorithm 1's key): a later
-  object lying on an earlier one is always higher, so the last dropped is front-most
-  where they overlap. Ranks are distinct (equal tops are ordered by drop order).
+  of a tall object appears larger than its base. Per pixel the surface nearest the
+  camera shows (:mod:`cepb_annotate.synth.visibility`, the renderer's z-buffer). The
+  **depth ranks** follow what shows where silhouettes overlap: A is in front of B when
+  more of their overlap shows A; cycles are broken at their edge of fewest pixels, and
+  the scene's metadata (:func:`scene_metadata`) reports the share of overlap pixels the
+  single-rank model gets wrong.
 * **Hidden objects.** An object of which less than :data:`HIDDEN_PX` square pixels stay
   visible cannot be outlined by an annotator: the ground truth marks it hidden.
 
@@ -46,6 +48,7 @@ from cepb_annotate.core.model import Image, Instance, Run, SceneFile, Subset
 from cepb_annotate.core.outlines import geometry_to_outline
 from cepb_annotate.core.shape_table import ClearBox, load_shape_table
 from cepb_annotate.synth.shapes import Part, Pose, shape_of
+from cepb_annotate.synth.visibility import Visibility, scene_visibility
 
 Footprint = list[tuple[int, int, np.ndarray]]
 """Per convex polygon of an object: its first column and row on the height map, and its cell mask."""
@@ -181,13 +184,15 @@ class SynthScene:
         return tuple(silhouette(cam, o).intersection(frame) for o in self.objects)
 
     @cached_property
+    def visibility(self) -> Visibility:
+        """Who is seen where the silhouettes overlap (:mod:`cepb_annotate.synth.visibility`)."""
+        return scene_visibility(self.setup.camera, self.objects, self.silhouettes)
+
+    @cached_property
     def ranks(self) -> tuple[int, ...]:
-        """Depth rank per object (1 = front-most): highest top first, later drop first on ties."""
-        order = sorted(range(len(self.objects)), key=lambda i: (-self.objects[i].top, -i))
-        ranks = [0] * len(order)
-        for rank, i in enumerate(order, start=1):
-            ranks[i] = rank
-        return tuple(ranks)
+        """Depth rank per object (1 = front-most), from what the photo shows where the
+        silhouettes overlap; objects free of that order keep the order of their tops."""
+        return self.visibility.ranks
 
 
 def silhouette(camera: Camera, obj: PlacedObject) -> BaseGeometry:
@@ -357,7 +362,18 @@ def scene_run(scene: SynthScene, catalog: Catalog, *, image_id: int = 1, file_na
         instances=tuple(instances),
         stage="clutter",
         subset=scene.subset,
+        extra={"synthetic": scene_metadata(scene)},
     )
+
+
+def scene_metadata(scene: SynthScene) -> dict[str, Any]:
+    """What the scene file says about how it was made and how far its depth ranks are
+    from what its photo shows (the ``synthetic`` key of the image's entry)."""
+    uids = [str(i + 1) for i in range(len(scene.objects))]
+    return {
+        "generator": {"subset": scene.subset, "seed": scene.seed, "index": scene.index},
+        "depth_order": scene.visibility.as_dict(uids),
+    }
 
 
 def scene_file(runs: Sequence[Run]) -> SceneFile:

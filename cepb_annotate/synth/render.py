@@ -1,17 +1,21 @@
 """Pictures of a synthetic clutter scene: an RGB photo, a D435-style depth image, masks.
 
-The renderer paints the objects back to front (highest depth rank first) into three
-buffers: an albedo image (colours and printed textures), a height map (mm above the
-floor, the surface the camera sees) and a label image (which object is seen where).
-Shading then comes from the height map alone: normals from its gradient (Lambert light
-from the upper left, a specular term for shiny materials), soft shadows marched along
-the light direction, and a little ambient occlusion in the crevices. The clear box's
-walls and rim are drawn as faint tints and highlights, then the camera's vignetting,
-blur and sensor noise are applied.
+The renderer is a z-buffer: per pixel the surface nearest the camera wins
+(:func:`cepb_annotate.synth.visibility.object_depth`, the same surfaces and the same tie
+rule the geometry-only path uses for the depth ranks), so the photo, the depth image and
+the label image agree with each other and with the ranks. It fills four buffers: the
+nearest surface's distance, its colour (printed textures included; a glass object tints
+the opaque surface behind it), its shininess and the label image (which object is seen
+where). Shading then comes from the height map alone: normals from its gradient
+(Lambert light from the upper left, a specular term for shiny materials), soft shadows
+marched along the light direction, and a little ambient occlusion in the crevices. The
+clear box's walls and rim are drawn as faint tints and highlights, then the camera's
+vignetting, blur and sensor noise are applied.
 
-Every object's painted region is exactly its amodal silhouette
-(:attr:`synth.SynthScene.silhouettes`), so the label image is a raster ground truth for
-the occluded fractions the polygons give.
+Every object's region in the label image lies within its amodal silhouette
+(:attr:`synth.SynthScene.silhouettes`, rasterised by the pixel-centre rule as
+:attr:`Rendering.masks`). Where the single-rank model cannot say who shows (a pair seen
+both ways, a broken cycle), the scene's visibility report counts the pixels.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from shapely.geometry.base import BaseGeometry
 from cepb_annotate.synth.generator import PlacedObject, SynthScene
 from cepb_annotate.synth.looks import PartLook, look_of, texture
 from cepb_annotate.synth.shapes import Part
+from cepb_annotate.synth.visibility import object_depth, open_top_inside, raster_mask
 
 LIGHT = np.array([-0.38, -0.48, 0.79]) / np.linalg.norm([-0.38, -0.48, 0.79])
 """Direction towards the light (x right, y down the photo, z up to the camera)."""
@@ -61,41 +66,9 @@ def _hull(pts: np.ndarray) -> np.ndarray:
 
 
 def geometry_mask(geom: BaseGeometry, shape: tuple[int, int]) -> np.ndarray:
-    """A shapely (Multi)Polygon rasterised exactly: pixel ``(row, col)`` is in when its
-    centre ``(col + 0.5, row + 0.5)`` is inside (even-odd over all rings, so holes stay
-    open). Unbiased, unlike cv2's boundary-inclusive fill, so pixel counts estimate areas."""
-    h, w = shape
-    diff = np.zeros((h, w + 1), np.int32)
-    for poly in getattr(geom, "geoms", [geom]):
-        if poly.is_empty or poly.geom_type != "Polygon":
-            continue
-        rows_all, xs_all = [], []
-        for ring in (poly.exterior, *poly.interiors):
-            pts = np.asarray(ring.coords)
-            x0, y0, x1, y1 = pts[:-1, 0], pts[:-1, 1], pts[1:, 0], pts[1:, 1]
-            lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
-            r0 = np.clip(np.ceil(lo - 0.5), 0, h).astype(int)
-            r1 = np.clip(np.ceil(hi - 0.5), 0, h).astype(int)  # rows with lo <= centre < hi
-            count = r1 - r0
-            keep = count > 0
-            if not keep.any():
-                continue
-            edge = np.repeat(np.nonzero(keep)[0], count[keep])
-            offs = np.arange(len(edge)) - np.repeat(np.cumsum(count[keep]) - count[keep], count[keep])
-            rows = r0[edge] + offs
-            t = (rows + 0.5 - y0[edge]) / (y1[edge] - y0[edge])
-            rows_all.append(rows)
-            xs_all.append(x0[edge] + t * (x1[edge] - x0[edge]))
-        if not rows_all:
-            continue
-        rows, xs = np.concatenate(rows_all), np.concatenate(xs_all)
-        order = np.lexsort((xs, rows))
-        rows, xs = rows[order], xs[order]
-        cols = np.clip(np.ceil(xs - 0.5), 0, w).astype(int)
-        # Consecutive crossings on a row pair up (even-odd): fill [start, end).
-        np.add.at(diff, (rows[0::2], cols[0::2]), 1)
-        np.add.at(diff, (rows[1::2], cols[1::2]), -1)
-    return np.cumsum(diff, axis=1)[:, :w] > 0
+    """A shapely (Multi)Polygon rasterised by the pixel-centre rule over the whole photo
+    (:func:`cepb_annotate.synth.visibility.raster_mask`)."""
+    return raster_mask(geom, shape)
 
 
 def _table(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
@@ -116,14 +89,28 @@ def _box_outline(scene: SynthScene, size: tuple[float, float], z: float) -> np.n
     return scene.setup.camera.project(pts)
 
 
-def _paint_object(scene: SynthScene, obj: PlacedObject, mask: np.ndarray, roi: tuple[int, int, int, int],
-                  bufs: tuple[np.ndarray, np.ndarray, np.ndarray], rng: np.random.Generator) -> None:
-    """Paint one object's heights, albedo and shininess inside its mask (ROI-sized)."""
+@dataclass
+class _Buffers:
+    """The z-buffer the objects are painted into (photo-sized)."""
+
+    depth: np.ndarray
+    """Distance of the nearest surface so far (inf: the floor or the table)."""
+    visible: np.ndarray
+    albedo: np.ndarray
+    """The colour of the nearest surface."""
+    behind: np.ndarray
+    """The colour of the nearest opaque surface (seen through a glass in front of it)."""
+    opaque_depth: np.ndarray
+    shiny: np.ndarray
+
+
+def _paint_object(scene: SynthScene, index: int, mask: np.ndarray, roi: tuple[int, int, int, int],
+                  bufs: _Buffers, rng: np.random.Generator) -> None:
+    """Paint one object where it is the nearest surface: depth, colour, shininess."""
     x0, y0, x1, y1 = roi
-    height, albedo, shiny = bufs
+    obj = scene.objects[index]
     cam = scene.setup.camera
-    th = np.full((y1 - y0, x1 - x0), -1.0, np.float32)
-    ta = albedo[y0:y1, x0:x1].copy()
+    ta = bufs.albedo[y0:y1, x0:x1].copy()
     ts = np.zeros((y1 - y0, x1 - x0), np.float32)
     look = look_of(obj.catalog_id)
     for k, part in enumerate(obj.pose.parts):
@@ -134,34 +121,26 @@ def _paint_object(scene: SynthScene, obj: PlacedObject, mask: np.ndarray, roi: t
         side = cv2.convexHull(np.concatenate(px).astype(np.float32)).reshape(-1, 2)
         _fill(ta, [side], (color * 0.8).tolist(), (x0, y0))
         _fill(ts, [side], pl.shiny, (x0, y0))
-        # Heights: the hulls of finely interpolated layers, bottom to top, so rounded
-        # bodies get a smooth dome rather than terraces.
-        for l in range(len(layers) - 1):
-            n = int(np.clip(np.abs(px[l + 1] - px[l]).max() / 2.0, 1, 32))
-            for t in np.linspace(0.0, 1.0, n, endpoint=False):
-                a = px[l] * (1 - t) + px[l + 1] * t
-                b = px[l] * (1 - t - 1 / n) + px[l + 1] * (t + 1 / n)
-                z = float(layers[l][0, 2] * (1 - t) + layers[l + 1][0, 2] * t)
-                _fill(th, [_hull(np.concatenate((a, b)))], z, (x0, y0))
-        _fill(th, [px[-1]], float(layers[-1][0, 2]), (x0, y0))
         _texture_part(obj, part, pl, layers, px, ta, (x0, y0), rng)
         if part.open_top:
             # Looking into a cup or bowl: a darker inside, down to near its bottom.
-            centre = px[-1].mean(axis=0)
-            inside = (px[-1] - centre) * 0.86 + centre
-            _fill(ta, [inside], (color * 0.62).tolist(), (x0, y0))
-            _fill(th, [inside], obj.base + 6.0, (x0, y0))
-    sub = mask[y0:y1, x0:x1]
-    # Smooth the heights inside the object only (normalised blur), so its own shape is
-    # soft but its edges against the pile stay sharp.
-    weight = cv2.GaussianBlur(sub.astype(np.float32), (0, 0), 2.5)
-    th = np.where(sub, cv2.GaussianBlur(np.where(sub, th, 0).astype(np.float32), (0, 0), 2.5)
-                  / np.maximum(weight, 1e-3), th)
+            _fill(ta, [open_top_inside(cam, obj, part)], (color * 0.62).tolist(), (x0, y0))
+    rr, cc = np.nonzero(mask[y0:y1, x0:x1])
+    depth = object_depth(cam, obj, cc + x0, rr + y0)
+    colour = ta[rr, cc]
     glass = look.part(0).material == "glass"
-    region = albedo[y0:y1, x0:x1]
-    region[sub] = (0.55 * region[sub] + 0.45 * ta[sub]) if glass else ta[sub]
-    height[y0:y1, x0:x1][sub] = np.maximum(th[sub], obj.base)
-    shiny[y0:y1, x0:x1][sub] = ts[sub]
+    # Drop order: a later object wins a tie, as in the geometry-only path.
+    win = depth <= bufs.depth[rr + y0, cc + x0]
+    wr, wc = rr[win] + y0, cc[win] + x0
+    bufs.depth[wr, wc] = depth[win]
+    bufs.visible[wr, wc] = index
+    bufs.albedo[wr, wc] = colour[win]
+    bufs.shiny[wr, wc] = ts[rr[win], cc[win]]
+    if not glass:
+        front = depth <= bufs.opaque_depth[rr + y0, cc + x0]
+        fr, fc = rr[front] + y0, cc[front] + x0
+        bufs.opaque_depth[fr, fc] = depth[front]
+        bufs.behind[fr, fc] = colour[front]
 
 
 def _texture_part(obj: PlacedObject, part: Part, pl: PartLook, layers: np.ndarray, px: list[np.ndarray], ta: np.ndarray,
@@ -292,18 +271,26 @@ def render_scene(scene: SynthScene, *, seed: int | None = None) -> Rendering:
     _fill(floor_mask, [floor], 1)
     fm = floor_mask.astype(bool)
     albedo[fm] = albedo[fm] * 0.85 + np.array([0.86, 0.88, 0.9], np.float32) * 0.15
-    height = np.zeros((h, w), np.float32)
-    shiny = np.zeros((h, w), np.float32)
-    visible = np.full((h, w), -1, np.int16)
-    masks = tuple(geometry_mask(g, (h, w)) for g in scene.silhouettes)
-    for i in sorted(range(len(scene.objects)), key=lambda i: -scene.ranks[i]):
-        geom = scene.silhouettes[i]
+    masks = tuple(raster_mask(g, (h, w)) for g in scene.silhouettes)
+    bufs = _Buffers(depth=np.full((h, w), np.inf), visible=np.full((h, w), -1, np.int16), albedo=albedo,
+                    behind=albedo.copy(), opaque_depth=np.full((h, w), np.inf), shiny=np.zeros((h, w), np.float32))
+    for i, geom in enumerate(scene.silhouettes):
         if geom.is_empty:
             continue
         bx0, by0, bx1, by1 = geom.bounds
         roi = (max(int(bx0) - 1, 0), max(int(by0) - 1, 0), min(int(bx1) + 2, w), min(int(by1) + 2, h))
-        _paint_object(scene, scene.objects[i], masks[i], roi, (height, albedo, shiny), rng)
-        visible[masks[i]] = i
+        _paint_object(scene, i, masks[i], roi, bufs, rng)
+    visible = bufs.visible
+    glass = np.zeros((h, w), bool)
+    for i, obj in enumerate(scene.objects):
+        if look_of(obj.catalog_id).part(0).material == "glass":
+            glass |= visible == i
+    # A glass object shows what lies behind it, tinted.
+    albedo[glass] = 0.55 * bufs.behind[glass] + 0.45 * albedo[glass]
+    seen = visible >= 0
+    height = np.zeros((h, w), np.float32)
+    height[seen] = (cam.above_floor_mm - bufs.depth[seen]).astype(np.float32)
+    shiny = bufs.shiny
     img = _shade(scene, height, albedo, shiny)
     _box_overlay(scene, img, height, visible)
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
