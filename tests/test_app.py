@@ -476,3 +476,52 @@ def test_the_outlined_example_is_added_as_another_trial(app: Any) -> None:
     assert len(runs) == 2 and app.session.current == 1
     assert len(runs[1].instances) == 10 and app.session.photo(runs[1].image.id) is not None
     assert app.fake.notes[-1][0] == "Outlined example added"
+
+
+# --- the upload limit, while the upload arrives ----------------------------------------------------
+
+
+def _deliver(app: Any, message: Any) -> None:
+    """Hand a message from a tab to the server as its websocket would (every handler, in order)."""
+    import asyncio
+
+    asyncio.run(app.server.gui._websock_interface._handle_incoming_message(7, message))
+
+
+def _upload_button(app: Any) -> str:
+    return next(uuid for uuid, h in app.server.gui._gui_input_handle_from_uuid.items() if h is app.panels.upload)
+
+
+@pytest.mark.parametrize("lie", [False, True], ids=["declared size", "received bytes (the size lied)"])
+def test_an_upload_past_the_limit_is_dropped_while_it_arrives(app: Any, lie: bool) -> None:
+    from viser import _messages
+
+    app.upload_limit.limit = 1000
+    refused: list[tuple[str, int]] = []
+    app.upload_limit.refused = lambda client, name, size: refused.append((name, size))
+    states = app.server.gui._current_file_upload_states
+    button = _upload_button(app)
+    _deliver(app, _messages.FileTransferStartUpload(button, "t1", "big.zip", "application/zip", part_count=10,
+                                                    size_bytes=900 if lie else 5000))
+    if not lie:
+        assert refused == [("big.zip", 5000)] and "t1" not in states  # refused before a single byte arrived
+    else:
+        assert refused == [] and "t1" in states
+        for k in range(3):
+            _deliver(app, _messages.FileTransferPart(button, "t1", k, b"x" * 400))
+        assert refused == [("big.zip", 1200)] and "t1" not in states  # dropped at the part that passed the limit
+    _deliver(app, _messages.FileTransferPart(button, "t1", 5, b"x" * 400))  # later parts are ignored
+    assert "t1" not in states and app.upload_limit.dropped == 1
+    assert app.panels.upload.value is None or app.panels.upload.value.name != "big.zip"
+
+
+def test_an_upload_under_the_limit_still_arrives(app: Any) -> None:
+    from viser import _messages
+
+    app.upload_limit.limit = 1000
+    button = _upload_button(app)
+    _deliver(app, _messages.FileTransferStartUpload(button, "t2", "small.json", "application/json", part_count=2,
+                                                    size_bytes=800))
+    for k in range(2):
+        _deliver(app, _messages.FileTransferPart(button, "t2", k, b"y" * 400))
+    assert app.panels.upload.value.name == "small.json" and app.upload_limit.dropped == 0

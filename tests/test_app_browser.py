@@ -308,3 +308,34 @@ def test_two_tabs_show_and_edit_the_same_session(start: Any, offline: Any) -> No
     env.shot(page, "09_first_tab_sees_second")
     env.shot(other, "09_second_tab")
     other.close()
+
+
+def test_a_failing_autosave_is_shown_in_the_page_and_cleared_when_it_works_again(start: Any, tmp_path: Path) -> None:
+    from cepb_annotate.commands.serve import saving_problem_listener
+    from cepb_annotate.session.autosave import Autosaver, SessionWriter
+
+    env, page = start((SOUP, FIRST, 1))
+    writer = SessionWriter(tmp_path / "work.session.json")
+    real_write = writer.write
+    broken = threading.Event()
+    broken.set()
+
+    def write(captured: Any) -> Path:
+        if broken.is_set():
+            raise OSError(28, "No space left on device")
+        return real_write(captured)
+
+    writer.write = write  # type: ignore[method-assign]
+    env.session.writer = writer
+    saver = Autosaver(env.session, env.lock, interval=0.1,
+                      on_problem=saving_problem_listener(env.app, env.session)).start()
+    try:
+        bh.wait_for_text(page, "Your work is NOT being saved")
+        bh.wait_for_text(page, "No space left on device")
+        assert saver.alive and env.session.dirty
+        env.shot(page, "autosave_failing", keep_notices=True)
+        broken.clear()
+        env.wait(lambda: not env.session.dirty)
+        page.wait_for_function("() => !document.body.innerText.includes('Your work is NOT being saved')")
+    finally:
+        saver.stop()

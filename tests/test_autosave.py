@@ -371,3 +371,70 @@ def test_a_damaged_phases_entry_names_where_in_the_session_file(tmp_path):
     with pytest.raises(FormatError, match=r"phases\[0\]\.cepb\.trials\[0\]\.attempts\[0\]\.outcome") as e:
         Session.restore(path, catalog=CATALOG)
     assert str(path) in str(e.value)
+
+
+# --- a failing save is never silent -------------------------------------------------------------
+
+
+class _Listener:
+    def __init__(self):
+        self.told: list[Exception | None] = []
+        self.event = threading.Event()
+
+    def __call__(self, error):
+        self.told.append(error)
+        self.event.set()
+
+
+def _wait(condition, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_the_autosave_thread_survives_a_failing_writer_reports_it_and_retries(tmp_path, monkeypatch):
+    path = tmp_path / "x.session.json"
+    s = busy_session(path)
+    real_write = s.writer.write
+    failing = {"left": 3}
+
+    def writer_with_a_bug(captured):
+        if failing["left"]:
+            failing["left"] -= 1
+            raise KeyError("a bug in the writer")  # not a user error: the thread used to die of these
+        return real_write(captured)
+
+    monkeypatch.setattr(s.writer, "write", writer_with_a_bug)
+    listener = _Listener()
+    saver = Autosaver(s, threading.Lock(), interval=0.05, on_problem=listener).start()
+    try:
+        assert _wait(lambda: saver.saves == 1)
+        assert saver.alive and saver.failures == 3
+        assert isinstance(listener.told[0], KeyError) and listener.told[-1] is None  # told once, then "works again"
+        assert len(listener.told) == 2
+        assert Session.restore(path, catalog=CATALOG).run.elapsed_s == 321.0
+    finally:
+        saver.stop()
+
+
+def test_an_unwritable_state_folder_is_reported_and_saving_resumes_when_it_is_fixed(tmp_path):
+    # The folder cannot be written (here: a file stands where it should be, which stops
+    # root too, unlike a read-only mode); fixed while the server runs, the next try saves.
+    folder = tmp_path / "state"
+    path = folder / "x.session.json"
+    s = busy_session(path)
+    folder.write_text("not a folder")
+    listener = _Listener()
+    saver = Autosaver(s, threading.Lock(), interval=0.05, on_problem=listener).start()
+    try:
+        assert listener.event.wait(20) and isinstance(listener.told[0], (OSError, ExportError)), listener.told
+        assert saver.alive and s.dirty
+        folder.unlink()
+        folder.mkdir()
+        assert _wait(lambda: saver.saves == 1) and listener.told[-1] is None
+    finally:
+        saver.stop()
+    assert not s.dirty and Session.restore(path, catalog=CATALOG).run.elapsed_s == 321.0

@@ -23,13 +23,13 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 URL = re.compile(r"open (http://127\.0\.0\.1:\d+/)")
 
 
-def serve(photo: Path, session: Path, tmp: Path) -> tuple[subprocess.Popen[str], str]:
+def serve(photo: Path, session: Path, tmp: Path, *extra: str) -> tuple[subprocess.Popen[str], str]:
     """Start the server as a child process; returns it and the URL it prints."""
     env = dict(os.environ, XDG_STATE_HOME=str(tmp / "state"), XDG_CONFIG_HOME=str(tmp / "config"),
                PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
         [sys.executable, "-m", "cepb_annotate", "serve", str(photo), "--session", str(session),
-         "--subset", "1", "--port", "0"],
+         "--subset", "1", "--port", "0", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     deadline = time.monotonic() + 60
     lines = []
@@ -40,6 +40,7 @@ def serve(photo: Path, session: Path, tmp: Path) -> tuple[subprocess.Popen[str],
         lines.append(line)
         match = URL.search(line)
         if match:
+            proc.head = "".join(lines)  # type: ignore[attr-defined]  # what it printed on starting
             return proc, match.group(1)
     proc.kill()
     raise AssertionError("serve did not print its URL:\n" + "".join(lines))
@@ -115,3 +116,21 @@ def test_edits_survive_a_killed_server(tmp_path: Path, browser: Any) -> None:
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=20)
     assert proc.returncode == 0
+
+
+def test_a_server_open_to_the_network_says_so_in_the_page(tmp_path: Path, browser: Any) -> None:
+    from cepb_annotate.formats.images import encode_png
+
+    photo = tmp_path / "trial.png"
+    photo.write_bytes(encode_png(np.full((60, 80, 3), 190, np.uint8)))
+    proc, url = serve(photo, tmp_path / "open.session.json", tmp_path, "--host", "0.0.0.0")
+    try:
+        ctx = bh.OfflineContext(browser)
+        page = bh.open_app(ctx.context, url)
+        bh.wait_for_text(page, "Listening on 0.0.0.0: anyone who can reach port")
+        assert page.evaluate("() => document.body.innerText").count("can see and edit this session") >= 1
+        ctx.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=20)
+    assert "warning: listening on 0.0.0.0" in proc.head + rest  # type: ignore[attr-defined]

@@ -1,7 +1,8 @@
 """The app's files: uploads in, downloads out, and the remembered submission details.
 
-Uploads arrive as bytes (viser holds the whole file in memory, with no limit of its own),
-so the size is checked first (:data:`MAX_UPLOAD_BYTES`); a photo is recognised by its
+Uploads arrive as bytes (viser holds the whole file in memory, with no limit of its own):
+:class:`~cepb_annotate.app.uploads.UploadLimit` drops one past :data:`MAX_UPLOAD_BYTES` while it
+arrives, and the size is checked again here; a photo is recognised by its
 content and starts a new trial, anything else goes to :func:`cepb_annotate.formats.inputs.read_input`.
 Parsing runs outside the app's lock (a large ZIP must not freeze the other tabs); only
 applying the result to the session takes it. Long work shows a notification with a spinner.
@@ -59,10 +60,16 @@ def _tab(event: Event) -> viser.ClientHandle:
     return event.client
 
 
+def upload_too_large(name: str, size: int, limit: int | None = None) -> FormatError:
+    """The refusal of an upload past the size limit (while it arrives, or once held)."""
+    limit = MAX_UPLOAD_BYTES if limit is None else limit
+    return FormatError(name, "", f"the upload is {size / 2**20:.0f} MB, more than the limit of {limit / 2**20:.0f} MB; "
+                                 "nothing was read")
+
+
 def check_upload(name: str, data: bytes) -> None:
     if len(data) > MAX_UPLOAD_BYTES:
-        raise FormatError(name, "", f"the upload is {len(data) / 2**20:.0f} MB, more than the limit of "
-                                    f"{MAX_UPLOAD_BYTES // 2**20} MB")
+        raise upload_too_large(name, len(data))
     if not data:
         raise FormatError(name, "", "the upload is empty")
 

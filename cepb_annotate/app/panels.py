@@ -78,6 +78,8 @@ class Panels:
         gui.configure_theme(show_share_button=False, control_width="large", brand_color=(32, 110, 180))
         gui.main_panel.dock_right()
         gui.set_panel_label("CEPB annotate")
+        self.alerts = gui.add_markdown("")
+        """What the user must know whatever they do: a failing autosave, a server open to the network."""
         self.status = gui.add_markdown("")
         # The row channel: rows of the objects table and the depth list send it
         # "select <uid> " or "outcome <uid> <key>" (see cepb_annotate.view.scene.send_js).

@@ -29,12 +29,14 @@ from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.app.host import NoteColor
 from cepb_annotate.app.panels import CHOOSE, Panels, set_options, set_value, stage_from_option
 from cepb_annotate.app.pointer import Pointer
+from cepb_annotate.app.uploads import UploadLimit
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import Subset
 from cepb_annotate.session.session import Session
 from cepb_annotate.view import scene
 from cepb_annotate.view import text
+from cepb_annotate.view.scene import esc
 
 if TYPE_CHECKING:
     from viser._messages import HotkeyKey, KeyModifier  # the command palette's key names (viser pinned)
@@ -84,11 +86,16 @@ class AnnotateApp:
         self._choices_subset: Subset | object | None = object()
         self._choices = text.object_choices(catalog, None)
         self.panels = Panels(server.gui, object_options=tuple(self._choices), subset_options=text.SUBSET_OPTIONS)
+        self.upload_limit = UploadLimit(server, files.MAX_UPLOAD_BYTES, self._upload_refused).attach()
+        """Drops an upload past the size limit as soon as its declared or received size passes it."""
         self.pointer = Pointer(self)
         self.drawer = SceneDrawer(server, self.pointer.on_drag)
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
+        self._alerts: dict[str, str] = {}
+        """Standing warnings by kind (see :meth:`set_alert`)."""
+        self._alert_notes: dict[str, list[viser.NotificationHandle]] = {}
         self._typing: dict[str, threading.Timer] = {}
         """Text fields typed into whose text is not in the session yet (see ``_after_typing``)."""
         self.pointer.wire()
@@ -131,6 +138,27 @@ class AnnotateApp:
             return None
 
         return wrapped
+
+    def _upload_refused(self, client: viser.ClientHandle | None, name: str, size: int) -> None:
+        error = files.upload_too_large(name, size, self.upload_limit.limit)
+        self.notify(client, "Upload refused", str(error), color="yellow", seconds=None)
+
+    def set_alert(self, key: str, message: str | None) -> None:
+        """Show (or, with None, clear) a standing warning at the top of every tab's panel:
+        ``autosave`` (the last save failed) or ``host`` (the server is open to the network).
+        A new warning is also a notification in every open tab. Any thread may call it."""
+        with self.lock:
+            for note in self._alert_notes.pop(key, []) if self._alerts.get(key) != message else []:
+                note.remove()
+            if message is None:
+                self._alerts.pop(key, None)
+            elif self._alerts.get(key) != message:
+                self._alerts[key] = message
+                self._alert_notes[key] = [
+                    c.add_notification("Warning", message, color="red", with_close_button=True)
+                    for c in self.server.get_clients().values()
+                ]
+            self.panels.alerts.content = "  \n".join(f"**Warning:** {esc(m)}" for m in self._alerts.values())
 
     def notify(self, client: viser.ClientHandle | None, title: str, body: str, *, color: NoteColor = "blue",
                seconds: float | None = 8.0) -> None:

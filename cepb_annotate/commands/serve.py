@@ -27,6 +27,7 @@ from cepb_annotate.core.model import Run, SceneFile, filed_photos, read_subset
 from cepb_annotate.formats.resources import sample
 
 if TYPE_CHECKING:
+    from cepb_annotate.app.shell import AnnotateApp
     from cepb_annotate.session.session import Session  # imported when serving: the app loads it
 
 HELP = "Open the browser app: outline objects on the photo, order them by depth, record the run, score it."
@@ -131,6 +132,22 @@ def open_session(args: argparse.Namespace, catalog: Catalog, details: DetailsMem
     return session, f"Opened {path.name}{what}; the work is saved in {session_path}"
 
 
+def saving_problem_listener(app: AnnotateApp, session: Session) -> autosave.SaveListener:
+    """What the autosaver tells: on stderr and at the top of the page."""
+
+    def told(error: Exception | None) -> None:
+        where = session.path or "the session file"
+        if error is None:
+            print(f"autosave works again: {where} is up to date", file=sys.stderr, flush=True)
+            app.set_alert("autosave", None)
+            return
+        print(f"warning: autosave failed (retrying every half second): {error}", file=sys.stderr, flush=True)
+        app.set_alert("autosave", f"Your work is NOT being saved to {where}: {error}. It is kept in this "
+                                  "server and saving is retried; do not stop the server until this goes away.")
+
+    return told
+
+
 def run(args: argparse.Namespace) -> int:
     from cepb_annotate.app.shell import AnnotateApp, start_server
 
@@ -147,13 +164,15 @@ def run(args: argparse.Namespace) -> int:
         print(where)
         print(f"cepb-annotate is running: open http://{host}:{server.get_port()}/ (Ctrl-C stops it)", flush=True)
         if args.host not in ("127.0.0.1", "localhost", "::1"):
-            print(f"warning: listening on {args.host}: anyone who can reach port {server.get_port()} "
-                  "can see and edit this session", file=sys.stderr)
+            exposed = (f"listening on {args.host}: anyone who can reach port {server.get_port()} "
+                       "can see and edit this session")
+            print(f"warning: {exposed}", file=sys.stderr)
+            app.set_alert("host", exposed[0].upper() + exposed[1:] + ".")
+        saver.on_problem = saving_problem_listener(app, session)
+        if saver.last_error is not None:  # failed before the app could show it
+            saver.on_problem(saver.last_error)
         while True:
             time.sleep(1.0)
-            if saver.last_error is not None:
-                print(f"warning: autosave failed: {saver.last_error}", file=sys.stderr)
-                saver.last_error = None
     except KeyboardInterrupt:
         print("Stopping...", file=sys.stderr)
     finally:

@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import logging
 import os
 import re
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +42,8 @@ from cepb_annotate.session.history import HISTORY_LIMIT
 
 if TYPE_CHECKING:
     from cepb_annotate.session.session import Session
+
+log = logging.getLogger(__name__)
 
 APP_DIR = "cepb-annotate"
 OTHER_TRIALS_HISTORY = 50
@@ -189,22 +192,32 @@ def set_aside(path: Path) -> Path:
     return target
 
 
+SaveListener = Callable[[Exception | None], None]
+"""Told when saving starts failing (the error) and when it works again (None)."""
+
+
 class Autosaver:
     """Writes a session's file within ``interval`` seconds of every change.
 
-    ``lock`` is the lock the app holds around session calls (None: no locking). Errors
-    while writing (disk full, an input as target) do not stop the thread: the last one
-    is kept in :attr:`last_error` for the app to show, and the next change retries.
+    ``lock`` is the lock the app holds around session calls (None: no locking). The
+    thread never dies of an error: a failed save (disk full, a folder made read-only,
+    text no file can hold, or a bug) is kept in :attr:`last_error`, told to
+    ``on_problem`` (the app shows it in the page, ``serve`` on stderr), and retried
+    every ``interval`` while the session has unsaved changes; ``on_problem(None)`` says
+    when a save works again.
     """
 
     def __init__(self, session: Session, lock: AbstractContextManager[object] | None = None,
-                 interval: float = 0.5) -> None:
+                 interval: float = 0.5, *, on_problem: SaveListener | None = None) -> None:
         self.session = session
         self.lock: AbstractContextManager[object] = lock if lock is not None else nullcontext()
         self.interval = float(interval)
+        self.on_problem = on_problem
         self.last_error: Exception | None = None
         self.saves = 0
         """How many times the file was written (for tests and the status line)."""
+        self.failures = 0
+        """How many saves failed (each was retried)."""
         self._stop = threading.Event()
         self._write_lock = threading.Lock()  # one writer at a time: the thread or a flush()
         self._thread: threading.Thread | None = None
@@ -216,26 +229,55 @@ class Autosaver:
             self._thread.start()
         return self
 
+    @property
+    def alive(self) -> bool:
+        """Whether the background thread runs."""
+        return self._thread is not None and self._thread.is_alive()
+
     def _loop(self) -> None:
         while not self._stop.wait(self.interval):
-            self.flush()
+            try:
+                self.flush()
+            except Exception as e:  # flush() reports its own errors; this is the last guard
+                log.exception("autosave: unexpected error (retrying)")
+                self._failed(e)
 
     def flush(self) -> Path | None:
-        """Write now if anything changed since the last write; returns the path written."""
+        """Write now if anything changed since the last write; returns the path written.
+
+        Never raises for a failed save: the error is reported (see the class docstring)
+        and None is returned; the next flush tries again."""
         with self._write_lock:
-            with self.lock:
-                session, writer = self.session, self.session.writer
-                if writer is None or not session.dirty:
-                    return None
-                captured = writer.capture(session.snapshot(), session.photos, session.version)
             try:
+                with self.lock:
+                    session, writer = self.session, self.session.writer
+                    if writer is None or not session.dirty:
+                        return None
+                    captured = writer.capture(session.snapshot(), session.photos, session.version)
                 path = writer.write(captured)
-            except (CepbError, OSError) as e:
-                self.last_error = e
+            except (CepbError, OSError, ValueError) as e:  # ValueError: text UTF-8 cannot hold
+                self._failed(e)
                 return None
+            except Exception as e:  # a bug: logged with its traceback, shown, retried
+                log.exception("autosave: unexpected error (retrying)")
+                self._failed(e)
+                return None
+            was = self.last_error
             self.last_error = None
             self.saves += 1
+            if was is not None and self.on_problem is not None:
+                self.on_problem(None)
             return path
+
+    def _failed(self, error: Exception) -> None:
+        self.failures += 1
+        changed = self.last_error is None or str(self.last_error) != str(error)
+        self.last_error = error
+        if changed and self.on_problem is not None:
+            try:
+                self.on_problem(error)
+            except Exception:  # the listener's bug must not stop the saving
+                log.exception("autosave: the problem listener failed")
 
     def stop(self) -> None:
         """Stop the thread after one last write."""
