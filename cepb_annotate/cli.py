@@ -15,7 +15,7 @@ from typing import Sequence
 from cepb_annotate import __version__
 from cepb_annotate.core.errors import CepbError
 
-SUBCOMMANDS = ("serve", "score", "check", "vision", "convert", "export", "synth", "study", "assist")
+SUBCOMMANDS = ("serve", "score", "check", "order", "vision", "convert", "export", "synth", "study", "assist")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_mapping_arguments(parser)
     parser.add_argument("--photo", action="append", default=[], metavar="PATH",
                         help="the run's photo, to check the size the file records (repeatable)")
+    parser.add_argument("--depth", action="append", default=[], metavar="PATH",
+                        help="the run's aligned depth image; with --photo or alone, the depth order is checked "
+                             "against the pictures (repeatable; see `cepb-annotate order`)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON (the `score --json` trial shape)")
     add_list_arguments(parser)
 
@@ -54,11 +57,33 @@ def run(args: argparse.Namespace) -> int:
         photos = match_photos(result.scene_file, named, source=name)
         check_photo_sizes(result.scene_file, photos, source=name)
     report = build_report(result, catalog)
+    if args.photo or args.depth:
+        _order_warnings(result, catalog, args, report, name)
     if args.json:
         emit(json.dumps(report, indent=2, ensure_ascii=False) + "\n")
     else:
         emit(render_text(report, name))
     return 0
+
+
+def _order_warnings(result: ImportResult, catalog: Catalog, args: argparse.Namespace, report: dict[str, Any],
+                    name: str) -> None:
+    """A warning per pair whose order in the file disagrees with confident evidence of the pictures."""
+    from cepb_annotate.commands.order import pictures_of  # the order command's rules for finding pictures
+    from cepb_annotate.core.order import CONFIDENT
+    from cepb_annotate.core.order_report import order_report
+
+    for run, trial, (rgb, depth) in zip(result.scene_file.runs, report["trials"],
+                                        pictures_of(result.scene_file, args, name, beside_too=False)):
+        if rgb is None and depth is None:
+            continue
+        rep = order_report(run, catalog, rgb, depth, convention=result.scene_file.convention)
+        for p in rep.disagreeing:
+            if p.confidence >= CONFIDENT:
+                trial["warnings"].append(
+                    f"the depth order disagrees with the pictures: {catalog.describe(run.instance(p.front))} is in "
+                    f"front of {catalog.describe(run.instance(p.back))} (confidence {p.confidence:.2f}, {p.cue}); "
+                    "`cepb-annotate order` suggests an order")
 
 
 def build_report(result: ImportResult, catalog: Catalog) -> dict[str, Any]:

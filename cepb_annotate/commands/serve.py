@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 from cepb_annotate.session import autosave
 from cepb_annotate.app.files import EXAMPLE_PHOTO, EXAMPLE_SCENE, DetailsMemory, looks_like_photo, photo_image
 from cepb_annotate.core.catalog import Catalog, load_catalog
-from cepb_annotate.commands._common import add_mapping_arguments, mapping_from, read_file
+from cepb_annotate.commands._common import add_mapping_arguments, beside, mapping_from, read_file
 from cepb_annotate.core.errors import FormatError
 from cepb_annotate.formats.inputs import match_photos, read_input
 from cepb_annotate.core.model import Run, SceneFile, filed_photos, read_subset
@@ -79,11 +79,9 @@ def _photos_beside(path: Path, scene_file: SceneFile, given: list[str]) -> dict[
         return match_photos(scene_file, {p: read_file(p) for p in given}, source=path.name)
     photos: dict[str, bytes] = {}
     for run in filed_photos(scene_file):  # the trials' photos and the Vision photos
-        name = Path(run.image.file_name)
-        for candidate in (path.parent / name, path.parent / name.name, path.parent / "images" / name.name):
-            if candidate.is_file():
-                photos[run.image.file_name] = candidate.read_bytes()
-                break
+        found = beside(path, run.image.file_name)
+        if found is not None:
+            photos[run.image.file_name] = found.read_bytes()
     return photos
 
 

@@ -51,6 +51,7 @@ __all__ = [
     "OcclusionEngine",
     "Repair",
     "clean_outline",
+    "covered_fraction",
     "occluded_fractions",
     "outline_area",
     "outline_contains",
@@ -285,15 +286,21 @@ def _clamp(x: float) -> float:
 
 
 def _covered_fraction(me: _Shape, occluders: list[BaseGeometry]) -> float:
-    """area(∪_j (P ∩ P_j)) / area(P): each piece lies inside P, so the union stays small."""
+    return covered_fraction(me.geom, occluders, me.area)
+
+
+def covered_fraction(geom: BaseGeometry, occluders: Sequence[BaseGeometry], area: float | None = None) -> float:
+    """The occluded fraction of one outline under the given occluders (formula 1 with the
+    occluders named instead of read from ranks): area(∪_j (P ∩ P_j)) / area(P); each
+    piece lies inside P, so the union stays small. ``area`` is P's, when known."""
     if not occluders:
         return 0.0
-    cut = shapely.intersection(me.geom, np.array(occluders, dtype=object))
+    cut = shapely.intersection(geom, np.array(list(occluders), dtype=object))
     pieces = [p for p in cut if not p.is_empty]
     if not pieces:
         return 0.0
     covered = pieces[0].area if len(pieces) == 1 else shapely.union_all(pieces).area
-    return _clamp(covered / me.area)
+    return _clamp(covered / (geom.area if area is None else area))
 
 
 def _front_indices(live: list[Instance], shapes: dict[str, _Shape]) -> list[np.ndarray]:
