@@ -8,7 +8,8 @@ position at once (:func:`cv2.matchTemplate`, a correlation):
 * +1 on the visible region: the silhouette should cover it;
 * -1 on every other pixel the photo shows (the floor, objects behind): the object is
   not there, or it would be seen; 0 on the one-pixel ring around the region (its traced
-  edge is uncertain by that much);
+  edge is uncertain by that much) and on pixels apart from the region at its depth
+  (another visible piece of the object, split off by what lies across it);
 * -0.05 under what is in front of it (objects outlined in front, depth nearer the
   camera): the silhouette may extend there, hidden, at a small price so that of two
   explanations the one hiding less is taken;
@@ -39,6 +40,7 @@ from cepb_annotate.assist.window import Window, fill_work
 from cepb_annotate.core.shape_table import Pose
 
 HIDDEN_WEIGHT = -0.05
+ALIKE_WEIGHT = 0.0
 CLICK_WEIGHT = 1e5
 COARSE_TURN = math.radians(10.0)
 KEEP = 4
@@ -54,13 +56,16 @@ class Fit:
     score: float
     """The correlation (clicks' rewards removed), working pixels."""
     agreement: float
-    """IoU of the silhouette's visible part (outside what is in front) with the visible region."""
+    """IoU of the silhouette's visible part (outside what is in front) with the visible
+    region near it (within a tenth of the silhouette's size)."""
     visible_share: float
     """The silhouette's area outside what is in front, over its whole area."""
 
 
-def weights(region: np.ndarray, in_front: np.ndarray, inside: np.ndarray) -> np.ndarray:
+def weights(region: np.ndarray, in_front: np.ndarray, inside: np.ndarray, alike: np.ndarray | None = None) -> np.ndarray:
     w = np.full(region.shape, -1.0, np.float32)
+    if alike is not None:
+        w[alike] = ALIKE_WEIGHT
     w[in_front] = HIDDEN_WEIGHT
     # The region's traced edge is uncertain by a pixel: the ring just outside it is free.
     ring = cv2.dilate(region.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
@@ -129,11 +134,12 @@ class Search:
     """The fit of one object to one visible region (working grid ``win``)."""
 
     def __init__(self, camera: Intrinsics, win: Window, region: np.ndarray, in_front: np.ndarray,
-                 clicks: list[tuple[float, float]], negatives: list[tuple[float, float]]):
+                 clicks: list[tuple[float, float]], negatives: list[tuple[float, float]],
+                 alike: np.ndarray | None = None):
         self.camera, self.win = camera, win
-        self.region, self.in_front = region, in_front
+        self.region, self.in_front, self.alike = region, in_front, alike
         self.inside = win.inside
-        w = weights(region, in_front, win.inside)
+        w = weights(region, in_front, win.inside, alike)
         self.bonus = CLICK_WEIGHT * len(clicks)
         for x, y in clicks:
             w[min(max(int(y), 0), w.shape[0] - 1), min(max(int(x), 0), w.shape[1] - 1)] += CLICK_WEIGHT
@@ -217,8 +223,15 @@ class Search:
         if x1 > x0 and y1 > y0:
             mask[y0:y1, x0:x1] = tpl[y0 - oy : y1 - oy, x0 - ox : x1 - ox] > 0
         shown = mask & ~self.in_front & self.inside
-        union = float((shown | self.region).sum())
-        agreement = float((shown & self.region).sum()) / union if union else 0.0
+        # The region near the silhouette only: a piece of a neighbour the region took in
+        # far from it says nothing about this fit.
+        r = max(2, int(round(0.1 * max(th, tw))))
+        near = cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+        region = self.region & near.astype(bool)
+        if self.alike is not None:
+            shown &= ~self.alike | self.region  # covering a piece at the object's depth is no disagreement
+        union = float((shown | region).sum())
+        agreement = float((shown & region).sum()) / union if union else 0.0
         total = float(tpl.sum())
         return Fit(placement, score - self.bonus, agreement, float(shown.sum()) / total if total else 0.0)
 

@@ -53,6 +53,8 @@ MIN_AGREEMENT = 0.55
 """Below this agreement no silhouette is taken to fit: the visible-only fallback applies."""
 MOSTLY_HIDDEN = 0.35
 """A fit with less of itself visible than this is flagged: the pose is a guess."""
+OPEN_FLOOR_MM = 8.0
+"""The inside floor of an open container above its base (the wall's thickness)."""
 FREE_SIZE_MM = 300.0
 """A label outside the catalog: the window is sized for an object up to this long."""
 
@@ -166,6 +168,7 @@ def propose(
         expected=expected,
         depth=win.depth(depth) if depth is not None and at_click is not None else None,
         max_height_mm=max((p.height for p in shape.poses), default=0.0) if shape is not None else size_mm,
+        open_depth_mm=max((p.height for p in shape.poses if _open(p)), default=0.0) if shape is not None else 0.0,
     )
     visible_geom = _mask_geometry(seg.region, win)
     visible = geometry_to_outline(visible_geom, digits=2)
@@ -176,14 +179,15 @@ def propose(
     if fittable and shape is not None and seg.region.any():
         top = seg.top_mm
         if top is not None:
-            bases = {p.name: [top + p.height] for p in shape.poses}
+            # A click inside an open top (a cup from above) lands near the object's base.
+            bases = {p.name: [top + p.height, *([top + OPEN_FLOOR_MM] if _open(p) else [])] for p in shape.poses}
         else:
             # Scales at which the whole silhouette would be smaller than what is seen are not tried.
             seen_area = float(seg.region.sum()) / win.scale ** 2
             bases = {p.name: [d for d in dists if _area_at(cam, p, (cx, cy), d) >= 0.8 * seen_area] or [min(dists)]
                      for p in shape.poses}
         search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
-                        [(float(x), float(y)) for x, y in work_neg])
+                        [(float(x), float(y)) for x, y in work_neg], seg.alike)
         trial = [Placement(p, (cx, cy), a, zb) for p in shape.poses for a in turns(p) for zb in bases[p.name]]
         ranked = search.coarse(trial)
         picked: list[tuple[float, Placement]] = []
@@ -247,6 +251,10 @@ def propose(
         pose, visible_only, px_per_mm = None, True, None
     return Proposal(outline, visible, pose, visible_only, round(agreement, 4), round(confidence, 4),
                     round(time.perf_counter() - start, 4), tuple(warnings), tuple(candidates), px_per_mm)
+
+
+def _open(pose: Pose) -> bool:
+    return any(part.open_top for part in pose.parts)
 
 
 def _area_at(cam: Intrinsics, pose: Pose, at: tuple[float, float], base: float) -> float:

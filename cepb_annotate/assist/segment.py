@@ -28,10 +28,18 @@ import numpy as np
 GRABCUT_ITERATIONS = 3
 
 
-def edge_jump_mm(distance_mm: float) -> float:
-    """The depth step taken for an object's edge: 7 mm, plus 0.5 % of the distance (the
-    D435's noise grows with range)."""
-    return 7.0 + 0.005 * distance_mm
+def edge_jump_mm(distance_mm: float, noise_mm: float = 0.0) -> float:
+    """The depth step taken for an object's edge: 5 mm plus 0.4 % of the distance (the
+    D435's noise grows with range), and at least three times the noise measured between
+    neighbouring working pixels (a grid that averages few readings is noisier)."""
+    return max(5.0 + 0.004 * distance_mm, 3.0 * noise_mm)
+
+
+def neighbour_noise(depth: np.ndarray, valid: np.ndarray) -> float:
+    """The depth's noise between neighbouring working pixels, robustly (edges are few)."""
+    both = valid[:, 1:] & valid[:, :-1]
+    diffs = np.abs(depth[:, 1:] - depth[:, :-1])[both]
+    return float(1.4826 * np.median(diffs)) if diffs.size else 0.0
 
 
 @dataclass(frozen=True)
@@ -53,6 +61,10 @@ class Segmentation:
     top_mm: float | None
     """Distance from the camera to the object's visible top (a low percentile of the depth over the region)."""
     depth_region_used: bool
+    alike: np.ndarray | None = None
+    """(h, w) bool: pixels apart from the region at the same depth as it (another visible
+    piece of the object, split off by something in front; or a neighbour as high): the
+    fit may cover them at no cost."""
 
 
 def _disk(mask: np.ndarray, pts: list[tuple[float, float]], radius: float, value: int) -> None:
@@ -101,7 +113,7 @@ def depth_surface(depth: np.ndarray, valid: np.ndarray, pts: list[tuple[float, f
     big = np.where(valid, depth, 0).astype(np.float32)
     hi = cv2.dilate(np.where(valid, depth, -1e6).astype(np.float32), k)
     lo = cv2.erode(np.where(valid, depth, 1e6).astype(np.float32), k)
-    jump = edge_jump_mm(distance)
+    jump = edge_jump_mm(distance, neighbour_noise(depth, valid))
     smooth = valid & ((hi - big) < jump) & ((big - lo) < jump)
     return _component_at(smooth, pts)
 
@@ -116,12 +128,15 @@ def visible_region(
     expected: Expected,
     depth: tuple[np.ndarray, np.ndarray] | None = None,
     max_height_mm: float = 0.0,
+    open_depth_mm: float = 0.0,
 ) -> Segmentation:
     """The visible region of the object under ``clicks`` (working coordinates).
 
     ``in_front``: pixels of objects already outlined in front; ``inside``: pixels in the
     photo; ``max_height_mm``: the tallest pose (pixels farther than the clicked surface
-    by more than this are behind the object)."""
+    by more than this are behind the object); ``open_depth_mm``: how deep the object's
+    open top goes (a click inside a cup seen from above lands this far below its rim, so
+    pixels nearer by up to this much are still the object)."""
     h, w = image.shape[:2]
     front = in_front.copy()
     top: float | None = None
@@ -140,7 +155,7 @@ def visible_region(
             else:
                 top = at
             margin = edge_jump_mm(top) + 3.0
-            front |= valid & (z < top - margin)
+            front |= valid & (z < top - margin - open_depth_mm)
             behind = valid & (z > top + max_height_mm + margin)
     mask = np.full((h, w), cv2.GC_PR_BGD, np.uint8)
     if region_prior is not None:
@@ -168,8 +183,17 @@ def visible_region(
         z, valid = depth
         r = max(2, int(round(0.5 * expected.min_extent)))
         band = cv2.dilate(region_prior.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-        side = band.astype(bool) & valid & (z > top) & (z < top + 0.85 * max_height_mm)
+        side = band.astype(bool) & valid & (z > top - open_depth_mm) & (z < top + 0.85 * max_height_mm)
         allowed = grown | side
+        # The slopes joined to the region are probably the object too (a cup's rim
+        # around its inside, a box's side).
+        joined = _component_at(side | region_prior, clicks) & side & ~front & (mask == cv2.GC_PR_BGD)
+        mask[joined] = cv2.GC_PR_FGD
+        if open_depth_mm > 0:
+            # Joined and nearer than the clicked surface: the rim of the open top itself.
+            mask[joined & (z < top - edge_jump_mm(top))] = cv2.GC_FGD
+        fg |= joined
+        bg &= ~joined
     out = fg
     if fg.sum() >= 4 and bg.sum() >= 4:
         # GrabCut on the part of the window the region may take (and a margin), for speed.
@@ -188,6 +212,11 @@ def visible_region(
             out = np.zeros((h, w), bool)
             out[y0:y1, x0:x1] = (sub == cv2.GC_FGD) | (sub == cv2.GC_PR_FGD)
     out &= allowed
+    if region_prior is not None:
+        # Depth is the strongest cue: what it found is kept even where the colour model
+        # disagrees (a printed box's other colours); a leak into a neighbour at the same
+        # height costs the fit little, a missing piece of the object a lot.
+        out |= region_prior
     out &= ~front & inside
     # Small specks and pinholes: an opening then a closing of one pixel.
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
@@ -195,4 +224,19 @@ def visible_region(
     region = _component_at(cleaned.astype(bool) & ~front, clicks)
     if not region.any():
         region = _component_at(out, clicks)
-    return Segmentation(region, front, top, region_prior is not None)
+    alike = None
+    if depth is not None and top is not None and region.any():
+        z, valid = depth
+        vals = z[region & valid]
+        if vals.size:
+            jump = edge_jump_mm(top)
+            lo, hi = float(np.percentile(vals, 10)) - jump, float(np.percentile(vals, 90)) + jump
+            similar = valid & (z >= lo) & (z <= hi) & ~region & ~front & inside
+            # Pieces the object's size allows, not the floor or a shelf reaching the border.
+            n, labels, stats, _ = cv2.connectedComponentsWithStats(similar.astype(np.uint8), connectivity=8)
+            keep = np.zeros(n, bool)
+            for k in range(1, n):
+                x, y, bw, bh, area = stats[k]
+                keep[k] = area <= expected.max_area and x > 0 and y > 0 and x + bw < w and y + bh < h
+            alike = keep[labels]
+    return Segmentation(region, front, top, region_prior is not None, alike)
