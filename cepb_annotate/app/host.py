@@ -9,13 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from contextlib import AbstractContextManager
-from typing import Literal, Protocol, TypeVar
+from typing import TYPE_CHECKING, Literal, Protocol, TypeVar
 
 import viser
 
 from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.session.session import Session
+
+if TYPE_CHECKING:
+    from cepb_annotate.app.assist import AssistMode
 
 E = TypeVar("E")
 R = TypeVar("R")
@@ -42,6 +45,10 @@ class AppHost(Protocol):
 
     @property
     def drawer(self) -> SceneDrawer: ...
+
+    @property
+    def assist(self) -> AssistMode:
+        """The Assist mode (its clicks come from the pointer)."""
 
     def guard(self, fn: Callable[[E], R], *, locked: bool = True) -> Callable[[E], R | None]:
         """``fn`` as a callback: under the lock, user errors shown, bugs logged and shown, then a redraw."""

@@ -96,6 +96,9 @@ class Panels:
             self.cancel_outline = gui.add_button("Cancel outline (Esc)", color="gray")
             self.add_hidden = gui.add_button("Add hidden object", color="gray",
                                              hint="The chosen object is in the box but cannot be seen at all")
+            self.assist = gui.add_checkbox("Assist (A): a click outlines the chosen object", False,
+                                           hint="One click proposes the object's whole outline (see Help)")
+            self.assist_status = gui.add_markdown("")
             with gui.add_folder("Selected object"):
                 self.selected = gui.add_markdown("Nothing selected: click inside an outline.")
                 self.hidden = gui.add_checkbox("Hidden (cannot be seen at all)", False)

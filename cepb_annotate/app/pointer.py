@@ -121,6 +121,9 @@ class Pointer:
         if p is None:
             return
         s, tol = self.app.session, self._tolerance(event.client)
+        if self.app.assist.wants_click():
+            self.app.assist.click(*p)
+            return
         if s.draft is not None:
             if s.draft_closes_at(*p, tolerance=tol):
                 self.app.close_draft()
@@ -148,6 +151,9 @@ class Pointer:
     def on_shift_click(self, event: viser.SceneClickEvent) -> None:
         p = self._pixel(event)
         s = self.app.session
+        if p is not None and self.app.assist.pending is not None:
+            self.app.assist.click(*p, negative=True)  # a point that is not the proposal's object
+            return
         if p is None or s.draft is not None:
             return
         hit = s.hit_test(*p, tolerance=self._tolerance(event.client))

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any, TypeVar, cast
 import viser
 
 from cepb_annotate.app import files
+from cepb_annotate.app.assist import AssistMode
 from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.app.host import NoteColor
 from cepb_annotate.app.panels import CHOOSE, Panels, set_options, set_value, stage_from_option
@@ -89,6 +90,7 @@ class AnnotateApp:
         self.upload_limit = UploadLimit(server, files.MAX_UPLOAD_BYTES, self._upload_refused).attach()
         """Drops an upload past the size limit as soon as its declared or received size passes it."""
         self.pointer = Pointer(self)
+        self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status)
         self.drawer = SceneDrawer(server, self.pointer.on_drag)
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
@@ -188,6 +190,7 @@ class AnnotateApp:
         def uploaded(handle: viser.GuiUploadButtonHandle, fn: Callable[[Event], object]) -> None:
             handle.on_upload(self.guard(fn, locked=False))  # parsing runs outside the lock
 
+        changed(p.assist, lambda e: self.assist.show_status())
         changed(p.find, lambda e: self._filter_objects(p.find.value, choose=True))
         changed(p.object, lambda e: self._choose(p.object.value))
         clicked(p.new_outline, lambda e: self.session.begin_outline())
@@ -224,8 +227,11 @@ class AnnotateApp:
         table: tuple[tuple[str, HotkeyKey, KeyModifier | None, Callable[[viser.CommandEvent], object]], ...] = (
             ("New outline", "N", None, lambda e: self.session.begin_outline()),
             ("Close outline", "C", None, lambda e: self.close_draft()),
-            ("Close outline (Enter)", "enter", None, lambda e: self.close_draft()),
-            ("Cancel outline", "escape", None, lambda e: self.session.cancel_draft()),
+            ("Close outline (Enter)", "enter", None, lambda e: self._enter()),
+            ("Cancel outline", "escape", None, lambda e: self._escape()),
+            ("Assist on/off", "A", None, lambda e: self.assist.switch(e.client)),
+            ("Next pose of the proposal", "P", None, lambda e: self.assist.next_pose()),
+            ("Turn the proposal by 90 degrees", "T", None, lambda e: self.assist.turn()),
             ("Remove last point", "backspace", None, lambda e: self._backspace()),
             ("Delete point or object", "delete", None, lambda e: self._delete_key(e.client)),
             ("Undo", "Z", None, lambda e: self._undo(e.client)),
@@ -318,6 +324,16 @@ class AnnotateApp:
         self.pointer.vertex = None
         if inst is not None:
             self.notify(client, f"Deleted {inst.label}", "Z (undo) brings it back.", color="gray", seconds=5)
+
+    def _enter(self) -> None:
+        """Enter accepts the assist's proposal, else closes the outline."""
+        if not self.assist.accept():
+            self.close_draft()
+
+    def _escape(self) -> None:
+        """Escape discards the assist's proposal, else cancels the outline."""
+        if not self.assist.discard():
+            self.session.cancel_draft()
 
     def _backspace(self) -> None:
         if self.session.draft is not None:
@@ -490,6 +506,7 @@ class AnnotateApp:
                                     dragging=self.pointer.dragging)
                 self.drawer.handles(drawing.handles, self.pointer.active_vertex())
                 self.drawer.draft(drawing.draft)
+                self.assist.draw()
             else:
                 self.drawer.objects((), {})
                 self.drawer.handles(None, None)

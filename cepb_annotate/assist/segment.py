@@ -235,8 +235,8 @@ def visible_region(
             # Pieces the object's size allows, not the floor or a shelf reaching the border.
             n, labels, stats, _ = cv2.connectedComponentsWithStats(similar.astype(np.uint8), connectivity=8)
             keep = np.zeros(n, bool)
-            for k in range(1, n):
-                x, y, bw, bh, area = stats[k]
-                keep[k] = area <= expected.max_area and x > 0 and y > 0 and x + bw < w and y + bh < h
+            for piece in range(1, n):
+                sx, sy, bw, bh, size = (int(v) for v in stats[piece])
+                keep[piece] = size <= expected.max_area and sx > 0 and sy > 0 and sx + bw < w and sy + bh < h
             alike = keep[labels]
     return Segmentation(region, front, top, region_prior is not None, alike)

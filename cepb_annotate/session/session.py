@@ -14,7 +14,8 @@ Editing model (``docs/editing.md`` says the same for users):
   (:func:`~cepb_annotate.core.occlusion.clean_outline`), stores the repaired outline and
   selects the new object. A new object goes *behind* everything already outlined
   (annotators outline the top of the pile first). An object may be outlined twice;
-  the checks warn about the duplicate.
+  the checks warn about the duplicate. ``propose_outline`` puts a whole outline in at
+  once (the assist's proposal; its refinements merge into the same undo step).
 * **Vertex edits** keep the points as placed (vertex numbers stay stable while you
   drag); an outline that crosses itself is measured as the policy repairs it and the
   repair is listed in :attr:`Session.warnings`.
@@ -67,6 +68,7 @@ from cepb_annotate.core.model import (
     Image,
     Instance,
     Outcome,
+    Outline,
     Point,
     Run,
     SceneFile,
@@ -318,6 +320,24 @@ class Session:
         inst = Instance(uid, obj.name, outline, depth=editing.back_rank(s.run), catalog_id=obj.id)
         run = dataclasses.replace(s.run, instances=(*s.run.instances, inst))
         s.edit(f"outline {obj.name}", run=run, draft=None, selected=uid)
+        return uid
+
+    def propose_outline(self, catalog_id: int | str, outline: Outline, *, uid: str | None, step: Hashable) -> str:
+        """Put a proposed outline (the assist's) into the trial: a new object behind all
+        others when ``uid`` is None, else that object's outline replaced; calls sharing
+        ``step`` make one undo step. Any draft is closed. Returns the uid."""
+        s = self._state
+        obj = self._catalog_object(catalog_id)
+        cleaned, _ = clean_outline(outline, uid=f"proposed outline of {obj.name}")
+        if not cleaned:
+            raise EditError(f"the proposed outline of {obj.name} is empty")
+        if uid is None:
+            uid = s.new_uid()
+            inst = Instance(uid, obj.name, cleaned, depth=editing.back_rank(s.run), catalog_id=obj.id)
+            run = dataclasses.replace(s.run, instances=(*s.run.instances, inst))
+        else:
+            run = s.with_instance(s.instance(uid), outline=cleaned)
+        s.edit(f"assisted outline of {obj.name}", run=run, draft=None, selected=uid, drag_id=step)
         return uid
 
     def cancel_draft(self) -> None:

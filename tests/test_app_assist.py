@@ -1,0 +1,135 @@
+"""The app's Assist mode without a browser: fake clicks on a real (headless) viser server,
+on a constructed photo (tests/assist_scenes.py) whose truth is known."""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from assist_scenes import FLOOR_MM, HEIGHT, WIDTH, Placed, deepest, iou, render
+from cepb_annotate.app import files as app_files
+from cepb_annotate.core.catalog import load_catalog
+from cepb_annotate.core.model import Image, Run, SceneFile
+from cepb_annotate.core.outlines import outline_to_geometry
+from cepb_annotate.formats.images import encode_png
+from cepb_annotate.view import text as app_text
+
+CATALOG = load_catalog()
+BOX = Placed(1, "flat", (150, 120), 20, FLOOR_MM, (200, 40, 40))
+"""The cracker box on the floor (the photo's camera is the app's default for 320 x 240)."""
+
+
+@dataclass
+class Camera:
+    aspect: float
+    position: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    look_at: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    up_direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    fov: float = 1.0
+    near: float = 0.0
+    far: float = 0.0
+    image_height: int = 800
+
+
+@dataclass
+class FakeClient:
+    camera: Any
+    client_id: int = 999
+    notes: list[tuple[str, str]] = field(default_factory=list)
+
+    def add_notification(self, title: str, body: str, **_: Any) -> Any:
+        self.notes.append((title, body))
+
+
+@dataclass
+class Click:
+    ray_origin: tuple[float, float, float]
+    ray_direction: tuple[float, float, float]
+    client: Any
+
+
+@pytest.fixture
+def app() -> Any:
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+    from cepb_annotate.session.session import Session
+
+    photo, _ = render([BOX])
+    run = Run(Image(1, "box.png", WIDTH, HEIGHT), subset=1)
+    session = Session(SceneFile(runs=(run,)), catalog=CATALOG, photos={1: encode_png(photo)})
+    server = start_server("127.0.0.1", 0)
+    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
+                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
+    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+    yield a
+    a.close()
+    server.stop()
+
+
+def click(app: Any, x: float, y: float, handler: str = "on_click") -> None:
+    cam = np.asarray(app.fake.camera.position)
+    target = app.drawer.frame.to_world([(x, y)])[0]
+    app.guard(getattr(app.pointer, handler))(Click(tuple(cam), tuple(target - cam), app.fake))
+
+
+def key(app: Any, name: str) -> None:
+    """Press a key: run the command registered for it, as the browser's hotkey does."""
+    fn = {"Enter": app._enter, "Escape": app._escape, "A": app.assist.switch, "P": app.assist.next_pose,
+          "T": app.assist.turn}[name]
+    app.guard(lambda e: fn())(Click((0, 0, 1), (0, 0, -1), app.fake))
+
+
+def test_one_click_proposes_enter_accepts_as_one_undo_step(app: Any) -> None:
+    s = app.session
+    key(app, "A")
+    assert app.panels.assist.value is True
+    app._choose(app_text.choice_label(app._choices, 1))
+    click(app, *deepest(BOX.geometry))
+    (inst,) = s.run.instances
+    assert inst.catalog_id == 1 and iou(outline_to_geometry(inst.outline), BOX.geometry) >= 0.9
+    assert "Proposal" in app.panels.assist_status.content and "Enter" in app.panels.assist_status.content
+    assert inst.uid in s.fractions  # the numbers include it while it is proposed
+    assert app.assist._drawn is not None  # drawn in the proposal's style
+    # P shows another pose, T turns it; still one object.
+    before = inst.outline
+    key(app, "P")
+    assert s.run.instances[0].outline != before and len(s.run.instances) == 1
+    key(app, "T")
+    key(app, "P")
+    key(app, "P")  # back to the first pose (three poses), turned back
+    key(app, "Enter")
+    assert app.assist.pending is None and app.assist._drawn is None and s.draft_object is None
+    assert len(s.run.instances) == 1
+    s.undo()  # the proposal and all its changes were one step
+    assert s.run.instances == () and "assisted" not in (s.history_labels["undo"] or "")
+
+
+def test_escape_discards_and_plain_clicks_still_draw_without_the_mode(app: Any) -> None:
+    s = app.session
+    key(app, "A")
+    app._choose(app_text.choice_label(app._choices, 1))
+    click(app, *deepest(BOX.geometry))
+    assert len(s.run.instances) == 1
+    key(app, "Escape")
+    assert s.run.instances == () and app.assist.pending is None
+    key(app, "A")  # off: a click adds an outline point again
+    app._choose(app_text.choice_label(app._choices, 1))
+    click(app, 30, 30)
+    assert s.draft == ((30.0, 30.0),) or np.allclose(s.draft, [(30, 30)], atol=1e-6)
+
+
+def test_a_second_click_refines_and_a_click_off_the_photo_object_says_why(app: Any) -> None:
+    s = app.session
+    key(app, "A")
+    app._choose(app_text.choice_label(app._choices, 1))
+    x, y = deepest(BOX.geometry)
+    click(app, x, y)
+    click(app, x - 25, y + 10)  # a second point on the object refines the same proposal
+    assert len(s.run.instances) == 1 and len(app.assist.pending.clicks) == 2
+    assert iou(outline_to_geometry(s.run.instances[0].outline), BOX.geometry) >= 0.9
+    key(app, "Enter")
+    assert s.history_labels["undo"] is not None and len(s.run.instances) == 1

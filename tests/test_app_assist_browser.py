@@ -1,0 +1,156 @@
+"""The Assist mode in headless Chromium, as a user drives it: A, choose the object, one
+click on the photo, the proposal drawn and counted, Enter keeps it, Z undoes it.
+
+Screenshots of each step go to ``tests/artifacts/``."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+import pytest
+
+import browser_harness as bh
+from assist_scenes import FLOOR_MM, HEIGHT, WIDTH, Placed, deepest, iou, render
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+ARTIFACTS = Path(__file__).parent / "artifacts"
+SCALE = 3
+"""The constructed photo, enlarged three times (960 x 720, like a camera's)."""
+BOX = Placed(1, "flat", (150, 120), 20, FLOOR_MM, (200, 40, 40))
+COVER = Placed(4, "flat", (195, 110), 75, FLOOR_MM - 60, (40, 60, 200))
+"""The sugar box lying across the cracker box's right end (outlined already, rank 1)."""
+
+
+def _scaled(geom: Any) -> Any:
+    import shapely.affinity
+
+    return shapely.affinity.scale(geom, SCALE, SCALE, origin=(0, 0))
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    bh.require_browser()
+    with bh.chromium() as b:
+        yield b
+
+
+@pytest.fixture
+def env(tmp_path: Path, browser: Any) -> Iterator[Any]:
+    import cv2
+
+    from cepb_annotate.app.files import DetailsMemory
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+    from cepb_annotate.core.catalog import load_catalog
+    from cepb_annotate.core.model import Image, Instance, Run, SceneFile
+    from cepb_annotate.core.outlines import geometry_to_outline
+    from cepb_annotate.formats.images import encode_png
+    from cepb_annotate.session.session import Session
+
+    catalog = load_catalog()
+    photo, _ = render([COVER, BOX])
+    big = cv2.resize(photo, (WIDTH * SCALE, HEIGHT * SCALE), interpolation=cv2.INTER_LINEAR)
+    cover = Instance("1", catalog.get(4).name, geometry_to_outline(_scaled(COVER.geometry), digits=2), depth=1,
+                     catalog_id=4)
+    run = Run(Image(1, "box.png", WIDTH * SCALE, HEIGHT * SCALE), instances=(cover,), subset=1)
+    session = Session(SceneFile(runs=(run,)), catalog=catalog, photos={1: encode_png(big)})
+    lock = threading.RLock()
+    server = start_server("127.0.0.1", 0)
+    app = AnnotateApp(server, session, catalog=catalog, lock=lock, details=DetailsMemory(tmp_path / "d.json"))
+    ctx = bh.OfflineContext(browser)
+    try:
+        page = bh.open_app(ctx.context, f"http://127.0.0.1:{server.get_port()}/")
+        time.sleep(1.0)
+        bh.close_notices(page)
+        yield app, session, lock, server, page
+    finally:
+        ctx.close()
+        app.close()
+        server.stop()
+    assert ctx.external == [], "the page requested something outside 127.0.0.1"
+
+
+def _wait(lock: Any, condition: Any, timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with lock:
+            if condition():
+                return
+        time.sleep(0.05)
+    raise AssertionError("the app did not react in time")
+
+
+def _shot(page: Any, name: str) -> None:
+    page.bring_to_front()
+    bh.close_notices(page)
+    time.sleep(0.6)
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"browser_assist_{name}.png"))
+
+
+def _occluded(page: Any, name: str) -> str | None:
+    return page.evaluate(
+        """name => { for (const row of document.querySelectorAll('tr')) {
+               const cells = [...row.querySelectorAll('td')].map(c => c.innerText.trim());
+               if (cells.length === 6 && cells[1] === name) return cells[3]; }
+             return null; }""", name)
+
+
+def test_a_click_proposes_the_whole_outline_enter_keeps_it_and_undo_removes_it(env: Any) -> None:
+    app, session, lock, server, page = env
+    name = app.catalog.get(1).name
+    page.keyboard.press("a")
+    _wait(lock, lambda: app.panels.assist.value is True)
+    bh.wait_for_text(page, "Assist on")
+    time.sleep(1.5)  # the view is put back after the key (viser flies the camera with A)
+    box = bh.gui_input(page, "Find object")
+    box.fill("cracker")
+    _wait(lock, lambda: session.draft == () and session.draft_object == 1)
+    camera = bh.settled_camera(server)
+    x, y = deepest(BOX.geometry.difference(COVER.geometry))
+    sx, sy = bh.pixel_to_screen(camera, app.drawer.frame.to_world([(x * SCALE, y * SCALE)])[0],
+                                page.locator("canvas").first.bounding_box())
+    page.mouse.click(sx, sy)
+    _wait(lock, lambda: len(session.run.instances) == 2)
+    bh.wait_for_text(page, "Proposal")
+    proposed = session.run.instances[1]
+    assert proposed.catalog_id == 1 and proposed.depth > 1
+    got = iou(_outline_geometry(proposed.outline), _scaled(BOX.geometry))
+    assert got >= 0.85, got
+    # The numbers count it at once: the box is partly under the sugar box.
+    page.wait_for_function("n => document.body.innerText.includes(n)", arg=name, timeout=20_000)
+    shown = _occluded(page, name)
+    assert shown is not None and shown != "0 %"
+    assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/assist/proposal'] != null")
+    _shot(page, "01_proposal")
+    page.keyboard.press("Enter")
+    _wait(lock, lambda: app.assist.pending is None)
+    assert len(session.run.instances) == 2
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/proposal'] == null", timeout=20_000)
+    _shot(page, "02_accepted")
+    page.keyboard.press("z")
+    _wait(lock, lambda: len(session.run.instances) == 1)
+    _shot(page, "03_undone")
+
+
+def _outline_geometry(outline: Any) -> Any:
+    from cepb_annotate.core.outlines import outline_to_geometry
+
+    return outline_to_geometry(outline)
+
+
+def test_pressing_a_leaves_the_view_where_it_was(env: Any) -> None:
+    """A is the assist's key; viser also flies the camera with W, A, S, D: the view comes back."""
+    app, session, lock, server, page = env
+    before = np.asarray(bh.settled_camera(server).position, float)
+    page.keyboard.down("a")
+    time.sleep(0.4)  # held a moment, as a finger does
+    page.keyboard.up("a")
+    _wait(lock, lambda: app.panels.assist.value is True)
+    time.sleep(2.0)
+    after = np.asarray(bh.settled_camera(server).position, float)
+    assert np.allclose(before, after, atol=1e-3), (before, after)
