@@ -17,6 +17,7 @@ import numpy as np
 import viser
 
 from cepb_annotate.app.files import parse_seconds_or_none
+from cepb_annotate.app.order_panel import OrderWidgets
 from cepb_annotate.view import scene, text
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.model import STAGE_TEXT, STAGES, SUBMISSION_FIELDS
@@ -114,6 +115,8 @@ class Panels:
                 self.outcomes_text = gui.add_markdown("")
             with gui.add_folder("Numbers"):
                 self.scene_numbers = gui.add_html("")
+                self.order_range = gui.add_markdown("")
+                """How much the unsure pairs of the depth order change γ (see app.order_panel)."""
                 self.chart = gui.add_uplot(
                     data=(np.array([0.0, 1.0]), np.array([0.0, 0.5]), np.array([np.nan, np.nan])),
                     series=(
@@ -137,6 +140,7 @@ class Panels:
             self.rank = gui.add_number("Rank", 1, min=1, step=1)
             self.set_rank = gui.add_button("Set rank of the selected object", color="gray")
             self.depth_list = gui.add_html("")
+            self.order = OrderWidgets(gui)
 
         with tabs.add_tab("Run", icon=None):
             self.trial = gui.add_dropdown("Trial", ("(none)",))

@@ -28,6 +28,7 @@ from cepb_annotate.app import files
 from cepb_annotate.app.assist import AssistMode
 from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.app.host import NoteColor
+from cepb_annotate.app.order_panel import OrderSuggester
 from cepb_annotate.app.panels import CHOOSE, Panels, set_options, set_value, stage_from_option
 from cepb_annotate.app.pointer import Pointer
 from cepb_annotate.app.uploads import UploadLimit
@@ -92,6 +93,7 @@ class AnnotateApp:
         self.pointer = Pointer(self)
         self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status)
         self.drawer = SceneDrawer(server, self.pointer.on_drag)
+        self.order = OrderSuggester(self, self.panels.order, self.panels.order_range)
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
@@ -101,6 +103,7 @@ class AnnotateApp:
         self._typing: dict[str, threading.Timer] = {}
         """Text fields typed into whose text is not in the session yet (see ``_after_typing``)."""
         self.pointer.wire()
+        self.order.wire()
         self._wire_panels()
         self._wire_commands()
         with self.lock:
@@ -507,16 +510,19 @@ class AnnotateApp:
                 self.drawer.handles(drawing.handles, self.pointer.active_vertex())
                 self.drawer.draft(drawing.draft)
                 self.assist.draw()
+                self.order.draw()
             else:
                 self.drawer.objects((), {})
                 self.drawer.handles(None, None)
                 self.drawer.draft(None)
+                self.order.draw()
 
     def _fill_panels(self) -> None:
         if self._has_run():
             self._set_choices(self.session.run.subset)
         self.panels.show(self.session, self.catalog, self._choices, photo_problem=self.drawer.photo_problem,
                          typing=set(self._typing))
+        self.order.show()
 
     def _set_choices(self, subset: Subset | None) -> None:
         if subset == self._choices_subset:

@@ -17,6 +17,10 @@ from pathlib import Path
 
 from cepb_annotate.core.errors import ExportError
 from cepb_annotate.formats.atomic import atomic_write, read_regular_file
+from cepb_annotate.formats.companions import beside, depth_beside, depth_names
+
+__all__ = ["add_mapping_arguments", "beside", "depth_beside", "depth_names", "emit", "mapping_from", "read_file",
+           "write_file"]
 from cepb_annotate.formats.inputs import load_mapping, parse_map_options
 
 
@@ -50,35 +54,6 @@ def write_file(path: str | os.PathLike[str], data: bytes, *, inputs: Iterable[st
         return atomic_write(path, data, inputs=inputs)
     except OSError as e:
         raise ExportError(f"{path}: cannot be written: {e.strerror or e}") from e
-
-
-def beside(scene: Path, file_name: str) -> Path | None:
-    """The file an image of a scene file names, where the commands look for it: as written
-    (relative to the scene file), by its base name beside the scene file, or in an
-    ``images/`` folder there; None when none of them is a file."""
-    name = Path(file_name)
-    for candidate in (scene.parent / name, scene.parent / name.name, scene.parent / "images" / name.name):
-        if candidate.is_file():
-            return candidate
-    return None
-
-
-def depth_names(file_name: str) -> list[str]:
-    """The names a photo's depth image goes by: ``<stem>_depth.png`` (as ``synth`` and the
-    RealSense tools write it), ``<stem>-depth.png``, and for a ``<x>-color`` photo ``<x>-depth.png``.
-
-    >>> depth_names("images/trial.jpg")
-    ['images/trial_depth.png', 'images/trial-depth.png']
-    >>> depth_names("000001-color.png")[-1]
-    '000001-depth.png'
-    """
-    path = Path(file_name)
-    stem = path.stem
-    names = [f"{stem}_depth.png", f"{stem}-depth.png"]
-    for tag in ("-color", "_color", "-rgb", "_rgb"):
-        if stem.endswith(tag):
-            names.append(f"{stem[: -len(tag)]}{tag[0]}depth.png")
-    return [str(path.with_name(n)) for n in names]
 
 
 def mapping_from(args: argparse.Namespace) -> dict[str, str | int]:

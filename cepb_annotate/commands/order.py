@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from cepb_annotate.commands._common import (
-    add_mapping_arguments, beside, depth_names, emit, mapping_from, read_file, write_file,
+    add_mapping_arguments, beside, depth_beside, depth_names, emit, mapping_from, read_file, write_file,
 )
 from cepb_annotate.core.catalog import Catalog, load_catalog
 from cepb_annotate.core.errors import FormatError
@@ -89,14 +89,6 @@ def _pictures(run: Run, photo: bytes | None, photo_name: str, depth_path: str | 
     return rgb, depth
 
 
-def _depth_beside(scene: Path, file_name: str, photo_path: Path | None) -> str | None:
-    for name in depth_names(file_name):
-        for found in ((photo_path.parent / Path(name).name) if photo_path else None, beside(scene, name)):
-            if found is not None and found.is_file():
-                return str(found)
-    return None
-
-
 def _photo_paths(scene_file: SceneFile, paths: list[str], source: str) -> dict[str, str]:
     """``--photo`` files keyed by the image they belong to (the rule of ``serve --photo``)."""
     matched = match_photos(scene_file, {p: p.encode("utf-8", "surrogateescape") for p in paths}, source=source)
@@ -120,7 +112,8 @@ def pictures_of(scene_file: SceneFile, args: argparse.Namespace, source: str, *,
             data = photo_path.read_bytes() if photo_path is not None else None
         depth_path = depths.get(name)
         if depth_path is None and beside_too and not getattr(args, "no_depth", False):
-            depth_path = _depth_beside(scene, name, photo_path)
+            found = depth_beside(scene, name, photo_path)
+            depth_path = str(found) if found is not None else None
         out.append(_pictures(run, data, str(photo_path) if photo_path is not None else name, depth_path))
     return out
 

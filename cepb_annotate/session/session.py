@@ -465,6 +465,19 @@ class Session:
             return
         s.edit(f"{s.instance(uid).label} to rank {rank}", run=dataclasses.replace(s.run, instances=instances), selected=uid)
 
+    def set_ranks(self, ranks: Mapping[str, int], label: str) -> None:
+        """Give several objects their ranks as one undo step (an applied or flipped order);
+        the objects not named keep theirs; ranks then 1..K."""
+        s = self._state
+        for uid in ranks:
+            s.instance(uid)
+        moved = tuple(dataclasses.replace(i, depth=ranks[i.uid]) if i.uid in ranks and ranks[i.uid] != i.depth else i
+                      for i in s.run.instances)
+        instances = editing.dense_ranks(moved)
+        if instances == s.run.instances:
+            return
+        s.edit(label, run=dataclasses.replace(s.run, instances=instances))
+
     # --- the trial's own fields and the scene-wide ones -----------------------------------
 
     def set_outcome(self, uid: str, outcome: str | None) -> None:
