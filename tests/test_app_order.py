@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import re
 import threading
 from pathlib import Path
 from typing import Any, Iterator
@@ -129,5 +130,5 @@ def test_a_depth_image_of_another_size_is_refused(app: Any) -> None:
         content = depth_png(np.full((10, 20), 500.0))
 
     app.order.w.depth_upload._impl.value = Upload()  # what viser sets before calling on_upload
-    with pytest.raises(CepbError, match="small_depth.png: the depth image is 20 x 10 px, the photo 160 x 120"):
+    with pytest.raises(CepbError, match=re.escape("small_depth.png: the depth image is 20 x 10 px, the photo 160 x 120")):
         app.order._upload_depth(app.fake)

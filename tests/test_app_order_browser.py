@@ -29,7 +29,7 @@ def banana_on_top() -> bytes:
     return encode_png(pixels.astype(np.uint8))
 
 
-def test_suggest_see_the_pair_apply_undo_and_flip_by_clicking(start: Any) -> None:
+def test_suggest_see_the_pair_apply_undo_and_flip_by_clicking(start: Any) -> None:  # noqa: F811 (the fixture)
     env, page = start((SOUP, FIRST, 1), (BANANA, SECOND, 2))  # the file: the soup can on top
     with env.lock:
         env.session.set_photo(1, banana_on_top())

@@ -69,7 +69,8 @@ MIN_SEPARATION = 0.2
 """Appearance decides only when its two models tell their own pixels apart this much
 better than chance (right on 60 % of each object's pixels)."""
 STRIP_WIDTH = 6.0
-"""How far (px) either side of an outline the depth step is measured."""
+"""How far (px) either side of an outline the depth step is measured (less in a thin
+overlap: about half its width)."""
 DEPTH_FLOOR = 0.004
 """The depth noise floor, as a share of the scene's median depth (about 2.4 mm at 60 cm,
 a D435's noise there)."""
@@ -459,7 +460,8 @@ def _look(
         if line.is_empty or line.length < MIN_PIXELS:
             strips.append(None)
             continue
-        near = shapely.buffer(line, STRIP_WIDTH)
+        # Within a thin overlap (a blade across a mug) the strips stay within it.
+        near = shapely.buffer(line, min(STRIP_WIDTH, max(2.0, region.area / max(region.length, 1.0))))
         strips.append((geometry_mask(shapely.intersection(near, region), pic.shape, window),
                        geometry_mask(shapely.intersection(near, across), pic.shape, window)))
     reg = _Regions(window, geometry_mask(region, pic.shape, window),
