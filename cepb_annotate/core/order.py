@@ -65,6 +65,8 @@ MIN_OVERLAP_AREA = 1.0
 """Outlines overlapping by less (px²) do not overlap for the order."""
 MIN_PIXELS = 12
 """The fewest overlap pixels (and own pixels of each object) a cue decides on."""
+EDGE_MARGIN = 1.5
+"""Appearance leaves out the overlap's pixels this close (px) to its outline: they mix both objects."""
 MIN_SEPARATION = 0.2
 """Appearance decides only when its two models tell their own pixels apart this much
 better than chance (right on 60 % of each object's pixels)."""
@@ -242,6 +244,8 @@ class _Regions:
     strips: tuple[tuple[np.ndarray, np.ndarray] | None, tuple[np.ndarray, np.ndarray] | None] = (None, None)
     """Per object, along its outline where it runs inside the other's: the overlap's
     pixels just inside, the other object's own pixels just outside."""
+    inner: np.ndarray | None = None
+    """The overlap without the pixels next to its outline (None: all of it)."""
 
 
 def _pixels(img: np.ndarray, window: Window, mask: np.ndarray) -> np.ndarray:
@@ -316,7 +320,7 @@ def appearance_vote(pic: Pictures, reg: _Regions, a: str, b: str) -> Vote | None
     """Which object's colour and texture the overlap's pixels have."""
     if not pic.codes:
         return None
-    c_o = [_pixels(c, reg.window, reg.overlap) for c in pic.codes]
+    c_o = [_pixels(c, reg.window, reg.inner if reg.inner is not None else reg.overlap) for c in pic.codes]
     c_a = [_pixels(c, reg.window, reg.own[0]) for c in pic.codes]
     c_b = [_pixels(c, reg.window, reg.own[1]) for c in pic.codes]
     if c_o[0].size < 2 * MIN_PIXELS or max(c_a[0].size, c_b[0].size) < 2 * MIN_PIXELS:
@@ -464,9 +468,11 @@ def _look(
         near = shapely.buffer(line, min(STRIP_WIDTH, max(2.0, region.area / max(region.length, 1.0))))
         strips.append((geometry_mask(shapely.intersection(near, region), pic.shape, window),
                        geometry_mask(shapely.intersection(near, across), pic.shape, window)))
+    # Pixels on an outline mix both objects (and its shadow): appearance reads the inside.
+    core = shapely.buffer(region, -EDGE_MARGIN)
     reg = _Regions(window, geometry_mask(region, pic.shape, window),
                    (geometry_mask(band_a, pic.shape, window), geometry_mask(band_b, pic.shape, window)),
-                   (strips[0], strips[1]))
+                   (strips[0], strips[1]), geometry_mask(core, pic.shape, window))
     votes: list[Vote] = []
     for vote in (depth_vote(pic, reg, a, b), appearance_vote(pic, reg, a, b), edges_vote(pic, reg, a, b, lines)):
         if vote is not None:
