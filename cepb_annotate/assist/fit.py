@@ -62,8 +62,9 @@ class Fit:
     """The silhouette's area outside what is in front, over its whole area."""
 
 
-def weights(region: np.ndarray, in_front: np.ndarray, inside: np.ndarray, alike: np.ndarray | None = None) -> np.ndarray:
-    w = np.full(region.shape, -1.0, np.float32)
+def weights(region: np.ndarray, in_front: np.ndarray, inside: np.ndarray, alike: np.ndarray | None = None,
+            outside: float = -1.0) -> np.ndarray:
+    w = np.full(region.shape, outside, np.float32)
     if alike is not None:
         w[alike] = ALIKE_WEIGHT
     w[in_front] = HIDDEN_WEIGHT
@@ -135,11 +136,11 @@ class Search:
 
     def __init__(self, camera: Intrinsics, win: Window, region: np.ndarray, in_front: np.ndarray,
                  clicks: list[tuple[float, float]], negatives: list[tuple[float, float]],
-                 alike: np.ndarray | None = None):
+                 alike: np.ndarray | None = None, outside: float = -1.0):
         self.camera, self.win = camera, win
         self.region, self.in_front, self.alike = region, in_front, alike
         self.inside = win.inside
-        w = weights(region, in_front, win.inside, alike)
+        w = weights(region, in_front, win.inside, alike, outside)
         self.bonus = CLICK_WEIGHT * len(clicks)
         for x, y in clicks:
             w[min(max(int(y), 0), w.shape[0] - 1), min(max(int(x), 0), w.shape[1] - 1)] += CLICK_WEIGHT

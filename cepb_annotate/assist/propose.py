@@ -49,6 +49,9 @@ DEFAULT_DISTANCE_MM = (400.0, 1000.0)
 """Without depth or a scale: the camera-to-base distances tried (a top view of a box on a table)."""
 DEPTH_SLACK = 0.015
 """With depth: the distances to the base tried, +- this share around the measured one."""
+NO_DEPTH_OUTSIDE = -0.5
+"""The fit's weight on pixels outside the visible region when depth did not find it
+(colour alone finds less of the object: missing a piece is likelier than a neighbour)."""
 MIN_AGREEMENT = 0.55
 """Below this agreement no silhouette is taken to fit: the visible-only fallback applies."""
 MOSTLY_HIDDEN = 0.35
@@ -187,7 +190,8 @@ def propose(
             bases = {p.name: [d for d in dists if _area_at(cam, p, (cx, cy), d) >= 0.8 * seen_area] or [min(dists)]
                      for p in shape.poses}
         search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
-                        [(float(x), float(y)) for x, y in work_neg], seg.alike)
+                        [(float(x), float(y)) for x, y in work_neg], seg.alike,
+                        outside=-1.0 if seg.depth_region_used else NO_DEPTH_OUTSIDE)
         trial = [Placement(p, (cx, cy), a, zb) for p in shape.poses for a in turns(p) for zb in bases[p.name]]
         ranked = search.coarse(trial)
         picked: list[tuple[float, Placement]] = []
@@ -301,7 +305,7 @@ def _expected(shape: Shape | None, cam: Intrinsics, win: Window, dists: list[flo
         return Expected(extent, (FREE_SIZE_MM * cam.fx / min(dists) * win.scale) ** 2)
     widths, areas = [], []
     for pose in shape.poses:
-        far = Placement(pose, at, 0.0, max(dists) + pose.height)
+        far = Placement(pose, at, 0.0, math.sqrt(max(dists) * min(dists)) + pose.height)
         near = Placement(pose, at, 0.0, min(dists) + pose.height)
         pts = np.concatenate(part_pixels(cam, far)) * win.scale
         rect = cv2.minAreaRect(pts.astype(np.float32))
