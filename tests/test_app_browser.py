@@ -38,7 +38,8 @@ Drawn = tuple[str, list[tuple[int, int]], int]
 class Env:
     """One server and session, started with the objects a test needs, and helpers to act on a page."""
 
-    def __init__(self, tmp: Path, drawn: tuple[Drawn, ...] = (), *, selected: str | None = None) -> None:
+    def __init__(self, tmp: Path, drawn: tuple[Drawn, ...] = (), *, selected: str | None = None,
+                 subset: int | None = 1) -> None:
         from cepb_annotate.app.shell import AnnotateApp, start_server
         from cepb_annotate.app.files import DetailsMemory
         from cepb_annotate.core.catalog import load_catalog
@@ -55,7 +56,7 @@ class Env:
                      depth=depth, catalog_id=self.catalog.resolve(name).id)
             for n, (name, corners, depth) in enumerate(drawn, start=1)
         )
-        scene = SceneFile(runs=(Run(Image(1, "trial1.jpg", W, H), instances=instances, subset=1),))
+        scene = SceneFile(runs=(Run(Image(1, "trial1.jpg", W, H), instances=instances, subset=subset),))
         self.session = Session(scene, catalog=self.catalog, photos={1: encode_jpeg(pixels)})
         if selected is not None:
             self.session.select(selected)
@@ -147,8 +148,8 @@ def start(tmp_path: Path, offline: Any) -> Iterator[Any]:
     """``start(*drawn, selected=uid)``: a server with those objects outlined, and a tab on it."""
     started: list[Env] = []
 
-    def make(*drawn: Drawn, selected: str | None = None) -> tuple[Env, Any]:
-        env = Env(tmp_path, drawn, selected=selected)
+    def make(*drawn: Drawn, selected: str | None = None, subset: int | None = 1) -> tuple[Env, Any]:
+        env = Env(tmp_path, drawn, selected=selected, subset=subset)
         started.append(env)
         return env, env.open(offline.context)
 
@@ -273,8 +274,8 @@ def test_downloading_the_bundle_refuses_gaps_then_validates(start: Any) -> None:
 
     env, page = start((SOUP, FIRST, 1), (BANANA, SECOND, 2))
     page.get_by_role("tab", name="Files").click()
-    page.get_by_role("button", name="Download submission bundle").click()
-    bh.wait_for_text(page, "Not possible")
+    page.get_by_role("button", name="Submission bundle: 12 things missing").click()
+    bh.wait_for_text(page, "Bundle not ready")
     env.shot(page, "07_bundle_refused", keep_notices=True)
     bh.close_notices(page)
     with env.lock:

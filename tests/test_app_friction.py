@@ -119,3 +119,112 @@ def test_every_undo_step_shows_a_change_and_says_what_it_undid(start: Any) -> No
     page.keyboard.press("z")
     bh.wait_for_text(page, "Nothing to undo")
     env.shot(page, "12_undo_said_what", keep_notices=True)
+
+
+def test_the_bundle_button_shows_what_is_missing_in_words_before_the_click(start: Any) -> None:
+    import io
+    import json
+    import zipfile
+    from pathlib import Path
+
+    from cepb_annotate.core.model import REQUIRED_SUBMISSION_FIELDS
+    from cepb_annotate.submission.bundle import validate_submission
+
+    env, page = start((SOUP, FIRST, 1), (BANANA, SECOND, 2))
+    page.get_by_role("tab", name="Files").click()
+    button = page.get_by_role("button", name="Submission bundle: 12 things missing")
+    button.wait_for()
+    text = page.evaluate("() => document.body.innerText")
+    assert "Still needed for the submission bundle" in text and "robot model" in text
+    assert "system." not in text and "trials[" not in text  # no internal keys
+    assert "the phase test of trial1.jpg (Run tab, Stage)" in text
+    bh.gui_input(page, "robot model (needed)").wait_for()  # each field still needed says so
+    button.click()
+    bh.wait_for_text(page, "Bundle not ready")
+    bh.wait_for_text(page, "Still needed: the details robot model")
+    env.shot(page, "13_bundle_state", keep_notices=True)
+    bh.close_notices(page)
+    # Fill in what it asks for, as a user does: the fields, the stage, the outcomes.
+    for key in REQUIRED_SUBMISSION_FIELDS:
+        label = key.replace("_", " ")
+        value = "https://example.org/video.mp4" if key == "video" else f"our {label}"
+        bh.gui_input(page, f"{label} (needed)").fill(value)
+    env.wait(lambda: all(env.session.scene_file.details.get(k) for k in REQUIRED_SUBMISSION_FIELDS))
+    page.get_by_role("tab", name="Run").click()
+    bh.gui_input(page, "Stage").click()
+    page.get_by_role("option", name="Stage 1, final phase test (Clutter)").click()
+    env.wait(lambda: env.session.run.stage == "clutter")
+    page.get_by_role("tab", name="Annotate").click()
+    page.get_by_role("button", name="Every object without an outcome: placed").click()
+    env.wait(lambda: env.session.run.outcomes is not None)
+    page.get_by_role("tab", name="Files").click()
+    bh.wait_for_text(page, "Ready:")
+    with page.expect_download() as download:
+        page.get_by_role("button", name="Download submission bundle").click()
+    with zipfile.ZipFile(io.BytesIO(Path(download.value.path()).read_bytes())) as zf:
+        validate_submission(json.loads(zf.read("submission.json")))
+    env.shot(page, "14_bundle_ready")
+
+
+def _coco_of(env: Env, *objects: tuple[str, list[tuple[int, int]]]) -> bytes:
+    """A CVAT COCO export of the env's photo with these objects (as CVAT writes one)."""
+    from cepb_annotate.core.model import Image, Instance, Run, SceneFile
+    from cepb_annotate.formats.coco import coco_bytes
+
+    run = Run(Image(1, "trial1.jpg", 1600, 1200), instances=tuple(
+        Instance(str(k), name, ((tuple((float(x), float(y)) for x, y in pts),),), depth=k)
+        for k, (name, pts) in enumerate(objects, start=1)))
+    return coco_bytes(SceneFile(runs=(run,)))
+
+
+def _upload(page: Any, name: str, data: bytes, mime: str = "application/json") -> None:
+    """Through the file picker, as a user does: click the button, choose the file."""
+    with page.expect_file_chooser() as chooser:
+        page.get_by_role("button", name="Open photo, scene file or CVAT export").click()
+    chooser.value.set_files(files=[{"name": name, "mimeType": mime, "buffer": data}])
+
+
+def test_a_cvat_import_into_the_starting_trial_takes_its_place_with_its_photo_and_subset(start: Any) -> None:
+    env, page = start()  # the starting state: one trial, its photo, nothing outlined
+    page.get_by_role("tab", name="Files").click()
+    _upload(page, "instances_default.json", _coco_of(env, ("Tomato Soup can", FIRST), ("Plastic banana", SECOND)))
+    bh.wait_for_text(page, "Opened instances_default.json")
+    env.wait(lambda: len(env.session.scene_file.runs) == 1 and len(env.session.run.instances) == 2)
+    run = env.session.run
+    assert env.session.photo(run.image.id) is not None  # the photo of that name, already open
+    assert run.subset == 1  # both objects are of subset 1
+    bh.wait_for_text(page, "the empty starting trial was replaced")
+    page.get_by_role("tab", name="Run").click()
+    page.wait_for_function("() => !document.body.innerText.includes('(not set)')")
+    assert "missing" not in env.app.panels.status.content
+    env.shot(page, "15_cvat_into_default", keep_notices=True)
+
+
+def test_an_import_whose_subset_cannot_be_told_warns_until_it_is_set(start: Any) -> None:
+    env, page = start(subset=None)
+    page.get_by_role("tab", name="Files").click()
+    # A subset-1 and a subset-2 object: no single subset.
+    _upload(page, "mixed.json", _coco_of(env, ("Tomato Soup can", FIRST), ("Padlock", SECOND)))
+    bh.wait_for_text(page, "subset not set, choose it in the Run tab")
+    env.wait(lambda: len(env.session.scene_file.runs) == 1 and env.session.run.subset is None)
+    page.get_by_role("tab", name="Annotate").click()
+    bh.wait_for_text(page, "The subset of this trial is not set")
+    page.get_by_role("tab", name="Run").click()
+    bh.gui_input(page, "Subset").click()
+    page.get_by_role("option", name="2", exact=True).click()
+    env.wait(lambda: env.session.run.subset == 2)
+    page.get_by_role("tab", name="Annotate").click()
+    page.wait_for_function("() => !document.body.innerText.includes('The subset of this trial is not set')")
+
+
+def test_the_file_picker_opens_for_every_upload(start: Any) -> None:
+    from cepb_annotate.formats.images import encode_jpeg
+    import numpy as np
+
+    env, page = start()
+    page.get_by_role("tab", name="Files").click()
+    photo = encode_jpeg(np.full((300, 400, 3), 128, np.uint8))
+    for k in range(4):
+        _upload(page, f"photo{k}.jpg", photo, "image/jpeg")
+        env.wait(lambda k=k: len(env.session.scene_file.runs) == k + 2)
+    assert [r.image.file_name for r in env.session.scene_file.runs[1:]] == [f"photo{k}.jpg" for k in range(4)]

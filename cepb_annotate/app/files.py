@@ -22,13 +22,16 @@ import viser
 
 from cepb_annotate.app.host import AppHost
 from cepb_annotate.core.errors import CepbError, FormatError
-from cepb_annotate.core.model import SUBMISSION_FIELDS, Image, Run, SceneFile, SubmissionDetails, seconds
+from cepb_annotate.core.catalog import Catalog
+from cepb_annotate.core.model import SUBMISSION_FIELDS, Image, Run, SceneFile, Subset, SubmissionDetails, read_subset, seconds
 from cepb_annotate.formats import coco, cvat_xml, inputs, scene_file
 from cepb_annotate.formats.atomic import atomic_write
 from cepb_annotate.formats.images import photo_size
 from cepb_annotate.formats.resources import sample
+from cepb_annotate.formats.shapes import ImportResult
 from cepb_annotate.session.session import Session
 from cepb_annotate.submission import bundle
+from cepb_annotate.view import text
 
 Event = viser.GuiEvent[Any]
 """A panel event (only its ``client`` is read: the tab to answer)."""
@@ -156,19 +159,68 @@ def open_upload(app: AppHost, event: Event, uploaded: viser.UploadedFile) -> Non
     try:
         result = inputs.read_input(data, name=name, catalog=app.catalog, unmatched="keep")
         with app.lock:
-            first = app.session.import_result(result, dict(result.photos))
+            s = app.session
+            placeholder = untouched_placeholder(s)
+            fallback = s.scene_file.runs[placeholder].subset if placeholder is not None else None
+            result, subsets = with_subsets(result, app.catalog, fallback)
+            # A photo already open under the same file name is the imported trial's photo too.
+            loaded = {r.image.file_name: photo for r in s.scene_file.runs if (photo := s.photo(r.image.id))}
+            first = s.import_result(result, {**loaded, **result.photos})
+            if placeholder is not None:
+                s.remove_run(placeholder)  # undoable, from the trial shown: Z brings it back
+                first -= 1
             app.refresh()
-            runs = app.session.scene_file.runs[first:]
+            runs = s.scene_file.runs[first:]
         objects = sum(len(r.instances) for r in runs)
         note.title = f"Opened {name}"
-        note.body = f"{len(runs)} trial(s), {objects} object(s)" + (
-            f"; {len(result.file_notes)} note(s) in the warnings" if result.file_notes else "")
+        note.body = f"{len(runs)} trial(s), {objects} object(s); " + "; ".join(subsets) + (
+            f"; {len(result.file_notes)} note(s) in the warnings" if result.file_notes else "") + (
+            "; the empty starting trial was replaced" if placeholder is not None else "")
         note.loading = False
         note.with_close_button = True
         note.auto_close_seconds = 8.0
     except BaseException:
         note.remove()
         raise
+
+
+def untouched_placeholder(session: Session) -> int | None:
+    """The index of the session's only trial when nobody has worked on it yet (nothing
+    outlined or recorded, no undo history): an import then takes its place."""
+    runs = session.scene_file.runs
+    if len(runs) != 1 or session.can_undo or session.can_redo:
+        return None
+    run = runs[0]
+    untouched = (not run.instances and run.outcomes is None and run.elapsed_s is None and run.stage is None
+                 and run.sequence is None)
+    return 0 if untouched else None
+
+
+def with_subsets(result: ImportResult, catalog: Catalog, fallback: Subset | None) -> tuple[ImportResult, list[str]]:
+    """The import with each trial's unset subset inferred: the one subset all its catalog
+    objects belong to, else ``fallback`` (the subset of the trial the import replaces);
+    and, per trial, a line saying where its subset came from."""
+    runs, said = [], []
+    for run in result.scene_file.runs:
+        name = run.image.file_name
+        if run.subset is not None:
+            runs.append(run)
+            said.append(f"{name}: subset {run.subset}")
+            continue
+        found = {k for i in run.instances if i.catalog_id is not None and (k := catalog.subset_of(i.catalog_id))}
+        subset: Subset | None
+        if len(found) == 1:
+            subset = read_subset(found.pop())
+            said.append(f"{name}: subset {subset}, from its objects")
+        elif fallback is not None:
+            subset = fallback
+            said.append(f"{name}: subset {subset}, as the trial it replaced")
+        else:
+            subset = None
+            said.append(f"{name}: subset not set, choose it in the Run tab")
+        runs.append(dataclasses.replace(run, subset=subset))
+    scene = dataclasses.replace(result.scene_file, runs=tuple(runs))
+    return dataclasses.replace(result, scene_file=scene), said
 
 
 def open_example(app: AppHost, event: Event) -> None:
@@ -204,6 +256,11 @@ def download(app: AppHost, event: Event, kind: str) -> None:
         note = tab.add_notification("Building the submission bundle", "", loading=True, with_close_button=False)
         try:
             data = bundle.build_bundle(scene, photos, app.catalog, draft=kind == "draft")
+        except bundle.IncompleteSubmission as e:
+            needs = text.bundle_needs([(m.field, m.description) for m in e.missing])
+            app.notify(tab, "Bundle not ready", "Still needed: " + "; ".join(needs)
+                       + ". Or download the draft bundle.", color="yellow", seconds=15)
+            return
         finally:
             note.remove()
         name = f"{stem}-submission{'-draft' if kind == 'draft' else ''}.zip"

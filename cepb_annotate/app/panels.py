@@ -10,7 +10,7 @@ session operation.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping
+from collections.abc import Collection, Mapping, Sequence
 from typing import TypeVar
 
 import numpy as np
@@ -20,6 +20,7 @@ from cepb_annotate.app.files import parse_seconds_or_none
 from cepb_annotate.app.order_panel import OrderWidgets
 from cepb_annotate.view import scene, text
 from cepb_annotate.core.catalog import Catalog
+from cepb_annotate.core.details import TIME_FIELDS, missing_detail_fields
 from cepb_annotate.core.model import STAGE_TEXT, STAGES, SUBMISSION_FIELDS
 from cepb_annotate.formats.resources import web_asset
 from cepb_annotate.session.session import Session
@@ -63,8 +64,7 @@ def stage_from_option(option: str) -> str | None:
 
 def detail_label(key: str) -> str:
     """A submission detail's field label: ``robot model``, ``time vision (s)``."""
-    words = key.split("_")
-    return " ".join(words[:-1]) + " (s)" if words[-1] == "s" else " ".join(words)
+    return text.field_words(key)
 
 
 def help_text() -> str:
@@ -168,12 +168,14 @@ class Panels:
             self.download_xml = gui.add_button("Download CVAT XML", color="gray")
             # The details come before the bundle buttons: filled in from top to bottom,
             # the download is right under the last field.
-            with gui.add_folder("Submission details", expand_by_default=False):
-                self.details_missing = gui.add_markdown("")
+            with gui.add_folder("Submission details"):
                 self.details = {key: gui.add_text(detail_label(key), "", hint=prompt)
                                 for key, prompt in SUBMISSION_FIELDS.items()}
-            self.download_bundle = gui.add_button("Download submission bundle", color="green",
-                                                  hint="Needs every required submission detail")
+            # What the bundle still needs, right above its button: read before the click.
+            self.details_missing = gui.add_markdown("")
+            self.download_bundle = gui.add_button("Download submission bundle", color="gray",
+                                                  hint="Green when the submission is complete; the line above "
+                                                       "the details says what is still needed")
             self.download_draft = gui.add_button("Download draft bundle", color="gray",
                                                  hint="Without checking the submission details")
 
@@ -181,17 +183,19 @@ class Panels:
             gui.add_markdown(help_text())
 
     def show(self, session: Session, catalog: Catalog, choices: Mapping[str, int], *, photo_problem: str | None = None,
-             typing: Collection[str] = ()) -> None:
+             typing: Collection[str] = (), bundle_missing: Sequence[tuple[str, str]] | None = None) -> None:
         """Put the session's state and numbers into the widgets (call with the app's lock held).
 
         ``typing`` names the text fields (submission details, ``elapsed``) whose typed text
-        is not yet in the session: they are left as typed.
+        is not yet in the session: they are left as typed. ``bundle_missing`` is what the
+        submission bundle still needs (``(field, description)``; None: leave as shown).
         """
         p, s = self, session
         has_run = bool(s.scene_file.runs)
         p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem), STATUS_LINES)
         set_options(p.trial, text.trial_options(s))
-        p.details_missing.content = text.details_markdown(s.scene_file)
+        if bundle_missing is not None:
+            self._show_bundle_state(bundle_missing, timed=any(k in TIME_FIELDS for k in missing_detail_fields(s.scene_file)))
         for key, handle in p.details.items():
             if key in typing:
                 continue
@@ -236,6 +240,21 @@ class Panels:
         for widget in (p.set_rank, p.delete, p.set_object, p.hidden):
             widget.disabled = inst is None
         p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None
+
+    def _show_bundle_state(self, missing: Sequence[tuple[str, str]], *, timed: bool) -> None:
+        """The bundle's state where the user looks before the click: the line above the
+        details, each field still needed marked so, and the button itself."""
+        self.details_missing.content = text.bundle_needs_markdown(missing, timed=timed)
+        needed = {f.removeprefix("system.") for f, _ in missing if f.startswith("system.")}
+        for key, handle in self.details.items():
+            label = detail_label(key) + (" (needed)" if key in needed else "")
+            if handle.label != label:
+                handle.label = label
+        label = ("Download submission bundle" if not missing
+                 else f"Submission bundle: {len(missing)} thing{'s' if len(missing) > 1 else ''} missing")
+        if self.download_bundle.label != label:
+            self.download_bundle.label = label
+            self.download_bundle.color = "green" if not missing else "gray"
 
 
 def _same_number(typed: str | None, value: object) -> bool:

@@ -34,8 +34,9 @@ from cepb_annotate.app.pointer import Pointer
 from cepb_annotate.app.uploads import UploadLimit
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.errors import CepbError
-from cepb_annotate.core.model import Subset
+from cepb_annotate.core.model import SceneFile, Subset
 from cepb_annotate.session.session import Session
+from cepb_annotate.submission import bundle
 from cepb_annotate.view import scene
 from cepb_annotate.view import text
 from cepb_annotate.view.scene import esc
@@ -100,6 +101,8 @@ class AnnotateApp:
         self._alerts: dict[str, str] = {}
         """Standing warnings by kind (see :meth:`set_alert`)."""
         self._alert_notes: dict[str, list[viser.NotificationHandle]] = {}
+        self._missing_for: tuple[SceneFile, set[str], tuple[tuple[str, str], ...]] | None = None
+        """The scene file and photos the bundle's gaps were last worked out for, and the gaps."""
         self._typing: dict[str, threading.Timer] = {}
         """Text fields typed into whose text is not in the session yet (see ``_after_typing``)."""
         self.pointer.wire()
@@ -517,10 +520,27 @@ class AnnotateApp:
                 self.drawer.draft(None)
                 self.order.draw()
 
+    def _bundle_missing(self) -> tuple[tuple[str, str], ...] | None:
+        """What the submission bundle still needs, as ``(field, description)`` pairs; None
+        while a vertex is dragged (it is worked out again when the drag ends). Kept until
+        the scene file or its photos change."""
+        if self.pointer.dragging:
+            return None
+        s = self.session
+        photos = {r.image.file_name: data for r in s.scene_file.runs if (data := s.photo(r.image.id))}
+        known = self._missing_for
+        if known is not None and known[0] is s.scene_file and known[1] == set(photos):
+            return known[2]
+        missing = tuple((m.field, m.description) for m in bundle.missing_details(s.scene_file, self.catalog,
+                                                                                 photos=photos))
+        self._missing_for = (s.scene_file, set(photos), missing)
+        return missing
+
     def _fill_panels(self) -> None:
         if self._has_run():
             self._set_choices(self.session.run.subset)
         self.panels.show(self.session, self.catalog, self._choices, photo_problem=self.drawer.photo_problem,
+                         bundle_missing=self._bundle_missing(),
                          typing=set(self._typing))
         self.order.show()
 

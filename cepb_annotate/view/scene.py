@@ -384,6 +384,14 @@ def numbers_html(report: RunReport, summary: ScoreSummary | None = None) -> str:
     return f'<table style="width:100%;font-size:0.85em">{body}</table><small>convention {name}</small>'
 
 
+def trial_warnings(run: Run) -> tuple[str, ...]:
+    """What the app says about the trial itself, above the scene's checks: an unset subset."""
+    if run.subset is None:
+        return ("The subset of this trial is not set: choose it in the Run tab (the object list, the objects "
+                "missing from the subset and the submission need it).",)
+    return ()
+
+
 def warnings_html(warnings: Sequence[str]) -> str:
     if not warnings:
         return "<small>No warnings.</small>"
@@ -470,7 +478,7 @@ def tables(session: Session, channel: str | None = None) -> Tables:
     return Tables(
         objects_html=objects_table_html(report, session.selected, channel, session.run.outcomes),
         numbers_html=numbers_html(report, session.summary),
-        warnings_html=warnings_html(session.warnings),
+        warnings_html=warnings_html((*trial_warnings(session.run), *session.warnings)),
         depth_html=depth_list_html(session.run, session.fractions, session.selected, channel),
         chart=g_chart(report, session.scene_file.convention),
     )

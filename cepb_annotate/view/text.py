@@ -7,7 +7,7 @@ before it reaches Markdown or HTML.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 from cepb_annotate.core.details import TIME_FIELDS, missing_detail_fields
 from cepb_annotate.core.catalog import Catalog, CatalogObject
@@ -168,4 +168,46 @@ def outcomes_markdown(run: Run) -> str:
     if unrecorded:
         text += f" Not attempted (nothing recorded): {', '.join(unrecorded)}."
     return text
+
+
+WHERE_TO_FIX: Mapping[str, str] = {
+    "stage": "Run tab, Stage",
+    "subset": "Run tab, Subset",
+    "outcomes": "Annotate tab, the objects table",
+    "photo": "Files tab, Open photo",
+    "sequence": "the pick sequence",
+    "placed_order": "the placing order",
+}
+"""Where the app fixes each kind of gap a submission can have in a trial."""
+
+
+def field_words(key: str) -> str:
+    """A submission detail's key in words: ``robot model``, ``time vision (s)``."""
+    words = key.split("_")
+    return " ".join(words[:-1]) + " (s)" if words[-1] == "s" else " ".join(words)
+
+
+def bundle_needs(missing: Sequence[tuple[str, str]]) -> tuple[str, ...]:
+    """What a submission still needs, in the user's words with where to fix it, from the
+    bundle's ``(field, description)`` pairs (``system.robot_model``, ``clutter.trials[1].stage``):
+    the details by their field labels, a trial's gaps by its description."""
+    details = [field_words(f.removeprefix("system.")) for f, _ in missing if f.startswith("system.")]
+    out = [f"the details {', '.join(details)} (Submission details, above)"] if details else []
+    for field, description in missing:
+        if field.startswith("system."):
+            continue
+        where = WHERE_TO_FIX.get(field.rsplit(".", 1)[-1])
+        out.append(f"{description} ({where})" if where else description)
+    return tuple(out)
+
+
+def bundle_needs_markdown(missing: Sequence[tuple[str, str]], *, timed: bool) -> str:
+    """The line above the submission details: what the bundle still needs, or that it is complete."""
+    if not missing:
+        return "**Ready:** the submission bundle is complete. Filled-in details are remembered for your next session."
+    needs = "; ".join(esc(n) for n in bundle_needs(missing))
+    times = (" The trials are timed, so the four times are needed too (clear the elapsed time in Run for the "
+             "category without time)." if timed else "")
+    return (f"**Still needed for the submission bundle** (fields marked *needed*): {needs}.{times} "
+            "The draft bundle can be downloaded meanwhile.")
 
