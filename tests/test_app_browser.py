@@ -39,7 +39,7 @@ class Env:
     """One server and session, started with the objects a test needs, and helpers to act on a page."""
 
     def __init__(self, tmp: Path, drawn: tuple[Drawn, ...] = (), *, selected: str | None = None,
-                 subset: int | None = 1) -> None:
+                 subset: int | None = 1, scene: Any = None, photos: dict[int, bytes] | None = None) -> None:
         from cepb_annotate.app.shell import AnnotateApp, start_server
         from cepb_annotate.app.files import DetailsMemory
         from cepb_annotate.core.catalog import load_catalog
@@ -56,8 +56,10 @@ class Env:
                      depth=depth, catalog_id=self.catalog.resolve(name).id)
             for n, (name, corners, depth) in enumerate(drawn, start=1)
         )
-        scene = SceneFile(runs=(Run(Image(1, "trial1.jpg", W, H), instances=instances, subset=subset),))
-        self.session = Session(scene, catalog=self.catalog, photos={1: encode_jpeg(pixels)})
+        if scene is None:  # else the scene file and photos the test gives
+            scene = SceneFile(runs=(Run(Image(1, "trial1.jpg", W, H), instances=instances, subset=subset),))
+            photos = {1: encode_jpeg(pixels)}
+        self.session = Session(scene, catalog=self.catalog, photos=photos)
         if selected is not None:
             self.session.select(selected)
         self.lock = threading.RLock()
@@ -259,7 +261,8 @@ def test_uploading_a_cvat_export_shows_its_objects(start: Any) -> None:
     page.get_by_role("tab", name="Files").click()
     page.locator("input[type=file]").first.set_input_files(
         files=[{"name": path.name, "mimeType": "application/json", "buffer": path.read_bytes()}])
-    env.wait(lambda: len(env.session.scene_file.runs) == 2)
+    # The starting trial was untouched: the import takes its place.
+    env.wait(lambda: len(env.session.scene_file.runs) == 1 and env.session.run.image.file_name != "trial1.jpg")
     bh.wait_for_text(page, "Opened " + path.name)
     page.get_by_role("tab", name="Annotate").click()
     page.wait_for_function("() => document.body.innerText.includes('person (not in the catalog)')")

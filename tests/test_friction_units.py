@@ -58,3 +58,12 @@ def test_each_row_of_the_objects_table_has_one_outcome_control_showing_the_recor
     assert "onclick='y" not in html  # a label from a file stays text
     # Every key's outcome is listed, and the keys are the ones the entries show.
     assert [scene.outcome_choice(o).split()[0] for o in scene.OUTCOME_KEYS.values() if o] == list("P123456789")
+
+
+def test_a_unique_word_or_prefix_chooses_the_object() -> None:
+    choices = text.object_choices(CATALOG, 1)
+    assert text.chosen_by_typing(choices, "clamp", CATALOG) == "#6 Small Clamp · d 2.50"  # a word, not "Clamping"
+    assert text.chosen_by_typing(choices, "clamping", CATALOG) == "#24 Clamping Plate · d 1.75 · subset 3"
+    assert text.chosen_by_typing(choices, "cheez", CATALOG) == "#1 Cheez-it Cracker box · d 1.50"  # a prefix
+    assert text.chosen_by_typing(choices, "2", CATALOG) == "#2 French's Mustard bottle · d 2.25"  # an exact id
+    assert text.chosen_by_typing(choices, "can", CATALOG) is None  # several cans: the list stays open

@@ -316,13 +316,10 @@ class AnnotateApp:
         if not (choose and typed.strip()):
             return
         # An exact id, name or alias ("2", "#2", "mug") chooses its object even when the
-        # filter also lists others ("2" is in "#12" and "#20" too).
-        exact = self.catalog.match(typed.strip().lstrip("#"))
-        label = text.choice_label(self._choices, exact.id) if exact is not None else None
+        # filter also lists others ("2" is in "#12" and "#20" too); so does a unique word or prefix.
+        label = text.chosen_by_typing(self._choices, typed, self.catalog)
         if label is not None:
             self._choose(label)
-        elif len(options) == 1:
-            self._choose(options[0])
 
     def _delete_selected(self, client: viser.ClientHandle | None) -> None:
         inst = self.session.selected_instance

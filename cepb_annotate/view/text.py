@@ -63,6 +63,33 @@ def filter_choices(choices: Mapping[str, int], text: str, catalog: Catalog | Non
     )
 
 
+def _words(text: str) -> set[str]:
+    return {w.strip(".,'()#·") for w in text.casefold().replace("-", " ").split()} - {""}
+
+
+def chosen_by_typing(choices: Mapping[str, int], typed: str, catalog: Catalog) -> str | None:
+    """The entry typing ``typed`` chooses, or None while it leaves a choice: an exact id,
+    name or alias; else the only entry listed; else the only entry whose name or an
+    alias has every typed word as a whole word ("clamp" is the Small Clamp, not the
+    Clamping Plate); else the only entry whose name starts with the typed text."""
+    typed = typed.strip()
+    if not typed:
+        return None
+    exact = catalog.match(typed.lstrip("#"))
+    if exact is not None and (label := choice_label(choices, exact.id)) is not None:
+        return label
+    options = filter_choices(choices, typed, catalog)
+    if len(options) == 1:
+        return options[0]
+    wanted = _words(typed)
+    by_word = [label for label in options if wanted <= _words(" ".join(
+        (catalog.get(choices[label]).name, *catalog.get(choices[label]).aliases)))]
+    if len(by_word) == 1:
+        return by_word[0]
+    by_prefix = [label for label in options if catalog.get(choices[label]).name.casefold().startswith(typed.casefold())]
+    return by_prefix[0] if len(by_prefix) == 1 else None
+
+
 def choice_label(choices: Mapping[str, int], object_id: int | None) -> str | None:
     if object_id is None:
         return None
