@@ -109,7 +109,7 @@ def test_walkthrough_blank_photo_to_a_valid_bundle(sample_env: Any) -> None:
     for inst in sorted(truth.instances, key=lambda i: i.depth):
         user.click(bh.gui_input(page, "Find object"))
         user.type(page, TYPED[inst.label])
-        env.wait(lambda: env.session.draft == () and env.session.draft_object == inst.catalog_id)
+        env.wait(lambda inst=inst: env.session.draft == () and env.session.draft_object == inst.catalog_id)
         points = clicks_of(inst.outline)
         for x, y in points:
             click_photo(x, y)
