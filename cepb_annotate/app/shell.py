@@ -236,7 +236,8 @@ class AnnotateApp:
             ("Close outline (Enter)", "enter", None, lambda e: self._enter()),
             ("Cancel outline", "escape", None, lambda e: self._escape()),
             ("Assist on/off", "A", None, lambda e: self.assist.switch(e.client)),
-            ("Next pose of the proposal", "P", None, lambda e: self.assist.next_pose()),
+            # P: the next pose while Assist shows a proposal, else the selected object's outcome "placed".
+            ("Next pose of the proposal, or outcome: placed", "P", None, lambda e: self._p_key(e)),
             ("Turn the proposal by 90 degrees", "T", None, lambda e: self.assist.turn()),
             ("Remove last point", "backspace", None, lambda e: self._backspace()),
             ("Delete point or object", "delete", None, lambda e: self._delete_key(e.client)),
@@ -252,7 +253,7 @@ class AnnotateApp:
         outcome_keys: tuple[tuple[str, HotkeyKey, KeyModifier | None, Callable[[viser.CommandEvent], object]], ...] = tuple(
             (f"Outcome: {scene.OUTCOME_SHORT[o] if o else 'none'}", cast("HotkeyKey", k), None,
              functools.partial(self._outcome_key, o))
-            for k, o in scene.OUTCOME_KEYS.items())
+            for k, o in scene.OUTCOME_KEYS.items() if k != "P")  # P is in the table above (Assist's too)
         for label, _key, _modifier, fn in table:
             fn.__name__ = label
         for label, key, modifier, fn in (*table, *outcome_keys):
@@ -389,6 +390,13 @@ class AnnotateApp:
         todo = {i.uid: "placed" for i in run.instances if i.uid not in recorded}
         if todo:
             self.session.set_outcomes(todo, f"{len(todo)} objects placed")
+
+    def _p_key(self, event: viser.CommandEvent) -> None:
+        """P: Assist's next pose while a proposal is on show; otherwise the outcome "placed"."""
+        if self.assist.pending is not None:
+            self.assist.next_pose()
+        else:
+            self._outcome_key("placed", event)
 
     def _outcome_key(self, outcome: str | None, event: viser.CommandEvent) -> None:
         """A key recording the selected object's outcome; the next object (front to back) is then selected."""
