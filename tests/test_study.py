@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 import math
 import os
 import signal
@@ -21,10 +22,13 @@ from cepb_annotate.synth import study
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.commands.study import compute
 from cepb_annotate.core.model import Convention
+from cepb_annotate.synth.generator import DEFAULT_THROW, Throw, generate_scene
 from cepb_annotate.synth.study import jobs, packaged_stats, scene_chunk, scene_numbers, standing, summary
 from cepb_annotate.synth.plot import COLOURS, histogram_png, nice_ticks
 
 CATALOG = load_catalog()
+CAVEAT = " (synthetic throws; the throw model is not calibrated to real trials)"
+"""What every standing sentence says about itself."""
 
 
 @pytest.mark.parametrize("subset", [1, 2, 3, 4], ids=lambda s: f"subset-{s}")
@@ -47,7 +51,7 @@ def test_chunks_cover_every_scene_once():
     work = jobs([1, "full"], 60, 3, 25)
     assert [(j[0], j[2], j[3]) for j in work] == [(1, 0, 25), (1, 25, 25), (1, 50, 10),
                                                   ("full", 0, 25), ("full", 25, 25), ("full", 50, 10)]
-    assert scene_chunk((2, 3, 4, 2))[2] == [scene_numbers(2, 3, 4), scene_numbers(2, 3, 5)]
+    assert scene_chunk((2, 3, 4, 2, DEFAULT_THROW))[2] == [scene_numbers(2, 3, 4), scene_numbers(2, 3, 5)]
 
 
 def test_mean_gamma_is_stable_across_seeds_within_its_standard_error():
@@ -77,12 +81,12 @@ FAKE = {
 @pytest.mark.parametrize(
     "gamma, subset, expected",
     [
-        (0.12, 1, "gamma = 0.12: more cluttered than 24 % of random subset-1 scenes"),
-        (0.25, 1, "gamma = 0.25: more cluttered than 50 % of random subset-1 scenes"),
-        (0.0, 1, "gamma = 0.00: more cluttered than 0 % of random subset-1 scenes"),
-        (0.5, 1, "gamma = 0.50: more cluttered than 100 % of random subset-1 scenes"),
-        (0.1, "full", "gamma = 0.10: more cluttered than 0 % of random full-set scenes"),
-        (0.35, "full", "gamma = 0.35: more cluttered than 75 % of random full-set scenes"),
+        (0.12, 1, "gamma = 0.12: more cluttered than 24 % of random subset-1 scenes" + CAVEAT),
+        (0.25, 1, "gamma = 0.25: more cluttered than 50 % of random subset-1 scenes" + CAVEAT),
+        (0.0, 1, "gamma = 0.00: more cluttered than 0 % of random subset-1 scenes" + CAVEAT),
+        (0.5, 1, "gamma = 0.50: more cluttered than 100 % of random subset-1 scenes" + CAVEAT),
+        (0.1, "full", "gamma = 0.10: more cluttered than 0 % of random full-set scenes" + CAVEAT),
+        (0.35, "full", "gamma = 0.35: more cluttered than 75 % of random full-set scenes" + CAVEAT),
         (0.2, 3, None),
         (None, 1, None),
         (float("nan"), 1, None),
@@ -115,10 +119,65 @@ def test_packaged_statistics_cover_every_subset_with_sorted_quantiles():
     for key, entry in stats["subsets"].items():
         q = entry["gamma_quantiles"]
         assert len(q) == 101 and q == sorted(q) and 0.0 <= q[0] and q[-1] <= 0.5, key
-        assert entry["scenes"] >= 1000
+        assert entry["scenes"] >= (300 if key == "full" else 1000)  # the full set's γ spreads far less
         assert entry["gamma"]["p5"] <= entry["gamma"]["p50"] <= entry["gamma"]["p95"]
     median = stats["subsets"]["1"]["gamma"]["p50"]
-    assert standing(median, 1).endswith("than 50 % of random subset-1 scenes")
+    assert standing(median, 1).endswith("than 50 % of random subset-1 scenes" + CAVEAT)
+    assert stats["throw"] == DEFAULT_THROW.as_dict()
+
+
+def test_standing_refuses_statistics_of_another_throw_model(monkeypatch):
+    monkeypatch.setattr(study, "packaged_stats", lambda: {**FAKE, "throw": Throw(spread=0.5).as_dict()})
+    assert standing(0.2, 1) is None
+
+
+# --- the throw model -------------------------------------------------------------------
+
+
+def test_a_larger_box_floor_gives_less_clutter():
+    small = [scene_numbers(1, 4, i)[0] for i in range(12)]
+    large = [scene_numbers(1, 4, i, throw=Throw(floor_mm=(560.0, 390.0)))[0] for i in range(12)]
+    assert np.mean(large) < np.mean(small) - 0.05
+    scene = generate_scene(1, 4, 0, catalog=CATALOG, throw=Throw(floor_mm=(560.0, 390.0)))
+    assert scene.setup.box.floor == (560.0, 390.0) and scene.setup.box.rim == (580.0, 410.0)
+    for obj in scene.objects:
+        for part in obj.pose.parts:
+            assert np.all(np.abs(obj.footprint_world(part.footprint)) <= (280 + 1e-6, 195 + 1e-6))
+
+
+def test_no_slide_and_a_central_drop_keep_objects_near_the_centre():
+    spread = Throw(spread=0.2, slide_steps=0)
+    for i in range(3):
+        scene = generate_scene(2, 9, i, catalog=CATALOG, throw=spread)
+        assert scene.throw == spread
+        fw, fh = scene.setup.box.floor
+        for obj in scene.objects:
+            # the centre's range shrinks to a fifth of what keeps the footprint on the floor
+            assert abs(obj.x) <= 0.2 * fw / 2 + 1e-6 and abs(obj.y) <= 0.2 * fh / 2 + 1e-6
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--spread", "0"], "throw model: the spread is a share of the floor, above 0 and at most 1, got 0.0"),
+        (["--floor", "20x300"], "throw model: a box floor is 50-2000 mm each way, got (20.0, 300.0)"),
+        (["--landing-spots", "0"], "throw model: landing spots are 1-100, got 0"),
+        (["--full-scenes", "0"], "--full-scenes must be between 1 and 1000000, got 0"),
+    ],
+    ids=["spread", "floor", "landing-spots", "full-scenes"],
+)
+def test_study_command_refuses_a_bad_throw_model(capsys, argv, message):
+    assert cli.main(["study", "--subset", "1", "--scenes", "2", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_study_command_says_which_throw_model_it_used(tmp_path, capsys):
+    assert cli.main(["study", "--subset", "1", "--scenes", "2", "--workers", "1", "--slide-mm", "10",
+                     "-o", str(tmp_path)]) == 0
+    assert "throw model: slide_mm 10.0" in capsys.readouterr().out
+    stats = json.loads((tmp_path / "study_stats.json").read_text())
+    assert stats["throw"] == {**DEFAULT_THROW.as_dict(), "slide_mm": 10.0}
 
 
 # --- pictures --------------------------------------------------------------------------

@@ -28,6 +28,7 @@ from cepb_annotate.synth.generator import (
 )
 from cepb_annotate.synth.render import depth_png, render_scene
 from cepb_annotate.synth.shapes import SHAPES
+from cepb_annotate.synth import visibility
 from cepb_annotate.synth.visibility import ranks_from_counts, top_order
 from profiles import examples
 
@@ -219,6 +220,27 @@ def test_rendered_photo_gives_the_geometry_paths_ranks(rendered):
         counts = _pair_counts(pictures)
         assert np.array_equal(counts, scene.visibility.counts)
         assert ranks_from_counts(counts, top_order(scene.objects))[0] == scene.ranks
+
+
+@pytest.mark.parametrize("subset, seed", [(2, 14), (4, 6)], ids=["subset-2", "subset-4"])
+def test_geometry_only_ranks_are_the_rendered_photos_on_other_subsets(subset, seed):
+    scene = generate_scene(subset, seed, 0, catalog=CATALOG)
+    geometry = generate_scene(subset, seed, 0, catalog=CATALOG)  # a fresh scene: nothing cached
+    pictures = render_scene(scene)
+    assert np.array_equal(_pair_counts(pictures), geometry.visibility.counts)
+    assert geometry.ranks == ranks_from_counts(_pair_counts(pictures), top_order(scene.objects))[0]
+
+
+@pytest.mark.parametrize("subset, seed, index", [(4, 6, 0), (4, 1, 2), (3, 5, 1), (2, 0, 3)],
+                         ids=["glove-on-book", "subset-4", "subset-3", "subset-2"])
+def test_skipping_pairs_one_wholly_above_the_other_changes_no_pixel(monkeypatch, subset, seed, index):
+    """The geometry-only path computes depths only for pairs whose depth ranges overlap;
+    the answer is the full z-buffer's (subset 4, seed 6: a glove lies exactly on a book)."""
+    fast = generate_scene(subset, seed, index, catalog=CATALOG).visibility
+    monkeypatch.setattr(visibility, "_ordered", lambda *args: False)
+    full = generate_scene(subset, seed, index, catalog=CATALOG).visibility
+    assert np.array_equal(fast.counts, full.counts)
+    assert (fast.ranks, fast.conflicts, fast.overlap_px) == (full.ranks, full.conflicts, full.overlap_px)
 
 
 def test_every_overlap_shows_the_label_the_ranks_say_except_reported_pixels(rendered):

@@ -1,6 +1,7 @@
 """``cepb-annotate study --subset K|full|all --scenes N [--seed S] [-o DIR]``: the difficulty study.
 
-Generates N synthetic scenes per subset (geometry only), prints the mean, standard
+Generates N synthetic scenes per subset (geometry only: the same nearest-surface ranks
+as the rendered scenes, computed where silhouettes overlap), prints the mean, standard
 deviation and percentiles of γ and of the scene difficulty D per subset, and with
 ``-o`` writes ``study_stats.json`` (the format of the packaged statistics),
 ``scenes.csv`` (γ and D of every scene), ``difficulty.png`` (D per subset, like the
@@ -9,6 +10,10 @@ paper's Fig. 4) and ``gamma.png``.
 Both cores are used (``--workers``); the scenes are split into chunks of consecutive
 indices, so the numbers are the same for any number of workers. Ctrl-C stops the
 workers and reports what was finished.
+
+The throw model's parameters (``--floor``, ``--spread``, ``--landing-spots``,
+``--slide-steps``, ``--slide-mm``) can be varied to see what drives the clutter; the
+packaged statistics use the defaults. The model is not calibrated to real trials.
 """
 
 from __future__ import annotations
@@ -26,7 +31,8 @@ from typing import Any, Iterable, Sequence
 from cepb_annotate.commands._common import write_file
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import SUBSETS, read_subset
-from cepb_annotate.synth.study import PERCENTILES, StudyResult, collect, jobs, scene_chunk
+from cepb_annotate.synth.generator import DEFAULT_THROW, Throw
+from cepb_annotate.synth.study import PERCENTILES, StudyResult, collect, jobs, scene_chunk, subset_key
 from cepb_annotate.synth.plot import histogram_png
 
 HELP = (
@@ -51,11 +57,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--subset", type=study_subsets, required=True,
                         help="1, 2, 3, 4, full (40 objects) or all (1-4 and full)")
     parser.add_argument("--scenes", type=int, default=5000, help="scenes per subset (default 5000, as the paper)")
+    parser.add_argument("--full-scenes", type=int, default=None,
+                        help="scenes of the full set, which are several times slower (default: --scenes)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="processes to use (default: one per core)")
     parser.add_argument("-o", "--output", type=Path, default=None,
                         help="folder for study_stats.json, scenes.csv, difficulty.png and gamma.png")
+    model = parser.add_argument_group(
+        "throw model", "what the random throws assume (defaults: the model of docs/synthetic.md; it is not "
+        "calibrated to real trials)")
+    model.add_argument("--floor", type=floor_arg, default=None, metavar="LxW",
+                       help="the box's inner floor in mm, e.g. 560x390 (default: the shape table's box)")
+    model.add_argument("--spread", type=float, default=DEFAULT_THROW.spread,
+                       help="share of the floor the landing spots are drawn from, about its centre (default 1)")
+    model.add_argument("--landing-spots", type=int, default=DEFAULT_THROW.landing_spots,
+                       help="random spots tried per object, it lands on the lowest (default 3)")
+    model.add_argument("--slide-steps", type=int, default=DEFAULT_THROW.slide_steps,
+                       help="random moves down the pile after landing (default 12)")
+    model.add_argument("--slide-mm", type=float, default=DEFAULT_THROW.slide_mm,
+                       help="standard deviation of each move, mm (default 25)")
+
+
+def floor_arg(text: str) -> tuple[float, float]:
+    """``560x390``: length x width in mm."""
+    parts = text.lower().replace(" ", "").split("x")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a floor is LENGTHxWIDTH in mm, e.g. 560x390, got {text!r}") from None
 
 
 class _Progress:
@@ -87,10 +119,10 @@ def _quiet_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def compute(subsets: Sequence[Any], scenes: int, seed: int, workers: int,
-            progress: _Progress | None = None) -> StudyResult:
+def compute(subsets: Sequence[Any], scenes: int | dict[str, int], seed: int, workers: int,
+            progress: _Progress | None = None, throw: Throw = DEFAULT_THROW) -> StudyResult:
     """Run the study; on Ctrl-C, stop the workers and return the finished chunks."""
-    work = jobs(subsets, scenes, seed, CHUNK)
+    work = jobs(subsets, scenes, seed, CHUNK, throw)
     done: list = []
     interrupted = False
     if workers <= 1:
@@ -101,7 +133,7 @@ def compute(subsets: Sequence[Any], scenes: int, seed: int, workers: int,
                     progress.add(job[3])
         except KeyboardInterrupt:
             interrupted = True
-        return collect(subsets, scenes, seed, done, interrupted)
+        return collect(subsets, scenes, seed, done, interrupted, throw)
     pool = multiprocessing.get_context().Pool(workers, initializer=_quiet_worker)
     try:
         for result in pool.imap_unordered(scene_chunk, work):
@@ -114,7 +146,7 @@ def compute(subsets: Sequence[Any], scenes: int, seed: int, workers: int,
         pool.terminate()
     finally:
         pool.join()
-    return collect(subsets, scenes, seed, done, interrupted)
+    return collect(subsets, scenes, seed, done, interrupted, throw)
 
 
 def _rows(result: StudyResult, key: str) -> Iterable[str]:
@@ -130,7 +162,11 @@ def _rows(result: StudyResult, key: str) -> Iterable[str]:
 
 
 def report(result: StudyResult) -> str:
-    lines = ["clutter factor gamma (convention " + result.convention.name + ")"]
+    lines = []
+    if result.throw != DEFAULT_THROW:
+        changed = {k: v for k, v in result.throw.as_dict().items() if v != DEFAULT_THROW.as_dict()[k]}
+        lines += ["throw model: " + ", ".join(f"{k} {v}" for k, v in changed.items()), ""]
+    lines += ["clutter factor gamma (convention " + result.convention.name + ")"]
     lines += list(_rows(result, "gamma"))
     lines += ["", "scene difficulty D = (1 + gamma) * sum of difficulties"]
     lines += list(_rows(result, "difficulty"))
@@ -146,16 +182,23 @@ def write_outputs(result: StudyResult, folder: Path) -> list[Path]:
     ]
     written.append(write_file(folder / "scenes.csv", ("\n".join(rows) + "\n").encode("utf-8")))
     subsets_only = [(n, s) for n, s in named if s.subset != "full"] or named
-    count = max((len(s.gammas) for _, s in named), default=0)
+    def per_subset(studies: Sequence[Any]) -> str:
+        counts = sorted({len(s.gammas) for s in studies if s.subset != "full"})
+        full = [len(s.gammas) for s in studies if s.subset == "full"]
+        head = f"{counts[0]} synthetic scenes per subset" if len(counts) == 1 else "synthetic scenes"
+        if full and (not counts or full[0] != counts[0]):
+            head = f"{head}, {full[0]} of the full set" if counts else f"{full[0]} synthetic scenes"
+        return head
+
     if subsets_only:
         written.append(write_file(folder / "difficulty.png", histogram_png(
             [(n, s.difficulties) for n, s in subsets_only],
-            title=f"Scene difficulty of random throws ({count} synthetic scenes per subset)",
+            title=f"Scene difficulty of random throws ({per_subset([s for _, s in subsets_only])})",
             xlabel="scene difficulty D = (1 + gamma) * sum of the objects' difficulties")))
     if named:
         written.append(write_file(folder / "gamma.png", histogram_png(
             [(n, s.gammas) for n, s in named],
-            title=f"Clutter factor of random throws ({count} synthetic scenes per subset)",
+            title=f"Clutter factor of random throws ({per_subset([s for _, s in named])})",
             xlabel="clutter factor gamma (mean of g over the objects)")))
     return written
 
@@ -163,13 +206,21 @@ def write_outputs(result: StudyResult, folder: Path) -> list[Path]:
 def run(args: argparse.Namespace) -> int:
     if not 1 <= args.scenes <= MAX_SCENES:
         raise CepbError(f"--scenes must be between 1 and {MAX_SCENES}, got {args.scenes}")
+    if args.full_scenes is not None and not 1 <= args.full_scenes <= MAX_SCENES:
+        raise CepbError(f"--full-scenes must be between 1 and {MAX_SCENES}, got {args.full_scenes}")
+    try:
+        throw = Throw(floor_mm=args.floor, spread=args.spread, landing_spots=args.landing_spots,
+                      slide_steps=args.slide_steps, slide_mm=args.slide_mm)
+    except ValueError as e:
+        raise CepbError(f"throw model: {e}") from None
     if args.workers < 1:
         raise CepbError(f"--workers must be at least 1, got {args.workers}")
     if args.output is not None and args.output.exists() and not args.output.is_dir():
         raise CepbError(f"{args.output}: not a folder")
-    progress = _Progress(args.scenes * len(args.subset))
+    scenes = {subset_key(s): (args.full_scenes or args.scenes) if s == "full" else args.scenes for s in args.subset}
+    progress = _Progress(sum(scenes.values()))
     started = time.monotonic()
-    result = compute(args.subset, args.scenes, args.seed, args.workers, progress)
+    result = compute(args.subset, scenes, args.seed, args.workers, progress, throw)
     progress.close()
     elapsed = time.monotonic() - started
     finished = sum(len(s.gammas) for s in result.subsets)

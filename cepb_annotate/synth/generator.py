@@ -60,15 +60,6 @@ something an annotator can identify."""
 HEIGHT_MAP_MM = 4.0
 """Cell size of the pile's height map."""
 
-LANDING_CANDIDATES = 3
-"""Random spots tried per object; it lands on the lowest."""
-
-SLIDE_STEPS = 12
-SLIDE_MM = 25.0
-"""After landing, an object tries this many random moves (standard deviation in mm) and
-keeps those that take it lower: a thrown object slides down the pile instead of
-balancing on top of it."""
-
 SUPPORT_QUANTILE = 0.8
 """An object rests at this quantile of the pile's heights under its footprint..."""
 
@@ -123,8 +114,51 @@ FULL_SETUP = Setup(_box(load_shape_table().box(43)), Camera(above_floor_mm=800.0
 """The larger clear box (all 40 objects)."""
 
 
-def setup_for(subset: Any) -> Setup:
-    return FULL_SETUP if subset == "full" else SUBSET_SETUP
+@dataclass(frozen=True)
+class Throw:
+    """The throw model's free parameters; the defaults are the model
+    (``docs/synthetic.md`` measures what each does to the clutter)."""
+
+    floor_mm: tuple[float, float] | None = None
+    """The box's inner floor, length x width; None: the shape table's box (the rim
+    stays 20 mm wider, the walls as high)."""
+    spread: float = 1.0
+    """The share of the floor's length and width, about its centre, the landing spots
+    are drawn from (1: anywhere on the floor)."""
+    landing_spots: int = 3
+    """Random spots tried per object; it lands on the lowest."""
+    slide_steps: int = 12
+    slide_mm: float = 25.0
+    """After landing, an object tries this many random moves (standard deviation in mm)
+    and keeps those that take it lower: how far it slips down the pile."""
+
+    def __post_init__(self) -> None:
+        if self.floor_mm is not None and not all(math.isfinite(v) and 50 <= v <= 2000 for v in self.floor_mm):
+            raise ValueError(f"a box floor is 50-2000 mm each way, got {self.floor_mm}")
+        if not (math.isfinite(self.spread) and 0 < self.spread <= 1):
+            raise ValueError(f"the spread is a share of the floor, above 0 and at most 1, got {self.spread}")
+        if not 1 <= self.landing_spots <= 100:
+            raise ValueError(f"landing spots are 1-100, got {self.landing_spots}")
+        if not 0 <= self.slide_steps <= 1000:
+            raise ValueError(f"slide steps are 0-1000, got {self.slide_steps}")
+        if not (math.isfinite(self.slide_mm) and 0 <= self.slide_mm <= 1000):
+            raise ValueError(f"the slide is 0-1000 mm, got {self.slide_mm}")
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"floor_mm": list(self.floor_mm) if self.floor_mm is not None else None, "spread": self.spread,
+                "landing_spots": self.landing_spots, "slide_steps": self.slide_steps, "slide_mm": self.slide_mm}
+
+
+DEFAULT_THROW = Throw()
+
+
+def setup_for(subset: Any, throw: Throw = DEFAULT_THROW) -> Setup:
+    """The box and the camera of a subset (or the full set), with the throw's floor if it has one."""
+    setup = FULL_SETUP if subset == "full" else SUBSET_SETUP
+    if throw.floor_mm is None:
+        return setup
+    floor = (float(throw.floor_mm[0]), float(throw.floor_mm[1]))
+    return Setup(Box(floor, (floor[0] + 20.0, floor[1] + 20.0), setup.box.wall_mm), setup.camera)
 
 
 @dataclass(frozen=True)
@@ -175,6 +209,7 @@ class SynthScene:
     setup: Setup
     objects: tuple[PlacedObject, ...]
     """In drop order."""
+    throw: Throw = DEFAULT_THROW
 
     @cached_property
     def silhouettes(self) -> tuple[BaseGeometry, ...]:
@@ -285,9 +320,10 @@ def subset_ids(subset: Subset, catalog: Catalog) -> tuple[int, ...]:
     return tuple(o.id for o in catalog.subset(subset))
 
 
-def generate_scene(subset: Subset, seed: int = 0, index: int = 0, *, catalog: Catalog) -> SynthScene:
-    """Throw a subset's objects into its box; the same (subset, seed, index) gives the same scene."""
-    setup = setup_for(subset)
+def generate_scene(subset: Subset, seed: int = 0, index: int = 0, *, catalog: Catalog,
+                   throw: Throw = DEFAULT_THROW) -> SynthScene:
+    """Throw a subset's objects into its box; the same (subset, seed, index, throw) gives the same scene."""
+    setup = setup_for(subset, throw)
     rng = np.random.default_rng([int(seed), int(index)])
     ids = [int(i) for i in rng.permutation(subset_ids(subset, catalog))]
     hmap = _HeightMap(setup.box.floor, HEIGHT_MAP_MM)
@@ -310,14 +346,15 @@ def generate_scene(subset: Subset, seed: int = 0, index: int = 0, *, catalog: Ca
         # Keep the footprint on the floor; an object wider than the floor sits centred.
         xr = (-half_w - lo[0], half_w - hi[0]) if hi[0] - lo[0] < 2 * half_w else (0.0, 0.0)
         yr = (-half_h - lo[1], half_h - hi[1]) if hi[1] - lo[1] < 2 * half_h else (0.0, 0.0)
+        xs, ys = (xr, yr) if throw.spread == 1.0 else (_central(xr, throw.spread), _central(yr, throw.spread))
         candidates: list[tuple[float, int, float, float]] = []
-        for _ in range(LANDING_CANDIDATES):
-            x, y = float(rng.uniform(*xr)), float(rng.uniform(*yr))
+        for _ in range(throw.landing_spots):
+            x, y = float(rng.uniform(*xs)), float(rng.uniform(*ys))
             candidates.append((hmap.rest_height(cells, x, y, pose.height, sink), len(candidates), x, y))
         base, _, x, y = min(candidates)
         # Then it slides down the pile: small random moves, kept when they go lower.
-        for _ in range(SLIDE_STEPS):
-            dx, dy = rng.normal(0.0, SLIDE_MM, 2)
+        for _ in range(throw.slide_steps):
+            dx, dy = rng.normal(0.0, throw.slide_mm, 2)
             nx, ny = min(max(x + dx, xr[0]), xr[1]), min(max(y + dy, yr[0]), yr[1])
             lower = hmap.rest_height(cells, nx, ny, pose.height, sink)
             if lower < base:
@@ -326,7 +363,13 @@ def generate_scene(subset: Subset, seed: int = 0, index: int = 0, *, catalog: Ca
         hmap.raise_to(cells, x, y, [base + (p.layers[0][0] + p.top) / 2 for p in pose.parts])
         hmap.raise_to(crowns, x, y, [base + p.top for p in pose.parts])
         placed.append(best)
-    return SynthScene(subset, int(seed), int(index), setup, tuple(placed))
+    return SynthScene(subset, int(seed), int(index), setup, tuple(placed), throw)
+
+
+def _central(span: tuple[float, float], share: float) -> tuple[float, float]:
+    """The central ``share`` of a range (the range of an object's centre on the floor)."""
+    mid = (span[0] + span[1]) / 2
+    return (mid - share * (mid - span[0]), mid + share * (span[1] - mid))
 
 
 def scene_outlines(scene: SynthScene) -> tuple[Instance, ...]:
@@ -371,7 +414,8 @@ def scene_metadata(scene: SynthScene) -> dict[str, Any]:
     from what its photo shows (the ``synthetic`` key of the image's entry)."""
     uids = [str(i + 1) for i in range(len(scene.objects))]
     return {
-        "generator": {"subset": scene.subset, "seed": scene.seed, "index": scene.index},
+        "generator": {"subset": scene.subset, "seed": scene.seed, "index": scene.index,
+                      **({} if scene.throw == DEFAULT_THROW else {"throw": scene.throw.as_dict()})},
         "depth_order": scene.visibility.as_dict(uids),
     }
 

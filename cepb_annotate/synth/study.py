@@ -26,12 +26,14 @@ from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.occlusion import occluded_fractions
 from cepb_annotate.core.model import DEFAULT_CONVENTION, Convention
 from cepb_annotate.core.scoring import clutter_factor, g
-from cepb_annotate.synth.generator import generate_scene, scene_outlines
+from cepb_annotate.synth.generator import DEFAULT_THROW, Throw, generate_scene, scene_outlines
 
 PERCENTILES = (5, 25, 50, 75, 95)
 QUANTILES = 101
 """How many evenly spaced γ quantiles (0 %, 1 %, ..., 100 %) the packaged statistics keep."""
 STATS_RESOURCE = "study_stats.json"
+NOT_CALIBRATED = "synthetic throws; the throw model is not calibrated to real trials"
+"""Said wherever a trial's standing among random throws is printed."""
 
 
 def subset_key(subset: Any) -> str:
@@ -39,10 +41,11 @@ def subset_key(subset: Any) -> str:
     return str(subset)
 
 
-def scene_numbers(subset: Any, seed: int, index: int, convention: Convention = DEFAULT_CONVENTION) -> tuple[float, float]:
+def scene_numbers(subset: Any, seed: int, index: int, convention: Convention = DEFAULT_CONVENTION,
+                  throw: Throw = DEFAULT_THROW) -> tuple[float, float]:
     """(γ, D) of one synthetic scene."""
     catalog = load_catalog()
-    scene = generate_scene(subset, seed, index, catalog=catalog)
+    scene = generate_scene(subset, seed, index, catalog=catalog, throw=throw)
     fractions = occluded_fractions(scene_outlines(scene))
     gamma = clutter_factor([g(fractions.get(str(i + 1), 1.0), convention) for i in range(len(scene.objects))],
                            convention)
@@ -52,10 +55,14 @@ def scene_numbers(subset: Any, seed: int, index: int, convention: Convention = D
     return float(gamma), (1.0 + float(gamma)) * total
 
 
-def scene_chunk(job: tuple[Any, int, int, int]) -> tuple[Any, int, list[tuple[float, float]]]:
+Job = tuple[Any, int, int, int, Throw]
+"""(subset, seed, first scene, scene count, throw model)."""
+
+
+def scene_chunk(job: Job) -> tuple[Any, int, list[tuple[float, float]]]:
     """Worker entry point: scenes ``start .. start + count - 1`` of one subset."""
-    subset, seed, start, count = job
-    return subset, start, [scene_numbers(subset, seed, i) for i in range(start, start + count)]
+    subset, seed, start, count, throw = job
+    return subset, start, [scene_numbers(subset, seed, i, throw=throw) for i in range(start, start + count)]
 
 
 def summary(values: Sequence[float]) -> dict[str, float]:
@@ -100,6 +107,7 @@ class StudyResult:
     convention: Convention = DEFAULT_CONVENTION
     interrupted: bool = False
     notes: Mapping[str, Any] = field(default_factory=dict)
+    throw: Throw = DEFAULT_THROW
 
     def as_dict(self) -> dict[str, Any]:
         """The ``study_stats.json`` content."""
@@ -108,12 +116,14 @@ class StudyResult:
             "seed": self.seed,
             "convention": self.convention.as_dict(),
             "interrupted": self.interrupted,
+            "throw": self.throw.as_dict(),
             "subsets": {subset_key(s.subset): s.as_dict() for s in self.subsets},
         }
 
 
-def collect(subsets: Sequence[Any], planned: int, seed: int,
-            chunks: Sequence[tuple[Any, int, list[tuple[float, float]]]], interrupted: bool = False) -> StudyResult:
+def collect(subsets: Sequence[Any], planned: int | Mapping[str, int], seed: int,
+            chunks: Sequence[tuple[Any, int, list[tuple[float, float]]]], interrupted: bool = False,
+            throw: Throw = DEFAULT_THROW) -> StudyResult:
     """Assemble finished chunks (in any order) into a result ordered by scene index."""
     by_subset: dict[str, dict[int, tuple[float, float]]] = {subset_key(s): {} for s in subsets}
     for subset, start, values in chunks:
@@ -123,13 +133,19 @@ def collect(subsets: Sequence[Any], planned: int, seed: int,
     for s in subsets:
         done = by_subset[subset_key(s)]
         pairs = [done[i] for i in sorted(done)]
-        studies.append(SubsetStudy(s, tuple(p[0] for p in pairs), tuple(p[1] for p in pairs), planned))
-    return StudyResult(seed, tuple(studies), interrupted=interrupted)
+        wanted = planned if isinstance(planned, int) else planned[subset_key(s)]
+        studies.append(SubsetStudy(s, tuple(p[0] for p in pairs), tuple(p[1] for p in pairs), wanted))
+    return StudyResult(seed, tuple(studies), interrupted=interrupted, throw=throw)
 
 
-def jobs(subsets: Sequence[Any], scenes: int, seed: int, chunk: int) -> list[tuple[Any, int, int, int]]:
-    """The chunks of work, subset by subset."""
-    return [(s, seed, start, min(chunk, scenes - start)) for s in subsets for start in range(0, scenes, chunk)]
+def jobs(subsets: Sequence[Any], scenes: int | Mapping[str, int], seed: int, chunk: int,
+         throw: Throw = DEFAULT_THROW) -> list[Job]:
+    """The chunks of work, subset by subset (``scenes`` per subset, or by subset key)."""
+    out: list[Job] = []
+    for s in subsets:
+        n = scenes if isinstance(scenes, int) else scenes[subset_key(s)]
+        out += [(s, seed, start, min(chunk, n - start), throw) for start in range(0, n, chunk)]
+    return out
 
 
 @lru_cache(maxsize=1)
@@ -142,7 +158,8 @@ def packaged_stats() -> Mapping[str, Any]:
 def standing(gamma: float | None, subset: Any, convention: Convention = DEFAULT_CONVENTION) -> str | None:
     """Where a trial's γ stands among random synthetic throws of the same subset.
 
-    ``"gamma = 0.25: more cluttered than 50 % of random subset-1 scenes"``; None when
+    ``"gamma = 0.25: more cluttered than 50 % of random subset-1 scenes (synthetic
+    throws; the throw model is not calibrated to real trials)"``; None when
     γ is unknown, the subset was not studied, or γ was computed under another
     convention than the study's (the numbers would not be comparable).
     """
@@ -152,6 +169,8 @@ def standing(gamma: float | None, subset: Any, convention: Convention = DEFAULT_
     entry = stats.get("subsets", {}).get(subset_key(subset))
     if not entry or not entry.get("gamma_quantiles") or not _same_gamma(stats.get("convention", {}), convention):
         return None
+    if stats.get("throw", DEFAULT_THROW.as_dict()) != DEFAULT_THROW.as_dict():
+        return None
     q = np.asarray(entry["gamma_quantiles"], dtype=float)
     share = float(np.interp(gamma, q, np.linspace(0, 100, len(q)), left=0.0, right=100.0))
     # Plateaus (equal quantiles) make interp ambiguous at exactly their value: take the middle.
@@ -160,7 +179,7 @@ def standing(gamma: float | None, subset: Any, convention: Convention = DEFAULT_
     if hi - lo > 1:
         share = (lo + hi) / 2
     name = "full-set" if subset_key(subset) == "full" else f"subset-{subset}"
-    return f"gamma = {gamma:.2f}: more cluttered than {share:.0f} % of random {name} scenes"
+    return f"gamma = {gamma:.2f}: more cluttered than {share:.0f} % of random {name} scenes ({NOT_CALIBRATED})"
 
 
 def _same_gamma(stored: Mapping[str, Any], convention: Convention) -> bool:

@@ -255,7 +255,14 @@ def object_depth(camera: Camera, obj: PlacedObject, cols: np.ndarray, rows: np.n
             inside = _inside_convex(open_top_inside(camera, obj, part), px[sel], py[sel])
             d = np.where(inside & np.isfinite(d), camera.above_floor_mm - obj.base - OPEN_TOP_FLOOR_MM, d)
         depth[sel] = np.minimum(depth[sel], d)
-    return np.where(np.isfinite(depth), depth, camera.above_floor_mm - obj.base)
+    # Within the object's own depth range, by the very numbers dominates() compares.
+    near, far = depth_range(camera, obj)
+    return np.clip(np.where(np.isfinite(depth), depth, far), near, far)
+
+
+def depth_range(camera: Camera, obj: PlacedObject) -> tuple[float, float]:
+    """The depths of the object's top and of its base."""
+    return camera.above_floor_mm - obj.top, camera.above_floor_mm - obj.base
 
 
 # --- ranks -----------------------------------------------------------------------------
@@ -371,16 +378,18 @@ def top_order(objects: Sequence[PlacedObject]) -> list[tuple[float, int]]:
     return [(-o.top, -i) for i, o in enumerate(objects)]
 
 
-def dominates(a: PlacedObject, b: PlacedObject) -> bool:
-    """Whether ``a`` is nearer the camera than ``b`` wherever both could show: its lowest
-    point is above b's highest (or level with it, and ``a`` was dropped later, which wins
-    a tie in the z-buffer). Then reading a by its base and b by any depth of b's gives the
-    z-buffer's answer, which is why :func:`scene_visibility` skips such pairs."""
-    return a.base > b.top or (a.base >= b.top and a.drop_index > b.drop_index)
+def dominates(camera: Camera, a: PlacedObject, b: PlacedObject) -> bool:
+    """Whether ``a`` is nearer the camera than ``b`` wherever both could show: the depth
+    of its base is less than the depth of b's top (or equal, and ``a`` was dropped later,
+    which wins a tie in the z-buffer). Every depth :func:`object_depth` gives lies in its
+    object's :func:`depth_range`, so reading a by its base and b by any depth of b's gives
+    the z-buffer's answer: :func:`scene_visibility` skips such pairs."""
+    a_far, b_near = depth_range(camera, a)[1], depth_range(camera, b)[0]
+    return a_far < b_near or (a_far == b_near and a.drop_index > b.drop_index)
 
 
-def _ordered(objects: Sequence[PlacedObject], i: int, j: int) -> bool:
-    return dominates(objects[i], objects[j]) or dominates(objects[j], objects[i])
+def _ordered(camera: Camera, objects: Sequence[PlacedObject], i: int, j: int) -> bool:
+    return dominates(camera, objects[i], objects[j]) or dominates(camera, objects[j], objects[i])
 
 
 def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Sequence[BaseGeometry]) -> Visibility:
@@ -389,47 +398,53 @@ def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouette
     shape = (camera.height, camera.width)
     windows = [geometry_window(g, shape) for g in silhouettes]
     masks = [raster_mask(g, shape, win) for g, win in zip(silhouettes, windows)]
-    cover = np.zeros(shape, np.uint8)
+    used = [w for w in windows if w[0] < w[1] and w[2] < w[3]]
+    if not used:
+        return Visibility(np.zeros((n, n), np.int64), ranks_from_counts(np.zeros((n, n)), top_order(objects))[0], (), 0, ())
+    top, left = min(w[0] for w in used), min(w[2] for w in used)
+    rows, cols = max(w[1] for w in used) - top, max(w[3] for w in used) - left
+    cover = np.zeros((rows, cols), np.uint8)
     for (r0, r1, c0, c1), m in zip(windows, masks):
-        cover[r0:r1, c0:c1] += m
+        cover[r0 - top:r1 - top, c0 - left:c1 - left] += m
+    overlap = cover >= 2
+    # The overlap pixels are numbered; each object's are looked up by position.
+    slot = np.full((rows, cols), -1, np.int64)
+    overlap_px = int(overlap.sum())
+    slot[overlap] = np.arange(overlap_px)
     # Where one object lies wholly above another, it shows wherever both could: their
     # depths need not be computed there. Elsewhere an object stands for itself by its
     # base, the farthest it can be; that never changes who wins (see dominates).
-    camera_z = camera.above_floor_mm
-    best_depth = np.full(shape, np.inf)
-    best = np.full(shape, -1, np.int32)
-    pixels: list[tuple[np.ndarray, np.ndarray]] = []
+    best_depth = np.full(overlap_px, np.inf)
+    best = np.full(overlap_px, -1, np.int64)
+    slots: list[np.ndarray] = []
     for i, ((r0, r1, c0, c1), m) in enumerate(zip(windows, masks)):
-        mine = m & (cover[r0:r1, c0:c1] >= 2)
-        rr, cc = np.nonzero(mine)
-        pixels.append((rr + r0, cc + c0))
+        mine = m & overlap[r0 - top:r1 - top, c0 - left:c1 - left]
         exact = np.zeros_like(mine)
         for j, ((q0, q1, d0, d1), mj) in enumerate(zip(windows, masks)):
-            if j == i or _ordered(objects, i, j):
+            if j == i or _ordered(camera, objects, i, j):
                 continue
             a0, a1, b0, b1 = max(r0, q0), min(r1, q1), max(c0, d0), min(c1, d1)
             if a0 < a1 and b0 < b1:
                 exact[a0 - r0:a1 - r0, b0 - c0:b1 - c0] |= mj[a0 - q0:a1 - q0, b0 - d0:b1 - d0]
-        d = np.full(len(rr), camera_z - objects[i].base)
+        rr, cc = np.nonzero(mine)
+        here = slot[rr + (r0 - top), cc + (c0 - left)]
+        slots.append(here)
+        d = np.full(len(rr), depth_range(camera, objects[i])[1])
         need = exact[rr, cc]
         d[need] = object_depth(camera, objects[i], cc[need] + c0, rr[need] + r0)
-        rr, cc = rr + r0, cc + c0
-        win = d <= best_depth[rr, cc]  # drop order: a later object wins a tie
-        best_depth[rr[win], cc[win]] = d[win]
-        best[rr[win], cc[win]] = i
+        win = d <= best_depth[here]  # drop order: a later object wins a tie
+        best_depth[here[win]] = d[win]
+        best[here[win]] = i
     counts = np.zeros((n, n), np.int64)
-    for i, (rr, cc) in enumerate(pixels):
-        seen = best[rr, cc]
-        other = seen != i
-        counts[:, i] += np.bincount(seen[other], minlength=n)
+    for i, here in enumerate(slots):
+        seen = best[here]
+        counts[:, i] += np.bincount(seen[seen != i], minlength=n)
     ranks, broken = ranks_from_counts(counts, top_order(objects))
-    predicted = np.full(shape, -1, np.int32)
+    predicted = np.full(overlap_px, -1, np.int64)
     for i in sorted(range(n), key=lambda k: -ranks[k]):  # back to front: the front-most is written last
-        rr, cc = pixels[i]
-        predicted[rr, cc] = i
-    overlap = cover >= 2
-    wrong = overlap & (predicted != best)
+        predicted[slots[i]] = i
+    wrong = predicted != best
     conflict = np.bincount(best[wrong] * n + predicted[wrong], minlength=n * n).reshape(n, n)
     pairs = sorted(((int(conflict[a, b]), a, b) for a in range(n) for b in range(n) if conflict[a, b]),
                    key=lambda t: (-t[0], t[1], t[2]))
-    return Visibility(counts, ranks, broken, int(overlap.sum()), tuple((a, b, p) for p, a, b in pairs))
+    return Visibility(counts, ranks, broken, overlap_px, tuple((a, b, p) for p, a, b in pairs))

@@ -1,0 +1,81 @@
+"""What the nearest-surface depth ranks cost: the geometry-only path against the rendered
+one, and against ranking by the height of the tops.
+
+    python benchmarks/synth_ranks.py [--scenes 40] [--full-scenes 8] [--renders 3]
+
+Per scene (CPU time of this process, one core) it measures the throw, the silhouettes,
+the z-buffer over the overlaps that gives the ranks (:attr:`SynthScene.visibility`), the
+occlusion geometry, and a full rendering, and prints, measured in the same run:
+
+* the study's cost per scene now (throw + silhouettes + ranks + occlusion) over its cost
+  when the ranks followed the tops (throw + silhouettes + occlusion);
+* a rendering over the geometry-only ranks (what the study saves by not rendering).
+
+Both paths give the same ranks (tests/test_synth.py checks it); this only prices them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from cepb_annotate.core.catalog import load_catalog
+from cepb_annotate.core.occlusion import occluded_fractions
+from cepb_annotate.synth.generator import generate_scene, scene_outlines
+from cepb_annotate.synth.render import render_scene
+
+
+def clock() -> float:
+    return time.process_time()
+
+
+def measure(subset, scenes: int, renders: int) -> dict[str, float]:
+    catalog = load_catalog()
+    parts = {"throw": 0.0, "silhouettes": 0.0, "ranks": 0.0, "occlusion": 0.0}
+    render_s = 0.0
+    ranks_rendered = 0.0
+    for i in range(scenes):
+        t0 = clock()
+        scene = generate_scene(subset, 0, i, catalog=catalog)
+        t1 = clock()
+        _ = scene.silhouettes
+        t2 = clock()
+        _ = scene.ranks
+        t3 = clock()
+        occluded_fractions(scene_outlines(scene))
+        t4 = clock()
+        for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+            parts[key] += dt
+        if i < renders:
+            t5 = clock()
+            render_scene(scene)
+            render_s += clock() - t5
+            ranks_rendered += t3 - t2
+    out = {k: v / scenes * 1000 for k, v in parts.items()}
+    out["render"] = render_s / max(renders, 1) * 1000
+    out["ranks_of_rendered"] = ranks_rendered / max(renders, 1) * 1000
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=40, help="subset-1 scenes")
+    parser.add_argument("--full-scenes", type=int, default=8, help="full-set scenes")
+    parser.add_argument("--renders", type=int, default=3, help="how many of them are also rendered")
+    args = parser.parse_args()
+    _ = generate_scene(1, 0, 0, catalog=load_catalog()).ranks  # warm the caches (shape table, half-spaces)
+    for subset, n in ((1, args.scenes), ("full", args.full_scenes)):
+        m = measure(subset, n, min(args.renders, n))
+        before = m["throw"] + m["silhouettes"] + m["occlusion"]
+        now = before + m["ranks"]
+        name = "subset 1" if subset == 1 else "full set"
+        print(f"{name} ({n} scenes): throw {m['throw']:.1f} ms, silhouettes {m['silhouettes']:.1f} ms, "
+              f"ranks {m['ranks']:.1f} ms, occlusion {m['occlusion']:.1f} ms per scene")
+        print(f"  study scene {now:.1f} ms against {before:.1f} ms with ranks by the tops: "
+              f"{now / before:.2f}x the time")
+        print(f"  a rendering {m['render']:.0f} ms: {m['render'] / max(m['ranks_of_rendered'], 1e-9):.0f}x "
+              f"the geometry-only ranks of the same scenes")
+
+
+if __name__ == "__main__":
+    main()
