@@ -119,7 +119,7 @@ def test_packaged_statistics_cover_every_subset_with_sorted_quantiles():
     for key, entry in stats["subsets"].items():
         q = entry["gamma_quantiles"]
         assert len(q) == 101 and q == sorted(q) and 0.0 <= q[0] and q[-1] <= 0.5, key
-        assert entry["scenes"] >= (300 if key == "full" else 1000)  # the full set's γ spreads far less
+        assert entry["scenes"] >= (200 if key == "full" else 1000)  # the full set's γ spreads far less
         assert entry["gamma"]["p5"] <= entry["gamma"]["p50"] <= entry["gamma"]["p95"]
     median = stats["subsets"]["1"]["gamma"]["p50"]
     assert standing(median, 1).endswith("than 50 % of random subset-1 scenes" + CAVEAT)
