@@ -133,3 +133,15 @@ def test_a_second_click_refines_and_a_click_off_the_photo_object_says_why(app: A
     assert iou(outline_to_geometry(s.run.instances[0].outline), BOX.geometry) >= 0.9
     key(app, "Enter")
     assert s.history_labels["undo"] is not None and len(s.run.instances) == 1
+
+
+def test_the_trials_depth_image_is_used_when_the_app_has_one(app: Any) -> None:
+    _, depth = render([BOX])
+    app.order.depths[1] = depth  # as found beside the input, or uploaded in the Depth tab
+    key(app, "A")
+    app._choose(app_text.choice_label(app._choices, 1))
+    click(app, *deepest(BOX.geometry))
+    proposal = app.assist.pending.proposal
+    assert not any("no depth image" in w for w in proposal.warnings)
+    assert proposal.px_per_mm == pytest.approx(227.5 / FLOOR_MM, rel=0.03)
+    assert iou(outline_to_geometry(app.session.run.instances[0].outline), BOX.geometry) >= 0.93

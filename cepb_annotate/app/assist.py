@@ -15,8 +15,9 @@ the numbers update; it is drawn with a thick orange edge while it is a proposal.
 * **P** shows the next pose's fit, **T** turns the proposal by 90 degrees.
 
 The mode is off by default: a plain click keeps adding outline points, as without the
-assist. Without a depth image the scale comes from the proposals accepted before on the
-same photo (:func:`~cepb_annotate.assist.propose.scale_from_accepted`).
+assist. The trial's depth image, when the app has one (found beside the input or
+uploaded in the Depth tab), is used; without one the scale comes from the proposals
+accepted before on the same photo (:func:`~cepb_annotate.assist.propose.scale_from_accepted`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import html
 import itertools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -37,7 +39,7 @@ from cepb_annotate.app.panels import set_value
 from cepb_annotate.assist.camera import default_intrinsics, silhouette
 from cepb_annotate.assist.propose import Proposal, propose, scale_from_accepted
 from cepb_annotate.core.errors import CepbError
-from cepb_annotate.core.model import Outline
+from cepb_annotate.core.model import Outline, Run
 from cepb_annotate.core.outlines import geometry_to_outline, polygonal
 from cepb_annotate.core.shape_table import load_shape_table
 from cepb_annotate.formats.images import read_photo
@@ -73,8 +75,11 @@ class AssistMode:
 
     _steps = itertools.count(1)
 
-    def __init__(self, app: AppHost, toggle: viser.GuiCheckboxHandle, status: viser.GuiMarkdownHandle) -> None:
+    def __init__(self, app: AppHost, toggle: viser.GuiCheckboxHandle, status: viser.GuiMarkdownHandle,
+                 *, depth_of: Callable[[Run], np.ndarray | None] | None = None) -> None:
         self.app = app
+        self._depth_of = depth_of
+        """The trial's depth image, when the app has one (the Depth tab's, found or uploaded)."""
         self.toggle = toggle
         self.status = status
         self.pending: _Pending | None = None
@@ -172,8 +177,12 @@ class AssistMode:
         photo = self._photo(pending.image_id)
         in_front = [i.outline for i in s.run.instances if i.uid != pending.uid and i.outline and not i.hidden]
         shape = load_shape_table().shapes.get(pending.catalog_id)
+        depth = self._depth_of(s.run) if self._depth_of is not None else None
+        if depth is not None and depth.shape != photo.shape[:2]:
+            depth = None
         proposal = propose(photo, shape=shape, clicks=list(pending.clicks), negatives=list(pending.negatives),
-                           in_front=in_front, scale=scale_from_accepted(self._scales.get(pending.image_id, [])))
+                           in_front=in_front, depth=depth,
+                           scale=None if depth is not None else scale_from_accepted(self._scales.get(pending.image_id, [])))
         if not proposal.outline:
             if not pending.uid:
                 raise CepbError("nothing was found under the click: click inside the object, away from its edge")

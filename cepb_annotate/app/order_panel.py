@@ -135,6 +135,11 @@ class OrderSuggester:
                     break
         return rgb, depth
 
+    def depth_of(self, run: Run) -> np.ndarray | None:
+        """The trial's depth image (found beside the input, or uploaded), or None; the
+        assist reads it too."""
+        return self._pictures(run, None)[1]
+
     def _suggest(self, client: viser.ClientHandle | None) -> None:
         """Compute outside the lock (a second or two on a cluttered trial); keep it if the
         trial's outlines did not change meanwhile."""

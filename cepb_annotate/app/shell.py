@@ -92,9 +92,9 @@ class AnnotateApp:
         self.upload_limit = UploadLimit(server, files.MAX_UPLOAD_BYTES, self._upload_refused).attach()
         """Drops an upload past the size limit as soon as its declared or received size passes it."""
         self.pointer = Pointer(self)
-        self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status)
         self.drawer = SceneDrawer(server, self.pointer.on_drag)
         self.order = OrderSuggester(self, self.panels.order, self.panels.order_range)
+        self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status, depth_of=self.order.depth_of)
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
