@@ -93,7 +93,8 @@ def test_one_click_proposes_enter_accepts_as_one_undo_step(app: Any) -> None:
     assert inst.catalog_id == 1 and iou(outline_to_geometry(inst.outline), BOX.geometry) >= 0.9
     assert "Proposal" in app.panels.assist_status.content and "Enter" in app.panels.assist_status.content
     assert inst.uid in s.fractions  # the numbers include it while it is proposed
-    assert app.assist._drawn is not None  # drawn in the proposal's style
+    with app.lock:  # the scene is redrawn from a timer too
+        assert app.assist._drawn is not None  # drawn in the proposal's style
     # P shows another pose, T turns it; still one object.
     before = inst.outline
     key(app, "P")
@@ -102,7 +103,8 @@ def test_one_click_proposes_enter_accepts_as_one_undo_step(app: Any) -> None:
     key(app, "P")
     key(app, "P")  # back to the first pose (three poses), turned back
     key(app, "Enter")
-    assert app.assist.pending is None and app.assist._drawn is None and s.draft_object is None
+    with app.lock:
+        assert app.assist.pending is None and app.assist._drawn is None and s.draft_object is None
     assert len(s.run.instances) == 1
     s.undo()  # the proposal and all its changes were one step
     assert s.run.instances == () and "assisted" not in (s.history_labels["undo"] or "")

@@ -281,14 +281,12 @@ class AssistMode:
 
     def draw(self) -> None:
         """The proposal's edge, thick and orange, over everything (nothing when none is on show)."""
-        if self._drawn is not None:
-            self._drawn.remove()
-            self._drawn = None
+        old, self._drawn = self._drawn, None
         p = self.pending
-        if p is None:
-            return
-        inst = next((i for i in self.app.session.run.instances if i.uid == p.uid), None)
+        inst = next((i for i in self.app.session.run.instances if i.uid == p.uid), None) if p is not None else None
         if inst is None or not inst.outline:
+            if old is not None:
+                old.remove()
             return
         segs = []
         for part in inst.outline:
@@ -297,6 +295,7 @@ class AssistMode:
                 segs.append(np.stack([pts, np.roll(pts, -1, axis=0)], axis=1))
         frame = self.app.drawer.frame
         seg = frame.to_world(np.concatenate(segs).reshape(-1, 2), 0.02).reshape(-1, 2, 3)
+        # The same name replaces the node in one message: no moment without the proposal's edge.
         self._drawn = self.app.server.scene.add_line_segments("/assist/proposal", seg, colors=PROPOSAL_COLOR,
                                                               thickness=5.0, thickness_units="screen")
 
