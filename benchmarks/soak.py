@@ -43,6 +43,7 @@ import argparse
 import contextlib
 import copy
 import dataclasses
+import functools
 import io
 import json
 import math
@@ -643,6 +644,379 @@ def run_properties(ns: argparse.Namespace) -> int:
     return done.returncode
 
 
+# --- kill -9 --------------------------------------------------------------------------------------
+
+KILL_OBJECTS = (1, 2, 3, 4, 5, 6, 7, 8, 9, 10)
+"""Table I ids the scripted edits outline (subset 1)."""
+
+
+def scripted_edit(session: Any, rng: random.Random, k: int) -> str:
+    """Edit ``k`` of a scripted editing session: add an outline, drag a vertex, re-rank,
+    delete or undo, chosen by ``rng`` from the session's state (so replaying the same
+    seed on the same state gives the same edits). Returns what it did."""
+    from cepb_annotate.core.errors import CepbError
+
+    s = session
+    if s.draft is not None:  # an undo reopened an outline: cancel it (an edit too)
+        s.cancel_draft() if s.draft else s.begin_outline(rng.choice(KILL_OBJECTS))
+        return "cancel"
+    drawn = [i for i in s.run.instances if i.outline]
+    op = rng.choice(("add", "add", "drag", "drag", "drag", "rank", "rank", "delete", "undo", "undo")) if drawn else "add"
+    w, h = s.run.image.width, s.run.image.height
+    try:
+        if op == "add":
+            x, y, size = rng.uniform(0, w - 200), rng.uniform(0, h - 200), rng.uniform(40, 190)
+            s.begin_outline(rng.choice(KILL_OBJECTS))
+            for p in ((x, y), (x + size, y), (x + size, y + size), (x, y + size)):
+                s.add_draft_point(*p)
+            s.close_draft()
+        elif op == "drag":
+            inst = rng.choice(drawn)
+            ring = inst.outline[0][0]
+            index = rng.randrange(len(ring))
+            x, y = ring[index]
+            for step in range(1, 6):
+                s.move_vertex(inst.uid, 0, 0, index, x + 3 * step, y + 2 * step, drag_id=f"drag {k}")
+        elif op == "rank":
+            s.set_depth(rng.choice(drawn).uid, rng.randint(1, len(drawn)))
+        elif op == "delete":
+            s.delete_instance(rng.choice(drawn).uid)
+        else:
+            s.undo()
+    except CepbError as e:
+        return f"{op} refused: {e}"
+    return op
+
+
+def _serve_args(scene: Path, session: Path) -> argparse.Namespace:
+    from cepb_annotate.commands import serve
+
+    parser = argparse.ArgumentParser()
+    serve.add_arguments(parser)
+    return parser.parse_args([str(scene), "--session", str(session), "--port", "0"])
+
+
+def run_kill_child(ns: argparse.Namespace) -> int:
+    """The served process of the kill section: `serve`'s own start (session file continued,
+    autosave, viser server, the app), then scripted edits under the app's lock, each
+    acknowledged on stdout with the time it was applied."""
+    from threading import RLock
+
+    from cepb_annotate.app.files import DetailsMemory
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+    from cepb_annotate.commands import serve
+    from cepb_annotate.core.catalog import load_catalog
+    from cepb_annotate.core.errors import CepbError
+    from cepb_annotate.session.autosave import Autosaver
+    from cepb_annotate.session.fairlock import FairRLock
+
+    catalog, details = load_catalog(), DetailsMemory(Path(ns.session).with_suffix(".details.json"))
+    try:
+        session, _ = serve.open_session(_serve_args(Path(ns.input), Path(ns.session)), catalog, details)
+    except CepbError as e:
+        print(f"load-failed {e}", flush=True)
+        return 3
+    lock = RLock() if ns.unfair_lock else FairRLock()  # serve's lock (RLock: the lock before FairRLock)
+    saver = Autosaver(session, lock).start()
+    server = start_server("127.0.0.1", 0)
+    app = AnnotateApp(server, session, catalog=catalog, details=details, lock=lock)
+    print(f"loaded {saver.interval}", flush=True)
+    rng = random.Random(ns.seed)
+    k = 0
+    while True:
+        with lock:
+            scripted_edit(session, rng, k)
+            app.refresh()
+        print(f"ack {k} {time.time():.6f}", flush=True)
+        k += 1
+        time.sleep(0.04)
+
+
+def run_kill(ns: argparse.Namespace) -> int:
+    from cepb_annotate.app.files import DetailsMemory
+    from cepb_annotate.commands import serve
+    from cepb_annotate.core.catalog import load_catalog
+    from cepb_annotate.core.errors import CepbError
+    from cepb_annotate.session.session import Session
+
+    runs = ns.runs if ns.runs is not None else (20 if ns.quick else 100)
+    print(f"kill: {runs} runs of serve on the sample scene, scripted edits (add, drag, re-rank, delete, undo) at "
+          "~20 a second, SIGKILL at a random moment 0.3-4 s after the session loaded, restarted on the same input")
+    catalog = load_catalog()
+    rng = random.Random(ns.seed)
+    tally: Counter[str] = Counter()
+    acked_total = 0
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="cepb-kill-") as tmp:
+        folder = Path(tmp)
+        scene = folder / "subset1_scene.json"
+        scene.write_bytes(sample("subset1_scene.json").read_bytes())
+        (folder / "subset1_scene.jpg").write_bytes(sample("subset1_scene.jpg").read_bytes())
+        path = folder / "kill.session.json"
+        env = dict(os.environ, XDG_STATE_HOME=str(folder / "state"), XDG_CONFIG_HOME=str(folder / "config"))
+        before: Any = None
+        for run in range(runs):
+            if before is None:  # what serve opens from the input, without a session file yet
+                before, _ = serve.open_session(_serve_args(scene, folder / "unused.session.json"), catalog,
+                                               DetailsMemory(folder / "none.json"))
+            before.writer = None
+            seed = rng.randrange(2**31)
+            child = subprocess.Popen(
+                [sys.executable, __file__, "_kill-child", str(scene), str(path), "--seed", str(seed),
+                 *(["--unfair-lock"] if ns.unfair_lock else [])],
+                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+            assert child.stdout is not None
+            first = ""
+            for line in child.stdout:  # viser prints its banner first
+                if line.startswith(("loaded", "load-failed")):
+                    first = line
+                    break
+            if not first.startswith("loaded"):
+                tally["failed to load (served)"] += 1
+                print(f"  run {run}: the served process could not load the session: {first.strip()}")
+                child.wait()
+                path.unlink(missing_ok=True)
+                before = None
+                continue
+            acks: list[float] = []
+
+            def read(stream: Any = child.stdout, into: list[float] = acks) -> None:
+                for line in stream:
+                    if line.startswith("ack "):
+                        into.append(float(line.split()[2]))
+
+            import threading
+
+            reader = threading.Thread(target=read, daemon=True)
+            reader.start()
+            time.sleep(rng.uniform(0.3, 4.0))
+            killed_at = time.time()
+            child.send_signal(signal.SIGKILL)
+            child.wait()
+            reader.join(timeout=10)
+            acked_total += len(acks)
+            must_have = sum(1 for t in acks if t < killed_at - 1.0)
+            try:
+                restored = Session.restore(path, catalog=catalog)
+            except CepbError as e:
+                tally["failed to load (after the kill)"] += 1
+                print(f"  run {run}: {e}")
+                path.unlink(missing_ok=True)
+                before = None
+                continue
+            replay = before
+            states = [replay.scene_file]
+            edit_rng = random.Random(seed)
+            for k in range(len(acks) + 2):  # an edit may be applied (and saved) before its line is read
+                scripted_edit(replay, edit_rng, k)
+                states.append(replay.scene_file)
+            found = [j for j, state in enumerate(states) if state == restored.scene_file]
+            if not found:
+                tally["restored a state no prefix of the edits gives"] += 1
+                print(f"  run {run}: the restored scene matches no prefix of the {len(acks)} acknowledged edits")
+            else:
+                j = max(found)
+                if j < must_have:
+                    tally["edits acknowledged > 1 s before the kill, lost"] += must_have - j
+                    print(f"  run {run}: restored after edit {j}, but {must_have} were acknowledged > 1 s before "
+                          "the kill")
+                tally["edits acknowledged, not yet saved (< 1 s)"] += max(0, len(acks) - j)
+            before = restored
+            tally["runs"] += 1
+    print(f"  runs: {tally['runs']} of {runs}; edits acknowledged: {acked_total:,}")
+    for key in ("failed to load (served)", "failed to load (after the kill)",
+                "edits acknowledged > 1 s before the kill, lost", "restored a state no prefix of the edits gives",
+                "edits acknowledged, not yet saved (< 1 s)"):
+        print(f"  {key}: {tally[key]:,}")
+    print(f"  ({time.perf_counter() - started:.0f} s)")
+    bad = tally["failed to load (served)"] + tally["failed to load (after the kill)"] + \
+        tally["edits acknowledged > 1 s before the kill, lost"] + tally["restored a state no prefix of the edits gives"]
+    return 1 if bad else 0
+
+
+# --- two tabs ---------------------------------------------------------------------------------------
+
+
+def run_tabs(ns: argparse.Namespace) -> int:
+    import threading
+
+    import numpy as np
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    import browser_harness as bh
+
+    from cepb_annotate.app.files import DetailsMemory
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+    from cepb_annotate.core.catalog import load_catalog
+    from cepb_annotate.core.model import Image, Run, SceneFile
+    from cepb_annotate.formats.images import encode_jpeg
+    from cepb_annotate.session.autosave import Autosaver
+    from cepb_annotate.session.session import Session
+
+    edits = ns.edits if ns.edits is not None else (200 if ns.quick else 1000)
+    print(f"tabs: two browser pages (headless Chromium) on one server, {edits:,} edits made through the pages "
+          "(add an outline, drag a vertex, re-rank, delete, undo), each by a page chosen at random")
+    w, h = 1600, 1200
+    pixels = np.full((h, w, 3), 185, np.uint8)
+    pixels[::50, :] = 120
+    pixels[:, ::50] = 120
+    catalog = load_catalog()
+    rng = random.Random(ns.seed)
+    tally: Counter[str] = Counter()
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="cepb-tabs-") as tmp:
+        path = Path(tmp) / "tabs.session.json"
+        session = Session(SceneFile(runs=(Run(Image(1, "trial.jpg", w, h), subset=1),)), catalog=catalog,
+                          photos={1: encode_jpeg(pixels)}, path=path)
+        lock = threading.RLock()
+        saver = Autosaver(session, lock).start()
+        server = start_server("127.0.0.1", 0)
+        app = AnnotateApp(server, session, catalog=catalog, lock=lock, details=DetailsMemory(Path(tmp) / "d.json"))
+        url = f"http://127.0.0.1:{server.get_port()}/"
+        with bh.chromium() as browser:
+            ctx = bh.OfflineContext(browser)
+            pages, clients = [], []
+            for _ in range(2):
+                before = set(server.get_clients())
+                pages.append(bh.open_app(ctx.context, url))
+                while not set(server.get_clients()) - before:
+                    time.sleep(0.1)
+                clients.append(max(set(server.get_clients()) - before))
+            time.sleep(1.0)
+            for page in pages:
+                bh.close_notices(page)
+            cameras: dict[int, Any] = {}
+
+            def screen(n: int, x: float, y: float) -> tuple[float, float]:
+                if n not in cameras:
+                    cameras[n] = bh.settled_camera(server, clients[n])
+                box = pages[n].locator("canvas").first.bounding_box()
+                return bh.pixel_to_screen(cameras[n], app.drawer.frame.to_world([(x, y)])[0], box)
+
+            def changed(version: int, timeout: float = 10.0) -> bool:
+                deadline = time.monotonic() + timeout
+                while time.monotonic() < deadline:
+                    with lock:
+                        if session.version != version:
+                            return True
+                    time.sleep(0.02)
+                return False
+
+            def act(n: int, fn: Callable[[], object], what: str) -> bool:
+                with lock:
+                    version = session.version
+                fn()
+                if changed(version):
+                    return True
+                tally[f"{what}: no change seen"] += 1
+                return False
+
+            def press(n: int, key: str, what: str) -> bool:
+                return act(n, functools.partial(pages[n].keyboard.press, key), what)
+
+            def drag(page: Any, start: tuple[float, float], end: tuple[float, float]) -> None:
+                page.mouse.move(*start)
+                page.mouse.down()
+                page.mouse.move(*end, steps=5)
+                page.mouse.up()
+
+            def blur(n: int) -> None:
+                pages[n].evaluate("() => document.activeElement && document.activeElement.blur()")
+
+            def select(n: int, uid: str) -> bool:
+                with lock:
+                    if session.selected == uid:
+                        return True
+                return act(n, lambda: pages[n].locator(f"tr[data-uid='{uid}'] td").nth(1).click(), "select")
+
+            for k in range(edits):
+                n = rng.randrange(2)
+                page = pages[n]
+                with lock:
+                    draft = session.draft
+                    drawn = [(i.uid, i.depth, i.outline[0][0]) for i in session.run.instances if i.outline]
+                if draft is not None:
+                    blur(n)
+                    press(n, "Escape", "cancel")
+                    tally["cancel"] += 1
+                    continue
+                op = rng.choice(("add", "add", "drag", "drag", "rank", "delete", "undo")) if len(drawn) > 1 else "add"
+                if op == "add":
+                    x, y, size = rng.uniform(50, w - 350), rng.uniform(50, h - 350), rng.uniform(120, 300)
+                    corners = [(x, y), (x + size, y), (x + size, y + size), (x, y + size), (x, y)]
+                    box = bh.gui_input(page, "Find object")
+                    box.fill(str(rng.randint(1, 10)))
+                    deadline = time.monotonic() + 10
+                    while session.draft != () and time.monotonic() < deadline:
+                        time.sleep(0.02)
+                    blur(n)
+                    for cx, cy in corners:
+                        act(n, functools.partial(pages[n].mouse.click, *screen(n, cx, cy)), "add point")
+                elif op == "drag":
+                    uid, _, ring = rng.choice(drawn)
+                    select(n, uid)
+                    vx, vy = ring[0]
+                    sx, sy = screen(n, vx, vy)
+                    tx, ty = screen(n, vx + rng.uniform(-40, 40), vy + rng.uniform(-40, 40))
+                    act(n, functools.partial(drag, pages[n], (sx, sy), (tx, ty)), "drag")
+                elif op == "rank":
+                    uid, depth, _ = rng.choice(drawn)
+                    select(n, uid)
+                    blur(n)
+                    press(n, "PageUp" if depth > 1 else "PageDown", "rank")
+                elif op == "delete":
+                    uid, _, _ = rng.choice(drawn)
+                    select(n, uid)
+                    blur(n)
+                    press(n, "Delete", "delete")
+                else:
+                    blur(n)
+                    press(n, "z", "undo")
+                tally[op] += 1
+                if getattr(ns, "verbose", False):
+                    print(f"  {k}: page {'AB'[n]} {op} ({time.perf_counter() - started:.1f} s)", flush=True)
+                if (k + 1) % 100 == 0:
+                    print(f"  {k + 1:,} edits ({time.perf_counter() - started:.0f} s)", flush=True)
+            time.sleep(2.0)  # the last scene update reaches both pages
+            for page in pages:
+                page.bring_to_front()  # a background page may hold back its updates
+                time.sleep(1.0)
+            saver.flush()
+
+            def shown(page: Any) -> Any:
+                return page.evaluate(
+                    """() => ({rows: [...document.querySelectorAll('tr[data-uid]')].map(r => [r.dataset.uid,
+                                 r.innerText.replace(/\\s+/g, ' ').trim()]),
+                               nodes: Object.keys(window.__viserMutable.nodeRefFromName).sort()})""")
+
+            a, b = shown(pages[0]), shown(pages[1])
+            ctx.close()
+        app.close()
+        server.stop()
+        saver.stop()
+        restored = Session.restore(path, catalog=catalog)
+        with lock:
+            live = session.scene_file
+            uids = [i.uid for i in session.run.instances]
+    print("  edits: " + ", ".join(f"{tally[op]} {op}" for op in ("add", "drag", "rank", "delete", "undo", "cancel")))
+    misses = {k: v for k, v in tally.items() if "no change" in k}
+    missed = ", ".join(f"{key.split(':')[0]} {v}" for key, v in sorted(misses.items())) or "none"
+    print(f"  actions the server did not see change anything: {sum(misses.values())} ({missed})")
+    same_rows = a["rows"] == b["rows"]
+    same_nodes = a["nodes"] == b["nodes"]
+    file_same = restored.scene_file == live
+    rows_match_session = sorted(r[0] for r in a["rows"]) == sorted(uids)
+    print(f"  objects at the end: {len(uids)}; both pages' objects tables identical: {same_rows}; both pages' "
+          f"scene nodes identical: {same_nodes} ({len(a['nodes'])} nodes)")
+    if not same_nodes:
+        print(f"  scene nodes only on page A: {sorted(set(a['nodes']) - set(b['nodes']))}; only on page B: "
+              f"{sorted(set(b['nodes']) - set(a['nodes']))}")
+    print(f"  the pages' rows are the session's objects: {rows_match_session}; the session file equals the "
+          f"server's state: {file_same}")
+    print(f"  ({time.perf_counter() - started:.0f} s)")
+    return 0 if same_rows and same_nodes and file_same and rows_match_session else 1
+
+
 # --- the command line ---------------------------------------------------------------------------
 
 
@@ -650,6 +1024,8 @@ SECTIONS: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "fuzz": ("mutants of every input kind through check --json", run_fuzz),
     "limits": ("the largest inputs check handles, and the errors past them", run_limits),
     "properties": ("the property tests under the deeper soak profile", run_properties),
+    "tabs": ("two browser pages on one server, edits interleaved: both pages and the session file agree", run_tabs),
+    "kill": ("serve killed with SIGKILL at random moments while edits arrive, restarted on the same input", run_kill),
 }
 """Section name -> (help, runner). The kill -9 and two-tabs sections are added here."""
 
@@ -670,7 +1046,27 @@ def main(argv: list[str] | None = None) -> int:
                            help="folder for the mutants that failed")
         if name in ("properties", "all"):
             p.add_argument("--statistics", action="store_true", help="print Hypothesis' statistics per test")
+        if name in ("kill", "all"):
+            p.add_argument("--runs", type=int, help="served processes killed (default 100; 20 with --quick)")
+            p.add_argument("--quick", action="store_true", help="fewer runs, for a quick look")
+            p.add_argument("--unfair-lock", action="store_true",
+                           help="serve with threading.RLock instead of FairRLock (to compare)")
+            if name == "kill":
+                p.add_argument("--seed", type=int, default=1)
+        if name in ("tabs", "all"):
+            p.add_argument("--edits", type=int, help="edits through the pages (default 1,000; 200 with --quick)")
+            if name == "tabs":
+                p.add_argument("--quick", action="store_true", help="fewer edits, for a quick look")
+                p.add_argument("--seed", type=int, default=1)
+                p.add_argument("--verbose", action="store_true", help="print every edit")
+    child = sub.add_parser("_kill-child", help=argparse.SUPPRESS)
+    child.add_argument("input")
+    child.add_argument("session")
+    child.add_argument("--seed", type=int, default=1)
+    child.add_argument("--unfair-lock", action="store_true")
     ns = parser.parse_args(argv)
+    if ns.section == "_kill-child":
+        return run_kill_child(ns)
     if ns.section == "all":
         return max(runner(ns) for runner in (run for _, run in SECTIONS.values()))
     return SECTIONS[ns.section][1](ns)

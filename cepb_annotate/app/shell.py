@@ -35,6 +35,7 @@ from cepb_annotate.app.uploads import UploadLimit
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import SceneFile, Subset
+from cepb_annotate.session.fairlock import FairRLock
 from cepb_annotate.session.session import Session
 from cepb_annotate.submission import bundle
 from cepb_annotate.view import scene
@@ -79,7 +80,8 @@ class AnnotateApp:
     """
 
     def __init__(self, server: viser.ViserServer, session: Session, *, catalog: Catalog,
-                 details: files.DetailsMemory | None = None, lock: threading.RLock | None = None) -> None:
+                 details: files.DetailsMemory | None = None,
+                 lock: threading.RLock | FairRLock | None = None) -> None:
         self.server = server
         self.session = session
         self.catalog = catalog

@@ -12,12 +12,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cepb_annotate.session import autosave
+from cepb_annotate.session.fairlock import FairRLock
 from cepb_annotate.app.files import EXAMPLE_PHOTO, EXAMPLE_SCENE, DetailsMemory, looks_like_photo, photo_image
 from cepb_annotate.core.catalog import Catalog, load_catalog
 from cepb_annotate.commands._common import add_mapping_arguments, beside, mapping_from, read_file
@@ -152,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     catalog = load_catalog()
     details = DetailsMemory()
     session, where = open_session(args, catalog, details)
-    lock = threading.RLock()
+    lock = FairRLock()  # first come, first served: the autosave never waits behind a stream of edits
     saver = autosave.Autosaver(session, lock).start()
     server = start_server(args.host, args.port)
     app = None
