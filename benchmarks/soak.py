@@ -7,6 +7,8 @@ Not part of CI (a few minutes on a two-core machine). Each section is a subcomma
     python benchmarks/soak.py fuzz --mutants 500 --cli 5    # a quick look
     python benchmarks/soak.py limits            # the largest inputs `check` handles
     python benchmarks/soak.py properties        # the property tests, 20 times deeper
+    python benchmarks/soak.py kill              # serve killed 100 times while edits arrive
+    python benchmarks/soak.py tabs              # two browser pages, 1,000 interleaved edits
     python benchmarks/soak.py all
 
 **fuzz**: every input kind the tool reads (a scene file, a CVAT COCO JSON and its ZIP, a
@@ -29,10 +31,24 @@ policy under the ``soak`` profile (random seeds, twenty times the examples of CI
 derandomised ``ci`` profile), so that a counterexample CI's fixed examples miss is found
 here first.
 
-Sections still to come register in :data:`SECTIONS` the same way (a subcommand, a
-function of the parsed arguments returning the exit code): the kill -9 section (``serve``
-killed at random moments, restarted on the same input) and the two-tabs section (two
-browser pages interleaving edits on one server).
+**kill**: ``--runs`` (100) times, `serve`'s own start (the session file continued, the
+autosaver, the viser server and the app) runs in a child process that makes scripted
+edits (add an outline, drag a vertex, re-rank, delete, undo; each acknowledged on stdout
+with the time it was applied) until it is killed with SIGKILL at a random moment; the
+session file is then read back and compared with a replay of the same edits: sessions
+that failed to load, states that no prefix of the edits gives, and edits acknowledged
+more than a second before the kill that are missing. The next run restarts on the
+same input and session file. ``--unfair-lock`` serves with ``threading.RLock`` (the lock
+before :class:`~cepb_annotate.session.fairlock.FairRLock`) to compare.
+
+**tabs**: one server, two headless-Chromium pages; ``--edits`` (1,000) edits made
+through the pages as a user makes them (type an object id, click the corners; drag a
+vertex handle; select a row and press PageUp/PageDown, Delete; press Z), each by a page
+chosen at random; at the end both pages' objects tables and scene nodes are compared,
+with the session's objects and with the session file read back.
+
+Sections register in :data:`SECTIONS` (a subcommand, a function of the parsed
+arguments returning the exit code).
 
 Timings depend on the machine's load: compare them within one run.
 """
@@ -1027,7 +1043,7 @@ SECTIONS: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "tabs": ("two browser pages on one server, edits interleaved: both pages and the session file agree", run_tabs),
     "kill": ("serve killed with SIGKILL at random moments while edits arrive, restarted on the same input", run_kill),
 }
-"""Section name -> (help, runner). The kill -9 and two-tabs sections are added here."""
+"""Section name -> (help, runner)."""
 
 
 def main(argv: list[str] | None = None) -> int:
