@@ -51,27 +51,29 @@ def geometry_mask(geom: BaseGeometry, shape: tuple[int, int], window: Window | N
     >>> geometry_mask(box(1, 1, 3, 2), (4, 4), (1, 1, 2, 1)).tolist()
     [[True, True]]
     """
-    x_off, y_off, w, h = window if window is not None else (0, 0, shape[1], shape[0])
-    diff = np.zeros((h, w + 1), np.int32)
-    if w == 0 or h == 0:
-        return np.zeros((h, w), bool)
+    h, w = shape
+    c0, r0, ww, wh = window if window is not None else (0, 0, w, h)
+    r1, c1 = r0 + wh, c0 + ww
+    # Computed in photo coordinates and clipped to the window: a window's mask is the
+    # whole photo's mask there, bit for bit.
+    diff = np.zeros((max(r1 - r0, 0), max(c1 - c0, 0) + 1), np.int32)
     for poly in getattr(geom, "geoms", [geom]):
         if poly.is_empty or poly.geom_type != "Polygon":
             continue
         rows_all, xs_all = [], []
         for ring in (poly.exterior, *poly.interiors):
-            pts = np.asarray(ring.coords) - (x_off, y_off)
+            pts = np.asarray(ring.coords)
             x0, y0, x1, y1 = pts[:-1, 0], pts[:-1, 1], pts[1:, 0], pts[1:, 1]
             lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
-            r0 = np.clip(np.ceil(lo - 0.5), 0, h).astype(int)
-            r1 = np.clip(np.ceil(hi - 0.5), 0, h).astype(int)  # rows with lo <= centre < hi
-            count = r1 - r0
+            first = np.clip(np.ceil(lo - 0.5), r0, r1).astype(int)
+            last = np.clip(np.ceil(hi - 0.5), r0, r1).astype(int)  # rows with lo <= centre < hi
+            count = last - first
             keep = count > 0
             if not keep.any():
                 continue
             edge = np.repeat(np.nonzero(keep)[0], count[keep])
             offs = np.arange(len(edge)) - np.repeat(np.cumsum(count[keep]) - count[keep], count[keep])
-            rows = r0[edge] + offs
+            rows = first[edge] + offs
             t = (rows + 0.5 - y0[edge]) / (y1[edge] - y0[edge])
             rows_all.append(rows)
             xs_all.append(x0[edge] + t * (x1[edge] - x0[edge]))
@@ -80,8 +82,8 @@ def geometry_mask(geom: BaseGeometry, shape: tuple[int, int], window: Window | N
         rows, xs = np.concatenate(rows_all), np.concatenate(xs_all)
         order = np.lexsort((xs, rows))
         rows, xs = rows[order], xs[order]
-        cols = np.clip(np.ceil(xs - 0.5), 0, w).astype(int)
+        cols = np.clip(np.ceil(xs - 0.5), c0, c1).astype(int) - c0
         # Consecutive crossings on a row pair up (even-odd): fill [start, end).
-        np.add.at(diff, (rows[0::2], cols[0::2]), 1)
-        np.add.at(diff, (rows[1::2], cols[1::2]), -1)
-    return np.cumsum(diff, axis=1)[:, :w] > 0
+        np.add.at(diff, (rows[0::2] - r0, cols[0::2]), 1)
+        np.add.at(diff, (rows[1::2] - r0, cols[1::2]), -1)
+    return np.cumsum(diff, axis=1)[:, : max(c1 - c0, 0)] > 0

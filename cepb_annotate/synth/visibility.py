@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 from shapely.geometry.base import BaseGeometry
 
+from cepb_annotate.core.raster import geometry_mask
 from cepb_annotate.core.shape_table import Part
 
 if TYPE_CHECKING:  # the generator imports this module
@@ -58,44 +59,13 @@ Window = tuple[int, int, int, int]
 
 def raster_mask(geom: BaseGeometry, shape: tuple[int, int], window: Window | None = None) -> np.ndarray:
     """A shapely (Multi)Polygon rasterised exactly: pixel ``(row, col)`` is in when its
-    centre ``(col + 0.5, row + 0.5)`` is inside (even-odd over all rings, so holes stay
-    open). Unbiased, unlike cv2's boundary-inclusive fill, so pixel counts estimate areas.
-
-    With ``window`` only those rows and columns are computed (the same values as the
-    whole photo's mask there, bit for bit)."""
-    h, w = shape
-    r0, r1, c0, c1 = window if window is not None else (0, h, 0, w)
-    diff = np.zeros((max(r1 - r0, 0), max(c1 - c0, 0) + 1), np.int32)
-    for poly in getattr(geom, "geoms", [geom]):
-        if poly.is_empty or poly.geom_type != "Polygon":
-            continue
-        rows_all, xs_all = [], []
-        for ring in (poly.exterior, *poly.interiors):
-            pts = np.asarray(ring.coords)
-            x0, y0, x1, y1 = pts[:-1, 0], pts[:-1, 1], pts[1:, 0], pts[1:, 1]
-            lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
-            first = np.clip(np.ceil(lo - 0.5), r0, r1).astype(int)
-            last = np.clip(np.ceil(hi - 0.5), r0, r1).astype(int)  # rows with lo <= centre < hi
-            count = last - first
-            keep = count > 0
-            if not keep.any():
-                continue
-            edge = np.repeat(np.nonzero(keep)[0], count[keep])
-            offs = np.arange(len(edge)) - np.repeat(np.cumsum(count[keep]) - count[keep], count[keep])
-            rows = first[edge] + offs
-            t = (rows + 0.5 - y0[edge]) / (y1[edge] - y0[edge])
-            rows_all.append(rows)
-            xs_all.append(x0[edge] + t * (x1[edge] - x0[edge]))
-        if not rows_all:
-            continue
-        rows, xs = np.concatenate(rows_all), np.concatenate(xs_all)
-        order = np.lexsort((xs, rows))
-        rows, xs = rows[order], xs[order]
-        cols = np.clip(np.ceil(xs - 0.5), c0, c1).astype(int) - c0
-        # Consecutive crossings on a row pair up (even-odd): fill [start, end).
-        np.add.at(diff, (rows[0::2] - r0, cols[0::2]), 1)
-        np.add.at(diff, (rows[1::2] - r0, cols[1::2]), -1)
-    return np.cumsum(diff, axis=1)[:, : max(c1 - c0, 0)] > 0
+    centre ``(col + 0.5, row + 0.5)`` is inside (:func:`cepb_annotate.core.raster.geometry_mask`,
+    the one rule). ``window`` is ``(r0, r1, c0, c1)``: only those rows and columns are
+    computed (the same values as the whole photo's mask there, bit for bit)."""
+    if window is None:
+        return geometry_mask(geom, shape)
+    r0, r1, c0, c1 = window
+    return geometry_mask(geom, shape, (c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)))
 
 
 def geometry_window(geom: BaseGeometry, shape: tuple[int, int]) -> Window:
