@@ -93,7 +93,7 @@ def test_the_object_list_puts_the_runs_subset_first_with_difficulties() -> None:
     choices = app_text.object_choices(CATALOG, 2)
     labels = list(choices)
     assert [choices[label] for label in labels[:10]] == [o.id for o in CATALOG.subset(2)]
-    assert labels[0].startswith(f"#{CATALOG.subset(2)[0].id} ") and " · d " in labels[0]
+    assert labels[0].startswith(f"{CATALOG.subset(2)[0].name} · id {CATALOG.subset(2)[0].id} ") and " · d " in labels[0]
     assert "· subset 1" in labels[10]
     assert len(choices) == len(CATALOG.scorable)
 

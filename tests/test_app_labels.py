@@ -45,8 +45,44 @@ def test_a_label_overlapping_one_in_front_is_left_out_unless_selected() -> None:
     shown = {p.uid: p.shown for p in layout_labels((drawing("b", 2, b), drawing("a", 1, a)), outlines, 4000)}
     assert shown == {"a": True, "b": False}
     chosen = (drawing("b", 2, b, selected=True), drawing("a", 1, a))
-    shown = {p.uid: p.shown for p in layout_labels(chosen, outlines, 4000)}
-    assert shown == {"a": False, "b": True}
+    placed = {p.uid: p for p in layout_labels(chosen, outlines, 4000)}
+    # The selected one claims the spot; the one in front moves to a free spot of its own.
+    assert placed["b"].shown and placed["a"].shown
+    assert abs(placed["a"].at[1] - placed["b"].at[1]) >= 15.0 * 4  # a label's height apart
+
+
+def test_on_the_sample_every_object_keeps_a_label_on_what_shows_of_it_and_none_overlap() -> None:
+    """The documented rule on the bundled sample, nothing selected: each label sits on the
+    visible part of its object, no two overlap, and here none has to be left out."""
+    from cepb_annotate.core.catalog import load_catalog
+    from cepb_annotate.core.occlusion import outline_to_geometry
+    from cepb_annotate.formats.inputs import read_input
+    from cepb_annotate.formats.resources import sample
+    from cepb_annotate.session.session import Session
+    from cepb_annotate.view import labels, scene
+    from shapely import Point
+    from shapely.ops import unary_union
+
+    catalog = load_catalog()
+    result = read_input(sample("subset1_scene.json").read_bytes(), name="subset1_scene.json", catalog=catalog)
+    s = Session(result.scene_file, catalog=catalog)
+    drawn = scene.session_drawing(s).instances
+    outlines = {i.uid: i.outline for i in s.run.instances}
+    placed = labels.layout_labels(drawn, outlines, 1280)
+    assert all(p.shown for p in placed)
+    rank = {d.uid: d.rank for d in drawn}
+    scale = 1280 / labels.FIT_SCREEN_SIDE
+    boxes = []
+    for p in placed:
+        in_front = [outline_to_geometry(outlines[u]) for u in outlines if rank[u] < rank[p.uid]]
+        visible = outline_to_geometry(outlines[p.uid]).difference(unary_union(in_front) if in_front else Point())
+        assert visible.contains(Point(p.at)), p
+        half_w = (len(p.text) * labels.CHAR_WIDTH + labels.LABEL_PADDING) * scale / 2
+        half_h = labels.LABEL_HEIGHT * scale / 2
+        boxes.append((p.at[0] - half_w, p.at[1] - half_h, p.at[0] + half_w, p.at[1] + half_h))
+    for k, a in enumerate(boxes):
+        for b in boxes[k + 1:]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
 
 
 def test_far_apart_objects_all_keep_their_labels() -> None:

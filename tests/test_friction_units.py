@@ -62,8 +62,8 @@ def test_each_row_of_the_objects_table_has_one_outcome_control_showing_the_recor
 
 def test_a_unique_word_or_prefix_chooses_the_object() -> None:
     choices = text.object_choices(CATALOG, 1)
-    assert text.chosen_by_typing(choices, "clamp", CATALOG) == "#6 Small Clamp · d 2.50"  # a word, not "Clamping"
-    assert text.chosen_by_typing(choices, "clamping", CATALOG) == "#24 Clamping Plate · d 1.75 · subset 3"
-    assert text.chosen_by_typing(choices, "cheez", CATALOG) == "#1 Cheez-it Cracker box · d 1.50"  # a prefix
-    assert text.chosen_by_typing(choices, "2", CATALOG) == "#2 French's Mustard bottle · d 2.25"  # an exact id
+    assert text.chosen_by_typing(choices, "clamp", CATALOG) == "Small Clamp · id 6 · d 2.50"  # a word, not "Clamping"
+    assert text.chosen_by_typing(choices, "clamping", CATALOG) == "Clamping Plate · id 24 · d 1.75 · subset 3"
+    assert text.chosen_by_typing(choices, "cheez", CATALOG) == "Cheez-it Cracker box · id 1 · d 1.50"  # a prefix
+    assert text.chosen_by_typing(choices, "2", CATALOG) == "French's Mustard bottle · id 2 · d 2.25"  # an exact id
     assert text.chosen_by_typing(choices, "can", CATALOG) is None  # several cans: the list stays open

@@ -157,7 +157,9 @@ def format_run(n: int, report: RunReport, run: Run, standing: Standing | None) -
     """One trial: the object table, the scene numbers, the scores when recorded, the warnings."""
     recorded = run.outcomes is not None
     sequenced = run.stage == "sequential" and run.sequence is not None
-    header = ["#", "object", "difficulty", "depth", "occluded %", "g"] + (["outcome"] if recorded else [])
+    # One numbering everywhere: "#" and "rank" are the depth rank (the photo's labels, the app's tables);
+    # an object's id in the file is its own column, "id".
+    header = ["id", "object", "difficulty", "rank", "occluded %", "g"] + (["outcome"] if recorded else [])
     header += (["sequence", "placed"] if sequenced else []) + ["note"]
     rows = []
     for obj in report.objects:
@@ -222,9 +224,9 @@ def format_phase_trial(n: int, report: PhaseTrialReport) -> list[str]:
     lines = [f"Phase trial {n}: {', '.join(facts)}"]
     vision = report.phase == "vision"
     if vision:
-        header = ["#", "object", "configuration", "photo", "IoU", "result"]
+        header = ["attempt", "object", "configuration", "photo", "IoU", "result"]
     else:
-        header = ["#", "object", "position", "configuration", "outcome", "time s"]
+        header = ["attempt", "object", "position", "configuration", "outcome", "time s"]
     rows = []
     for a in report.attempts:
         name = _printable(a.name or a.label or "?")

@@ -151,7 +151,7 @@ def _printable(text: str) -> str:
 
 def render_text(report: dict[str, Any], pooled: PhaseTrialReport, labels: str, predictions: str) -> str:
     """The report for a terminal: one line per labelled instance, then the score."""
-    rows = [["#", "photo", "object", "configuration", "IoU", "prediction", "result"]]
+    rows = [["attempt", "photo", "object", "configuration", "IoU", "prediction", "result"]]
     for k, (inst, attempt) in enumerate(zip(report["instances"], pooled.attempts), 1):
         iou = "-" if inst["iou"] is None else f"{inst['iou']:.3f} {inst['iou_kind']}"
         result = "detected" if inst["detected"] else _why(attempt)

@@ -3,17 +3,19 @@
 On a crowded pile forty labels ``#rank name occluded %`` at the objects' centres pile up
 into an unreadable block. :func:`layout_labels` therefore places each label on the
 *visible* part of its object (its outline minus everything in front of it), shortens long
-names, and goes front to back: a label that would overlap one already placed is left out.
+names, and goes front to back: a label that would overlap one already placed moves to
+another spot of its object's visible part, and is left out only when no spot there is free.
 The selected object's label is always shown (selecting an object is how a left-out label
 is read; its full name is also in the panel). Pure geometry, no viser.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from collections.abc import Mapping, Sequence
 
-from shapely import Polygon
+from shapely import Point, Polygon
 from shapely.ops import polylabel
 
 from shapely.geometry.base import BaseGeometry
@@ -55,16 +57,36 @@ def label_text(rank: int, name: str, state: str) -> str:
     return f"#{rank} {short_name(name)} {state}"
 
 
-def _anchor(visible: BaseGeometry, fallback: tuple[float, float]) -> tuple[float, float]:
-    """A point well inside the largest visible piece (``fallback`` when nothing shows)."""
+SPOTS = 24
+"""Other spots tried on an object's visible part when its best one is taken."""
+
+
+Spot = tuple[float, float, float]
+"""(x, y, depth): a place for a label and how far inside the visible part it is."""
+
+
+def _anchors(visible: BaseGeometry, fallback: tuple[float, float]) -> list[Spot]:
+    """Where the label may go, best first: the point deepest inside the largest visible
+    piece, then points of a grid over every visible piece, deepest first (``fallback``
+    alone when nothing shows)."""
     if visible.is_empty or visible.area <= 0:
-        return fallback
-    pieces = [g for g in getattr(visible, "geoms", [visible]) if isinstance(g, Polygon)]
+        return [(*fallback, math.inf)]
+    pieces = [g for g in getattr(visible, "geoms", [visible]) if isinstance(g, Polygon) and g.area > 0]
     if not pieces:
-        return fallback
+        return [(*fallback, math.inf)]
     biggest = max(pieces, key=lambda p: p.area)
     p = polylabel(biggest, max(biggest.area ** 0.5 / 50.0, 0.5))
-    return (float(p.x), float(p.y))
+    out: list[Spot] = [(float(p.x), float(p.y), math.inf)]
+    x0, y0, x1, y1 = visible.bounds
+    step = max(x1 - x0, y1 - y0) / 12.0
+    if step <= 0:
+        return out
+    grid = [Point(x0 + (i + 0.5) * step, y0 + (j + 0.5) * step)
+            for i in range(int((x1 - x0) / step) + 1) for j in range(int((y1 - y0) / step) + 1)]
+    inside = [(visible.boundary.distance(q), q) for q in grid if visible.contains(q)]
+    inside.sort(key=lambda t: -t[0])
+    out += [(float(q.x), float(q.y), depth) for depth, q in inside[:SPOTS]]
+    return out
 
 
 def layout_labels(
@@ -78,26 +100,34 @@ def layout_labels(
     scale = max(photo_side, 1.0) / FIT_SCREEN_SIDE  # photo pixels per screen pixel when fitted
     front_first = list(reversed(tuple(instances)))
     covered: BaseGeometry = Polygon()
-    anchors: dict[str, tuple[float, float]] = {}
+    anchors: dict[str, list[Spot]] = {}
     for d in front_first:
         geom = outline_to_geometry(outlines.get(d.uid) or ())
         if geom.is_empty:
-            anchors[d.uid] = d.label_at
+            anchors[d.uid] = [(*d.label_at, math.inf)]
             continue
-        anchors[d.uid] = _anchor(geom.difference(covered), d.label_at)
+        anchors[d.uid] = _anchors(geom.difference(covered), d.label_at)
         covered = covered.union(geom)
     boxes: list[tuple[float, float, float, float]] = []
     placed: dict[str, PlacedLabel] = {}
     order = sorted(front_first, key=lambda d: not d.selected)  # the selected one claims its place first
     for d in order:
         text = label_text(d.rank, d.name, d.state)
-        x, y = anchors[d.uid]
         half_w = (len(text) * CHAR_WIDTH + LABEL_PADDING) * scale / 2
         half_h = LABEL_HEIGHT * scale / 2
-        box = (x - half_w, y - half_h, x + half_w, y + half_h)
-        free = not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in boxes)
-        if free:
-            boxes.append(box)
-        placed[d.uid] = PlacedLabel(d.uid, text, (x, y), free or d.selected)
+        # The selected one keeps its best spot (it claims first); the others take the first
+        # free one of the spots at least half a label deep in what shows of the object.
+        spots = [a for k, a in enumerate(anchors[d.uid]) if k == 0 or a[2] >= half_h]
+        for x, y, _ in spots[:1] if d.selected else spots:
+            box = (x - half_w, y - half_h, x + half_w, y + half_h)
+            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in boxes):
+                boxes.append(box)
+                placed[d.uid] = PlacedLabel(d.uid, text, (x, y), True)
+                break
+        else:
+            x, y, _ = spots[0]
+            if d.selected:
+                boxes.append((x - half_w, y - half_h, x + half_w, y + half_h))
+            placed[d.uid] = PlacedLabel(d.uid, text, (x, y), d.selected)
     return tuple(placed[d.uid] for d in instances)
 

@@ -31,8 +31,9 @@ def subset_option(subset: Subset | None) -> str:
 def object_choices(catalog: Catalog, subset: Subset | None, weights: Weights = "total") -> dict[str, int]:
     """Dropdown entry -> catalog id: the run's subset first, then every other object.
 
-    An entry reads ``#12 Tomato soup can · d 1.25`` (``· subset 2`` for objects outside
-    the run's subset), so typing an id or a name in the filter finds it.
+    An entry reads ``Tomato Soup can · id 3 · d 1.75`` (``· subset 2`` for objects outside
+    the run's subset), so typing an id or a name in the filter finds it. ``#`` is kept for
+    the depth rank, the one number the photo's labels and the tables show with it.
     """
     inside: list[CatalogObject] = []
     if subset is not None:
@@ -41,11 +42,11 @@ def object_choices(catalog: Catalog, subset: Subset | None, weights: Weights = "
     rest = [o for o in catalog.scorable if o.id not in ids]
     out: dict[str, int] = {}
     for obj in inside:
-        out[f"#{obj.id} {obj.name} · d {obj.difficulty(weights):.2f}"] = obj.id
+        out[f"{obj.name} · id {obj.id} · d {obj.difficulty(weights):.2f}"] = obj.id
     for obj in rest:
         where = catalog.subset_of(obj.id)
         suffix = f" · subset {where}" if where is not None and subset is not None else ""
-        out[f"#{obj.id} {obj.name} · d {obj.difficulty(weights):.2f}{suffix}"] = obj.id
+        out[f"{obj.name} · id {obj.id} · d {obj.difficulty(weights):.2f}{suffix}"] = obj.id
     return out
 
 
@@ -59,7 +60,7 @@ def filter_choices(choices: Mapping[str, int], text: str, catalog: Catalog | Non
         aliases = {o.id: " ".join(o.aliases).casefold() for o in catalog.scorable}
     return tuple(
         label for label, object_id in choices.items()
-        if all(w in label.casefold() or w in aliases.get(object_id, "") for w in words)
+        if all(w in label.casefold() or w in aliases.get(object_id, "") or w == f"#{object_id}" for w in words)
     )
 
 
@@ -132,8 +133,8 @@ def selected_markdown(session: Session) -> str:
         return "Nothing selected: click inside an outline."
     x = 1.0 if inst.hidden else session.fractions.get(inst.uid)
     state = "hidden" if inst.hidden else f"occluded {percent(x)}"
-    catalog_text = f"catalog #{inst.catalog_id}" if inst.catalog_id is not None else "not in the catalog"
-    return f"**{esc(inst.label)}** ({catalog_text}), rank {inst.depth}, {state}."
+    catalog_text = f"catalog id {inst.catalog_id}" if inst.catalog_id is not None else "not in the catalog"
+    return f"**#{inst.depth} {esc(inst.label)}** (depth rank {inst.depth}; {catalog_text}), {state}."
 
 
 def trial_options(session: Session) -> tuple[str, ...]:
