@@ -268,10 +268,13 @@ def test_the_front_object_colours_the_overlap_and_holes_stay_clear() -> None:
     back = (((0.0, 0.0), (60.0, 0.0), (60.0, 60.0), (0.0, 60.0)), ((20.0, 20.0), (40.0, 20.0), (40.0, 40.0), (20.0, 40.0)))
     front = (((50.0, 50.0), (90.0, 50.0), (90.0, 90.0), (50.0, 90.0)),)
     rgba = fill_picture([Fill("b", (255, 0, 0)), Fill("f", (0, 0, 255))], {"b": (back,), "f": (front,)}, 100, 100)
-    assert tuple(rgba[10, 10]) == (255, 0, 0, 102)  # back only: its colour, its opacity
+    # Hatched: on the stripes the object's scale colour, between them nothing (the photo shows).
+    on, off = (10, 14), (10, 12)  # (x + y) % 6 < 2: a stripe
+    assert tuple(rgba[on]) == (255, 0, 0, 204)  # back only: its colour, twice its fill opacity
+    assert rgba[off][3] == 0
     assert rgba[30, 30, 3] == 0  # the hole
-    assert tuple(rgba[55, 55, :3]) == (0, 0, 255)  # the overlap: the front object's colour...
-    assert rgba[55, 55, 3] > rgba[70, 70, 3] == 102  # ...and more opaque than one layer
+    assert tuple(rgba[55, 59, :3]) == (0, 0, 255)  # the overlap: the front object's colour...
+    assert rgba[55, 59, 3] > rgba[70, 74, 3] == 204  # ...and more opaque than one layer
     assert rgba[95, 95, 3] == 0
 
 

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.model import Image, Instance, Run
 from cepb_annotate.core.colors import OCCLUSION_RAMP, UNMEASURED_COLOR, occlusion_color, occlusion_colors
-from cepb_annotate.submission.overlay import FILL_OPACITY, overlay_size, render_overlay
+from cepb_annotate.submission.overlay import FILL_OPACITY, HATCH_OPACITY, overlay_size, render_overlay
 from cepb_annotate.core.scoring import score_run
 from profiles import examples
 
@@ -109,19 +109,29 @@ def two_squares():
     return front, back
 
 
+def hatched(img, x, y, color, under=(GREY,) * 3):
+    """Around (x, y) the hatching: stripes of ``color`` over the photo, and between them
+    the photo untouched (the object's own colour never mixes with the scale's)."""
+    window = {tuple(int(v) for v in img[y + dy, x + dx]) for dy in range(12) for dx in range(12)}
+    stripe = blend(under, color, alpha=HATCH_OPACITY)
+    return any(close(p, stripe) for p in window) and tuple(under) in window
+
+
 def test_fill_colour_follows_the_occluded_fraction():
     img, report = render(two_squares())
     x = {o.uid: o.occlusion for o in report.objects}
     assert x == pytest.approx({"1": 0.0, "2": 0.5})
-    assert close(pixel(img, 120, 380), blend((GREY,) * 3, occlusion_color(0.0)))  # front only
-    assert close(pixel(img, 530, 380), blend((GREY,) * 3, occlusion_color(0.5)))  # back only
+    assert hatched(img, 120, 370, occlusion_color(0.0))  # front only
+    assert hatched(img, 520, 370, occlusion_color(0.5))  # back only
     assert pixel(img, 700, 600) == (GREY,) * 3  # outside every outline
 
 
 def test_front_most_is_drawn_last():
     img, _ = render(two_squares())
-    back_then_front = blend(blend((GREY,) * 3, occlusion_color(0.5)), occlusion_color(0.0))
-    assert close(pixel(img, 300, 380), back_then_front)
+    back_then_front = blend(blend((GREY,) * 3, occlusion_color(0.5), alpha=HATCH_OPACITY), occlusion_color(0.0),
+                            alpha=HATCH_OPACITY)
+    window = {tuple(int(v) for v in img[370 + dy, 300 + dx]) for dy in range(12) for dx in range(12)}
+    assert any(close(p, back_then_front) for p in window) and (GREY,) * 3 in window
 
 
 def test_outline_is_drawn_in_the_objects_colour():
@@ -135,9 +145,8 @@ def test_holes_stay_unfilled_and_every_part_is_filled():
     hole = ((200, 200), (400, 200), (400, 400), (200, 400))
     donut = Instance("1", "Bowl", ((ring, hole), square(700, 100, 800, 200)[0]), depth=1)
     img, _ = render([donut])
-    fill = blend((GREY,) * 3, occlusion_color(0.0))
-    assert close(pixel(img, 120, 480), fill)
-    assert close(pixel(img, 710, 190), fill)  # the second part
+    assert hatched(img, 120, 470, occlusion_color(0.0))
+    assert hatched(img, 710, 180, occlusion_color(0.0))  # the second part
     assert pixel(img, 250, 380) == (GREY,) * 3  # inside the hole
 
 
@@ -177,3 +186,15 @@ def test_note_and_missing_score_still_render():
     with_note = render_overlay(base, run, report, note="photo missing: drawn on a grey background")
     without = render_overlay(base, run, report)
     assert with_note.shape == without.shape and (with_note != without).any()
+
+
+def test_legend_goes_where_it_covers_no_outline_when_every_corner_is_taken():
+    from shapely.geometry import box
+
+    from cepb_annotate.submission.overlay import _emptiest_corner
+
+    shapes = {str(k): box(x, y, x + 400, y + 300) for k, (x, y) in enumerate(
+        [(0, 0), (W - 400, 0), (0, H - 300), (W - 400, H - 300)])}  # an object in every corner
+    x, y = _emptiest_corner(300, 200, (W, H), shapes, margin=10)
+    legend = box(x, y, x + 300, y + 200)
+    assert all(legend.intersection(s).area == 0 for s in shapes.values())

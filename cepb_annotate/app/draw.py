@@ -12,12 +12,15 @@ from __future__ import annotations
 from collections.abc import Callable, Coroutine, Mapping, Sequence
 from typing import Any
 
+import functools
+
 import cv2
 
 import numpy as np
 import viser
 
 from cepb_annotate.app.canvas import PHOTO_WXYZ, WORLD_LONG_SIDE, PhotoFrame, disk_mesh, display_pixels
+from cepb_annotate.core.colors import hatch_mask
 from cepb_annotate.view.labels import layout_labels
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.formats.images import read_photo
@@ -321,5 +324,16 @@ def fill_picture(instances: Sequence[InstanceDrawing], outlines: Mapping[str, Ou
     # Each layer under the front one takes a tenth of what still shows through it.
     through = (255.0 * np.power(0.9, np.maximum(np.arange(256) - 1, 0))).astype(np.uint8)
     shown = cv2.multiply(255 - rgba[..., 3], cv2.LUT(layers, through), scale=1 / 255)
-    rgba[..., 3] = np.where(top > 0, 255 - shown, 0)
+    # Hatching, not a wash: between the stripes the object keeps its own colour, so the
+    # occlusion colour never mixes with it (a red object under green would read as brown).
+    stripes = _stripes(w, h)
+    rgba[..., 3] = np.where((top > 0) & stripes, np.minimum(255, (255 - shown).astype(np.uint16) * 2), 0)
     return rgba
+
+
+@functools.lru_cache(maxsize=4)
+def _stripes(width: int, height: int) -> np.ndarray:
+    """The fill picture's hatching (a stripe every ~0.7 % of its long side)."""
+    mask = hatch_mask(width, height, max(6, round(max(width, height) / 140)))
+    mask.setflags(write=False)
+    return mask

@@ -113,6 +113,7 @@ class Panels:
                 gui.add_markdown(OUTCOME_KEYS_HELP)
                 self.objects_table = gui.add_html("")
                 self.outcomes_text = gui.add_markdown("")
+                gui.add_html(scene.occlusion_legend_html())
             with gui.add_folder("Numbers"):
                 self.scene_numbers = gui.add_html("")
                 self.order_range = gui.add_markdown("")

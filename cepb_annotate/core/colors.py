@@ -71,6 +71,16 @@ def occlusion_color(fraction: float | None) -> tuple[int, int, int]:
     return int(r), int(g), int(b)
 
 
+def hatch_mask(width: int, height: int, period: int, *, x0: int = 0, y0: int = 0) -> np.ndarray:
+    """Diagonal stripes, a third of every ``period`` pixels (True on a stripe), for the
+    picture region starting at ``(x0, y0)``: fills are drawn as hatching in the scale's
+    colour, so that between the stripes the object shows in its own colour (a red object
+    under a green fill would read as brown)."""
+    period = max(3, int(period))
+    yy, xx = np.mgrid[y0:y0 + height, x0:x0 + width]
+    return (xx + yy) % period < max(1, period // 3)
+
+
 LABEL_COLOR = (0, 158, 115)
 """A Vision photo's labelled instance (the scale's green)."""
 PREDICTION_COLOR = (204, 121, 167)

@@ -29,7 +29,7 @@ from shapely.errors import ShapelyError
 from shapely.geometry import Polygon, box
 from shapely.geometry.base import BaseGeometry
 
-from cepb_annotate.core.colors import LABEL_COLOR, PREDICTION_COLOR, occlusion_color, occlusion_colors
+from cepb_annotate.core.colors import LABEL_COLOR, PREDICTION_COLOR, hatch_mask, occlusion_color, occlusion_colors
 from cepb_annotate.core.occlusion import outline_to_geometry
 from cepb_annotate.core.model import Instance, Outline, Run, VisionView
 from cepb_annotate.core.phases import AttemptReport
@@ -44,6 +44,8 @@ Drawn = Sequence[tuple[Instance, ObjectReport]]
 # --- fonts and sizes ------------------------------------------------------------------------
 
 FILL_OPACITY = 0.35
+HATCH_OPACITY = 0.8
+"""The stripes of an object's hatching (between them the photo shows untouched)."""
 """How much of an object's colour covers the photo inside its outline."""
 
 
@@ -138,12 +140,15 @@ def _fill_and_outline(base: PILImage.Image, outline: Outline, sx: float, sy: flo
     x1, y1 = min(base.width, math.ceil(max(xs)) + 1), min(base.height, math.ceil(max(ys)) + 1)
     if x1 > x0 and y1 > y0:
         # The fill: a mask over the outline's box (exteriors on, holes off) pasted through the colour.
+        # Hatched: the stripes carry the occlusion colour, the object's own colour shows between them.
         mask = PILImage.new("L", (x1 - x0, y1 - y0), 0)
         mdraw = ImageDraw.Draw(mask)
-        alpha = round(255 * FILL_OPACITY)
+        alpha = round(255 * HATCH_OPACITY)
         for part in outline:
             for k, ring in enumerate(part):
                 mdraw.polygon([(x * sx - x0, y * sy - y0) for x, y in ring], fill=alpha if k == 0 else 0)
+        stripes = hatch_mask(x1 - x0, y1 - y0, max(6, round(9 * unit)), x0=x0, y0=y0)
+        mask = PILImage.fromarray(np.where(stripes, np.asarray(mask), 0).astype(np.uint8), "L")
         base.paste(color, (x0, y0, x1, y1), mask)
     draw = ImageDraw.Draw(base)
     width = max(2, round(2.5 * unit))
@@ -357,14 +362,25 @@ def _wrap(text: str, font: Font, width: float) -> list[str]:
 
 def _emptiest_corner(width: int, height: int, size: tuple[int, int], shapes: Mapping[str, BaseGeometry], *,
                      margin: int) -> tuple[int, int]:
-    """The corner where the legend hides the least outline area (top-left on ties)."""
+    """Where the legend covers no outline: a corner when one is free (top-left first),
+    else any free place on a grid over the picture, else the place covering the least."""
     w, h = size
     corners = [(margin, margin), (w - width - margin, margin), (margin, h - height - margin),
                (w - width - margin, h - height - margin)]
     union = shapely_ops.unary_union([g for g in shapes.values() if not g.is_empty]) if shapes else None
     if union is None or union.is_empty:
         return max(0, corners[0][0]), max(0, corners[0][1])
-    best = min(corners, key=lambda c: union.intersection(box(c[0], c[1], c[0] + width, c[1] + height)).area)
+    step = max(8, max(w, h) // 24)
+    grid = [(x, y) for y in range(margin, max(margin, h - height - margin) + 1, step)
+            for x in range(margin, max(margin, w - width - margin) + 1, step)]
+    covered = 0.0
+    best, least = corners[0], math.inf
+    for c in (*corners, *grid):
+        covered = union.intersection(box(c[0], c[1], c[0] + width, c[1] + height)).area
+        if covered < least:
+            best, least = c, covered
+        if covered == 0:
+            break
     return max(0, best[0]), max(0, best[1])
 
 

@@ -384,6 +384,16 @@ def numbers_html(report: RunReport, summary: ScoreSummary | None = None) -> str:
     return f'<table style="width:100%;font-size:0.85em">{body}</table><small>convention {name}</small>'
 
 
+def occlusion_legend_html() -> str:
+    """The occluded-fraction scale of the photo's hatching and outlines, 0 % to 100 %."""
+    stops = occlusion_colors([k / 10 for k in range(11)])
+    gradient = ", ".join(f"rgb({r},{g},{b}) {10 * k}%" for k, (r, g, b) in enumerate(stops))
+    return ("<div style='font-size:0.8em'>Hatching and outline colour: occluded fraction "
+            f"<div style='height:0.8em;border:1px solid #555;background:linear-gradient(to right, {gradient})'></div>"
+            "<div style='display:flex;justify-content:space-between'><span>0 %</span><span>25 %</span>"
+            "<span>50 %</span><span>75 %</span><span>100 %</span></div></div>")
+
+
 def trial_warnings(run: Run) -> tuple[str, ...]:
     """What the app says about the trial itself, above the scene's checks: an unset subset."""
     if run.subset is None:
