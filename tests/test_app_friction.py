@@ -228,3 +228,17 @@ def test_the_file_picker_opens_for_every_upload(start: Any) -> None:
         _upload(page, f"photo{k}.jpg", photo, "image/jpeg")
         env.wait(lambda k=k: len(env.session.scene_file.runs) == k + 2)
     assert [r.image.file_name for r in env.session.scene_file.runs[1:]] == [f"photo{k}.jpg" for k in range(4)]
+
+
+def test_the_chooser_shows_pictures_and_a_word_or_a_picture_chooses(start: Any) -> None:
+    env, page = start()
+    page.get_by_role("tab", name="Annotate").click()
+    page.locator("img[alt='Mug']").first.wait_for()  # every object of the list as a picture
+    assert page.locator("div[data-uid] img").count() == 40
+    bh.gui_input(page, "Find object").fill("clamp")  # a whole word: the Small Clamp, not the Clamping Plate
+    env.wait(lambda: env.session.draft == () and env.session.draft_object == 6)
+    page.wait_for_function("() => document.querySelectorAll('div[data-uid] img').length === 2")
+    bh.gui_input(page, "Find object").fill("")
+    page.locator("div[data-uid]", has=page.locator("img[alt='Mug']")).first.click()
+    env.wait(lambda: env.session.draft_object == 10)
+    env.shot(page, "16_chooser_pictures")

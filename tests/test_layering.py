@@ -32,7 +32,9 @@ LAYERS: dict[str, tuple[set[str], set[str]]] = {
     "submission": ({"core", "formats"}, {"numpy", "shapely", "PIL", "yaml"}),
     "session": ({"core", "formats"}, {"numpy", "shapely"}),
     "view": ({"core", "session"}, {"numpy", "shapely"}),
-    "app": ({"core", "formats", "submission", "session", "view", "assist"}, {"numpy", "shapely", "cv2", "PIL", "viser"}),
+    # synth: the object chooser's pictures use the synthetic scenes' looks (colours)
+    "app": ({"core", "formats", "submission", "session", "view", "assist", "synth"},
+            {"numpy", "shapely", "cv2", "PIL", "viser"}),
     "commands": (
         {"core", "formats", "synth", "submission", "session", "view", "app", "assist"},
         {"numpy", "shapely"},

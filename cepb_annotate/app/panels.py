@@ -16,6 +16,7 @@ from typing import TypeVar
 import numpy as np
 import viser
 
+from cepb_annotate.app import thumbnails
 from cepb_annotate.app.files import parse_seconds_or_none
 from cepb_annotate.app.order_panel import OrderWidgets
 from cepb_annotate.view import scene, text
@@ -92,6 +93,8 @@ class Panels:
         with tabs.add_tab("Annotate", icon=None):
             self.find = gui.add_text("Find object", "", hint="Type part of a name or an id to filter the list")
             self.object = gui.add_dropdown("Object", (CHOOSE, *object_options), initial_value=CHOOSE)
+            # The listed objects as small pictures (a click chooses): a fixed height, nothing below moves.
+            self.chooser = gui.add_html("")
             self.new_outline = gui.add_button("New outline (N)", hint="Start outlining the chosen object")
             self.close_outline = gui.add_button("Close outline (C)")
             self.cancel_outline = gui.add_button("Cancel outline (Esc)", color="gray")
@@ -233,6 +236,10 @@ class Panels:
         # the same object again (a second outline) is then still a change.
         chosen = text.choice_label(choices, s.draft_object) if s.draft is not None else None
         set_value(p.object, chosen if chosen in p.object.options else p.object.options[0])
+        listed = {o: choices[o] for o in p.object.options if o in choices}
+        chooser = thumbnails.chooser_html(listed, catalog, p.rows_channel, s.draft_object if s.draft is not None else None)
+        if p.chooser.content != chooser:
+            p.chooser.content = chooser
         own = text.choice_label(choices, inst.catalog_id) if inst is not None else None
         set_options(p.set_object, (CHOOSE, *choices))
         set_value(p.set_object, own if own is not None else CHOOSE)

@@ -377,6 +377,11 @@ class AnnotateApp:
         """A message from a row (``select <uid> `` or ``outcome <uid> <key>``; a uid may hold spaces)."""
         action, _, rest = message.partition(" ")
         uid, _, value = rest.rpartition(" ")
+        if action == "choose":  # a picture of the object chooser: uid is the catalog id
+            label = text.choice_label(self._choices, int(uid)) if uid.isdigit() else None
+            if label is not None and self._has_run():
+                self._choose(label)
+            return
         if not self._has_run() or all(i.uid != uid for i in self.session.run.instances):
             return  # a row of a table already redrawn (the object was deleted meanwhile)
         if action == "select":
