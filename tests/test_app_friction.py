@@ -40,7 +40,13 @@ def test_outcomes_all_placed_then_the_failures_by_row_and_by_key(start: Any) -> 
     env, page = start((SOUP, FIRST, 1), (BANANA, SECOND, 2), ("mug", [(1200, 100), (1500, 100), (1500, 400)], 3))
     page.get_by_role("tab", name="Annotate").click()
     row(page, BANANA).wait_for()
-    place = [row(page, n).locator("select").bounding_box() for n in (SOUP, BANANA)]
+    def where() -> list[tuple[float, float]]:
+        """The rows' outcome lists, relative to the panel's top (the panel may be scrolled)."""
+        top = bh.gui_input(page, "Find object").bounding_box()
+        boxes = [row(page, n).locator("select").bounding_box() for n in (SOUP, BANANA)]
+        return [(b["x"] - top["x"], b["y"] - top["y"]) for b in boxes]
+
+    place = where()
     page.get_by_role("button", name="Every object without an outcome: placed").click()
     env.wait(lambda: outcome_of(env, "1") == outcome_of(env, "2") == outcome_of(env, "3") == "placed")
     # The banana's row: its outcome list, choosing a failure cause.
@@ -56,8 +62,7 @@ def test_outcomes_all_placed_then_the_failures_by_row_and_by_key(start: Any) -> 
     page.wait_for_function("() => [...document.querySelectorAll('tr[data-uid] select')].map(s => s.value).join() "
                            "=== 'dropped,grasp_failed,placed'")
     # Nothing moved under the pointer while the outcomes were recorded.
-    after = [row(page, n).locator("select").bounding_box() for n in (SOUP, BANANA)]
-    assert [(b["x"], b["y"]) for b in after] == [(b["x"], b["y"]) for b in place]
+    assert where() == place
     env.shot(page, "10_outcomes_recorded")
     # Undo takes back the last outcome and says so.
     page.keyboard.press("z")

@@ -236,10 +236,7 @@ class Panels:
         # the same object again (a second outline) is then still a change.
         chosen = text.choice_label(choices, s.draft_object) if s.draft is not None else None
         set_value(p.object, chosen if chosen in p.object.options else p.object.options[0])
-        listed = {o: choices[o] for o in p.object.options if o in choices}
-        chooser = thumbnails.chooser_html(listed, catalog, p.rows_channel, s.draft_object if s.draft is not None else None)
-        if p.chooser.content != chooser:
-            p.chooser.content = chooser
+        p.show_chooser(choices, catalog, s.draft_object if s.draft is not None else None)
         own = text.choice_label(choices, inst.catalog_id) if inst is not None else None
         set_options(p.set_object, (CHOOSE, *choices))
         set_value(p.set_object, own if own is not None else CHOOSE)
@@ -248,6 +245,13 @@ class Panels:
         for widget in (p.set_rank, p.delete, p.set_object, p.hidden):
             widget.disabled = inst is None
         p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None
+
+    def show_chooser(self, choices: Mapping[str, int], catalog: Catalog, chosen: int | None) -> None:
+        """The pictures of the objects the Object list shows now (typing in Find narrows both)."""
+        listed = {o: choices[o] for o in self.object.options if o in choices}
+        chooser = thumbnails.chooser_html(listed, catalog, self.rows_channel, chosen)
+        if self.chooser.content != chooser:
+            self.chooser.content = chooser
 
     def _show_bundle_state(self, missing: Sequence[tuple[str, str]], *, timed: bool) -> None:
         """The bundle's state where the user looks before the click: the line above the

@@ -316,6 +316,8 @@ class AnnotateApp:
         """Narrow the Object list to what was typed; when the user's typing leaves one match, choose it."""
         options = text.filter_choices(self._choices, typed, self.catalog)
         set_options(self.panels.object, (CHOOSE, *options) if options else ("(no match)",))
+        s = self.session
+        self.panels.show_chooser(self._choices, self.catalog, s.draft_object if s.draft is not None else None)
         if not (choose and typed.strip()):
             return
         # An exact id, name or alias ("2", "#2", "mug") chooses its object even when the
