@@ -854,8 +854,6 @@ def run_kill(ns: argparse.Namespace) -> int:
 
 
 def run_tabs(ns: argparse.Namespace) -> int:
-    import threading
-
     import numpy as np
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -867,6 +865,7 @@ def run_tabs(ns: argparse.Namespace) -> int:
     from cepb_annotate.core.model import Image, Run, SceneFile
     from cepb_annotate.formats.images import encode_jpeg
     from cepb_annotate.session.autosave import Autosaver
+    from cepb_annotate.session.fairlock import FairRLock
     from cepb_annotate.session.session import Session
 
     edits = ns.edits if ns.edits is not None else (200 if ns.quick else 1000)
@@ -884,7 +883,7 @@ def run_tabs(ns: argparse.Namespace) -> int:
         path = Path(tmp) / "tabs.session.json"
         session = Session(SceneFile(runs=(Run(Image(1, "trial.jpg", w, h), subset=1),)), catalog=catalog,
                           photos={1: encode_jpeg(pixels)}, path=path)
-        lock = threading.RLock()
+        lock = FairRLock()  # serve's lock
         saver = Autosaver(session, lock).start()
         server = start_server("127.0.0.1", 0)
         app = AnnotateApp(server, session, catalog=catalog, lock=lock, details=DetailsMemory(Path(tmp) / "d.json"))
@@ -943,9 +942,10 @@ def run_tabs(ns: argparse.Namespace) -> int:
                 with lock:
                     if session.selected == uid:
                         return True
-                return act(n, lambda: pages[n].locator(f"tr[data-uid='{uid}'] td").nth(1).click(), "select")
+                row = pages[n].locator(f"tr[data-uid='{uid}'] td").nth(1)
+                return act(n, functools.partial(row.click, timeout=15_000), "select")
 
-            for k in range(edits):
+            def one_edit(k: int) -> None:
                 n = rng.randrange(2)
                 page = pages[n]
                 with lock:
@@ -955,7 +955,7 @@ def run_tabs(ns: argparse.Namespace) -> int:
                     blur(n)
                     press(n, "Escape", "cancel")
                     tally["cancel"] += 1
-                    continue
+                    return
                 op = rng.choice(("add", "add", "drag", "drag", "rank", "delete", "undo")) if len(drawn) > 1 else "add"
                 if op == "add":
                     x, y, size = rng.uniform(50, w - 350), rng.uniform(50, h - 350), rng.uniform(120, 300)
@@ -991,6 +991,17 @@ def run_tabs(ns: argparse.Namespace) -> int:
                 tally[op] += 1
                 if getattr(ns, "verbose", False):
                     print(f"  {k}: page {'AB'[n]} {op} ({time.perf_counter() - started:.1f} s)", flush=True)
+
+            from playwright.sync_api import Error as PageError
+
+            for page in pages:
+                page.get_by_role("tab", name="Annotate").click()
+            for k in range(edits):
+                try:
+                    one_edit(k)
+                except PageError as e:  # the page did not let the user do it in time: counted, not fatal
+                    tally["page actions that failed"] += 1
+                    print(f"  edit {k}: {str(e).splitlines()[0]}", flush=True)
                 if (k + 1) % 100 == 0:
                     print(f"  {k + 1:,} edits ({time.perf_counter() - started:.0f} s)", flush=True)
             time.sleep(2.0)  # the last scene update reaches both pages
@@ -1017,7 +1028,8 @@ def run_tabs(ns: argparse.Namespace) -> int:
     print("  edits: " + ", ".join(f"{tally[op]} {op}" for op in ("add", "drag", "rank", "delete", "undo", "cancel")))
     misses = {k: v for k, v in tally.items() if "no change" in k}
     missed = ", ".join(f"{key.split(':')[0]} {v}" for key, v in sorted(misses.items())) or "none"
-    print(f"  actions the server did not see change anything: {sum(misses.values())} ({missed})")
+    print(f"  actions the server did not see change anything: {sum(misses.values())} ({missed}); page actions "
+          f"that failed (a timeout): {tally['page actions that failed']}")
     same_rows = a["rows"] == b["rows"]
     same_nodes = a["nodes"] == b["nodes"]
     file_same = restored.scene_file == live

@@ -18,6 +18,7 @@ import viser
 
 from cepb_annotate.app import thumbnails
 from cepb_annotate.app.files import parse_seconds_or_none
+from cepb_annotate.app.phases import PhasesPanel
 from cepb_annotate.app.order_panel import OrderWidgets
 from cepb_annotate.view import scene, text
 from cepb_annotate.core.catalog import Catalog
@@ -159,6 +160,9 @@ class Panels:
             self.remove_trial = gui.add_button("Remove this trial…", color="red",
                                                hint="Asks first; Z on the trial shown next brings it back")
 
+        with tabs.add_tab("Phases", icon=None):
+            self.phases = PhasesPanel(gui)
+
         with tabs.add_tab("Files", icon=None):
             self.upload = gui.add_upload_button(
                 "Open photo, scene file or CVAT export",
@@ -198,6 +202,7 @@ class Panels:
         has_run = bool(s.scene_file.runs)
         p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem), STATUS_LINES)
         set_options(p.trial, text.trial_options(s))
+        p.phases.show(s, catalog)
         if bundle_missing is not None:
             self._show_bundle_state(bundle_missing, timed=any(k in TIME_FIELDS for k in missing_detail_fields(s.scene_file)))
         for key, handle in p.details.items():

@@ -1,0 +1,33 @@
+"""The Phases tab: each phase's score, maximum and timed score for the open scene file.
+
+Shows :func:`cepb_annotate.view.phases.phases_html`; it is recomputed only when the scene
+file changed (the intermediate phases are scored afresh then; the final phase tests'
+reports are the session's cached ones).
+"""
+
+from __future__ import annotations
+
+import viser
+
+from cepb_annotate.core.catalog import Catalog
+from cepb_annotate.core.model import SceneFile
+from cepb_annotate.session.session import Session
+from cepb_annotate.view.phases import phase_groups, phases_html
+
+
+class PhasesPanel:
+    """The widgets of the Phases tab (create it inside the tab)."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        gui.add_markdown("Every leaderboard of this scene file: one row per phase and subset, the means over "
+                         "its trials (formula 5 for Vision and Picking, the isolated score for the final tests). "
+                         "`cepb-annotate score` prints the same numbers.")
+        self.table = gui.add_html("")
+        self._shown: SceneFile | None = None
+
+    def show(self, session: Session, catalog: Catalog) -> None:
+        """Fill the table (call with the app's lock held)."""
+        if session.scene_file is self._shown:
+            return
+        self._shown = session.scene_file
+        self.table.content = phases_html(phase_groups(session, catalog))
