@@ -38,3 +38,25 @@ def test_every_phase_of_the_file_has_its_row_with_the_numbers_score_prints() -> 
 
 def test_a_scene_without_trials_says_so() -> None:
     assert phases_html(()) == EMPTY
+
+
+def test_the_tab_scores_the_phase_trials_again_only_when_they_change(monkeypatch) -> None:
+    import viser
+
+    from cepb_annotate.app import phases as app_phases
+
+    s = _all_phases()
+    calls = []
+    real = app_phases.score_phases
+    monkeypatch.setattr(app_phases, "score_phases", lambda *a: calls.append(1) or real(*a))
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        panel = app_phases.PhasesPanel(server.gui)
+        panel.show(s, CATALOG)
+        first = panel.table.content
+        s.set_elapsed(500.0)  # a final-test trial changed: its row changes, the phase trials are not scored again
+        panel.show(s, CATALOG)
+        assert len(calls) == 1 and panel.table.content != first
+        assert panel.table.content == phases_html(phase_groups(s, CATALOG))
+    finally:
+        server.stop()

@@ -13,18 +13,23 @@ phases' trials are scored by :func:`cepb_annotate.core.phases.score_phases`, and
 from __future__ import annotations
 
 from cepb_annotate.core.catalog import Catalog
-from cepb_annotate.core.phases import PhaseSummary, phase_summaries, score_phases
+from collections.abc import Sequence
+
+from cepb_annotate.core.phases import PhaseSummary, PhaseTrialReport, phase_summaries, score_phases
 from cepb_annotate.session.session import Session
 from cepb_annotate.view.scene import esc
 
 EMPTY = "<p>No trial yet: every phase's score shows here once the scene file has trials.</p>"
 
 
-def phase_groups(session: Session, catalog: Catalog) -> tuple[PhaseSummary, ...]:
-    """The scene file's trials grouped by phase and subset, with their means."""
+def phase_groups(session: Session, catalog: Catalog,
+                 phase_reports: Sequence[PhaseTrialReport] | None = None) -> tuple[PhaseSummary, ...]:
+    """The scene file's trials grouped by phase and subset, with their means (``phase_reports``:
+    the intermediate phases' reports when already computed for this scene file)."""
     scene = session.scene_file
     summary = session.summary
-    phase_reports = score_phases(scene, catalog, scene.convention)
+    if phase_reports is None:
+        phase_reports = score_phases(scene, catalog, scene.convention)
     return phase_summaries(
         [(run.stage, run.subset, report) for run, report in zip(scene.runs, summary.runs)],
         [(trial.phase, trial.subset, report) for trial, report in zip(scene.phase_trials, phase_reports)],
