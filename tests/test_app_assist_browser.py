@@ -52,8 +52,9 @@ def env(tmp_path: Path, browser: Any) -> Iterator[Any]:
     from cepb_annotate.session.session import Session
 
     catalog = load_catalog()
-    photo, _ = render([COVER, BOX])
+    photo, depth = render([COVER, BOX])
     big = cv2.resize(photo, (WIDTH * SCALE, HEIGHT * SCALE), interpolation=cv2.INTER_LINEAR)
+    big_depth = cv2.resize(depth, (WIDTH * SCALE, HEIGHT * SCALE), interpolation=cv2.INTER_NEAREST)
     cover = Instance("1", catalog.get(4).name, geometry_to_outline(_scaled(COVER.geometry), digits=2), depth=1,
                      catalog_id=4)
     run = Run(Image(1, "box.png", WIDTH * SCALE, HEIGHT * SCALE), instances=(cover,), subset=1)
@@ -61,6 +62,7 @@ def env(tmp_path: Path, browser: Any) -> Iterator[Any]:
     lock = threading.RLock()
     server = start_server("127.0.0.1", 0)
     app = AnnotateApp(server, session, catalog=catalog, lock=lock, details=DetailsMemory(tmp_path / "d.json"))
+    app.order.depths[1] = big_depth  # the trial's depth image, as found beside the input or uploaded
     ctx = bh.OfflineContext(browser)
     try:
         page = bh.open_app(ctx.context, f"http://127.0.0.1:{server.get_port()}/")
@@ -106,7 +108,7 @@ def test_a_click_proposes_the_whole_outline_enter_keeps_it_and_undo_removes_it(e
     page.keyboard.press("a")
     _wait(lock, lambda: app.panels.assist.value is True)
     bh.wait_for_text(page, "Assist on")
-    time.sleep(1.5)  # the view is put back after the key (viser flies the camera with A)
+    time.sleep(5.0)  # past the time the view is kept after the key (viser flies the camera with A)
     box = bh.gui_input(page, "Find object")
     box.fill("cracker")
     _wait(lock, lambda: session.draft == () and session.draft_object == 1)
@@ -151,6 +153,6 @@ def test_pressing_a_leaves_the_view_where_it_was(env: Any) -> None:
     time.sleep(0.4)  # held a moment, as a finger does
     page.keyboard.up("a")
     _wait(lock, lambda: app.panels.assist.value is True)
-    time.sleep(2.0)
+    time.sleep(3.0)  # within the time the view is kept: every move the tab reports is undone
     after = np.asarray(bh.settled_camera(server).position, float)
     assert np.allclose(before, after, atol=1e-3), (before, after)

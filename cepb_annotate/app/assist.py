@@ -45,7 +45,7 @@ from cepb_annotate.core.shape_table import load_shape_table
 from cepb_annotate.formats.images import read_photo
 
 PROPOSAL_COLOR = (255, 140, 0)
-KEEP_VIEW_S = 2.0
+KEEP_VIEW_S = 4.0
 """After A, for this long the view is kept (viser moves the camera while the key is held)."""
 SLOW_SECONDS = 0.5
 """The time to a proposal is shown when it took longer than this."""
