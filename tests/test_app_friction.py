@@ -154,6 +154,9 @@ def test_the_bundle_button_shows_what_is_missing_in_words_before_the_click(start
         label = key.replace("_", " ")
         value = "https://example.org/video.mp4" if key == "video" else f"our {label}"
         bh.gui_input(page, f"{label} (needed)").fill(value)
+        # The panel redraws when a value arrives (its label drops "(needed)"); a field filled
+        # during that redraw can lose its text, so the next is filled once this one is in.
+        env.wait(lambda key=key: bool(env.session.scene_file.details.get(key)))
     env.wait(lambda: all(env.session.scene_file.details.get(k) for k in REQUIRED_SUBMISSION_FIELDS))
     page.get_by_role("tab", name="Run").click()
     bh.gui_input(page, "Stage").click()

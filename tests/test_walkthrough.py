@@ -146,6 +146,8 @@ def test_walkthrough_blank_photo_to_a_valid_bundle(sample_env: Any) -> None:
             user.type(page, "https://example.org/trial.mp4" if key == "video" else f"our {key.replace('_', ' ')}")
         if key != order[-1]:
             user.press(page, "Tab")
+        if key in REQUIRED_SUBMISSION_FIELDS:  # the panel redraws when a value arrives: type on once it has
+            env.wait(lambda key=key: bool(env.session.scene_file.details.get(key)))
     env.wait(lambda: all(env.session.scene_file.details.get(k) for k in REQUIRED_SUBMISSION_FIELDS), timeout_s=20)
     user.click(page.get_by_role("tab", name="Run"))
     user.click(bh.gui_input(page, "Stage"))

@@ -179,6 +179,10 @@ class Panels:
             with gui.add_folder("Submission details"):
                 self.details = {key: gui.add_text(detail_label(key), "", hint=prompt)
                                 for key, prompt in SUBMISSION_FIELDS.items()}
+            # The session's value each field was last given: a field is written back only when
+            # the session's value changed since (undo, an import), never over what was typed
+            # and is still on its way.
+            self.details_shown: dict[str, object] = {}
             # What the bundle still needs, right above its button: read before the click.
             self.details_missing = gui.add_markdown("")
             self.download_bundle = gui.add_button("Download submission bundle", color="gray",
@@ -209,6 +213,9 @@ class Panels:
             if key in typing:
                 continue
             value = s.scene_file.details.get(key)
+            if key in p.details_shown and p.details_shown[key] == value:
+                continue
+            p.details_shown[key] = value
             typed = handle.value.strip() or None
             # Write back only a real difference: rewriting while someone types would eat spaces.
             if typed != (None if value is None else str(value)) and not _same_number(typed, value):

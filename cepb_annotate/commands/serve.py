@@ -160,12 +160,12 @@ def run(args: argparse.Namespace) -> int:
         app = AnnotateApp(server, session, catalog=catalog, details=details, lock=lock)
         host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
         print(where)
-        print(f"cepb-annotate is running: open http://{host}:{server.get_port()}/ (Ctrl-C stops it)", flush=True)
-        if args.host not in ("127.0.0.1", "localhost", "::1"):
+        if args.host not in ("127.0.0.1", "localhost", "::1"):  # said before the address, so it is read
             exposed = (f"listening on {args.host}: anyone who can reach port {server.get_port()} "
                        "can see and edit this session")
-            print(f"warning: {exposed}", file=sys.stderr)
+            print(f"warning: {exposed}", file=sys.stderr, flush=True)
             app.set_alert("host", exposed[0].upper() + exposed[1:] + ".")
+        print(f"cepb-annotate is running: open http://{host}:{server.get_port()}/ (Ctrl-C stops it)", flush=True)
         saver.on_problem = saving_problem_listener(app, session)
         if saver.last_error is not None:  # failed before the app could show it
             saver.on_problem(saver.last_error)
