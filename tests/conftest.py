@@ -9,6 +9,8 @@ pytest-xdist worker gets the same order). The header line says which seed was us
 from __future__ import annotations
 
 import random
+from collections.abc import Iterator
+from typing import Any
 
 import pytest
 
@@ -43,3 +45,13 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         rng.shuffle(tests)
         shuffled.extend(tests)
     items[:] = shuffled
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    """Headless Chromium for a module's browser tests (each test opens its own context)."""
+    import browser_harness as bh
+
+    bh.require_browser()
+    with bh.chromium() as b:
+        yield b

@@ -4,7 +4,6 @@ on a constructed photo (tests/assist_scenes.py) whose truth is known."""
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -18,39 +17,11 @@ from cepb_annotate.core.model import Image, Run, SceneFile
 from cepb_annotate.core.outlines import outline_to_geometry
 from cepb_annotate.formats.images import encode_png
 from cepb_annotate.view import text as app_text
+from test_app import Camera, Click, FakeClient
 
 CATALOG = load_catalog()
 BOX = Placed(1, "flat", (150, 120), 20, FLOOR_MM, (200, 40, 40))
 """The cracker box on the floor (the photo's camera is the app's default for 320 x 240)."""
-
-
-@dataclass
-class Camera:
-    aspect: float
-    position: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    look_at: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    up_direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    fov: float = 1.0
-    near: float = 0.0
-    far: float = 0.0
-    image_height: int = 800
-
-
-@dataclass
-class FakeClient:
-    camera: Any
-    client_id: int = 999
-    notes: list[tuple[str, str]] = field(default_factory=list)
-
-    def add_notification(self, title: str, body: str, **_: Any) -> Any:
-        self.notes.append((title, body))
-
-
-@dataclass
-class Click:
-    ray_origin: tuple[float, float, float]
-    ray_direction: tuple[float, float, float]
-    client: Any
 
 
 @pytest.fixture

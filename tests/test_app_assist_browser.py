@@ -32,13 +32,6 @@ def _scaled(geom: Any) -> Any:
     return shapely.affinity.scale(geom, SCALE, SCALE, origin=(0, 0))
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    bh.require_browser()
-    with bh.chromium() as b:
-        yield b
-
-
 @pytest.fixture
 def env(tmp_path: Path, browser: Any) -> Iterator[Any]:
     import cv2

@@ -129,13 +129,6 @@ class Env:
         self.server.stop()
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    bh.require_browser()
-    with bh.chromium() as b:
-        yield b
-
-
 @pytest.fixture
 def offline(browser: Any) -> Iterator[Any]:
     """A fresh browser context (no cookies or storage from another test); checked offline at the end."""

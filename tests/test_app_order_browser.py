@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import browser_harness as bh
-from test_app_browser import BANANA, FIRST, SECOND, SOUP, H, W, browser, offline, start  # noqa: F401 (fixtures)
+from test_app_browser import BANANA, FIRST, SECOND, SOUP, H, W, offline, start  # noqa: F401 (fixtures)
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 

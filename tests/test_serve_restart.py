@@ -61,13 +61,6 @@ def wait_until(condition: Any, timeout_s: float = 20.0) -> None:
     raise AssertionError("timed out")
 
 
-@pytest.fixture(scope="module")
-def browser() -> Any:
-    bh.require_browser()
-    with bh.chromium() as b:
-        yield b
-
-
 def test_edits_survive_a_killed_server(tmp_path: Path, browser: Any) -> None:
     from cepb_annotate.formats.images import encode_png
 
