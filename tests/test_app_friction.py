@@ -15,7 +15,7 @@ import browser_harness as bh
 import test_app_browser as base
 from test_app_browser import BANANA, FIRST, SECOND, SOUP, Env
 
-browser, offline, start = base.browser, base.offline, base.start
+offline, start = base.offline, base.start
 """The fixtures of the browser tests: one Chromium per module, a fresh server and tab per test."""
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]

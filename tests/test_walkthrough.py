@@ -23,7 +23,7 @@ import browser_harness as bh
 import test_app_browser as base
 from test_app_browser import ARTIFACTS, Env
 
-browser, offline = base.browser, base.offline
+offline = base.offline
 """The fixtures of the browser tests: one Chromium per module, a fresh context per test."""
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.walkthrough]
