@@ -118,3 +118,21 @@ def test_the_trials_depth_image_is_used_when_the_app_has_one(app: Any) -> None:
     assert not any("no depth image" in w for w in proposal.warnings)
     assert proposal.px_per_mm == pytest.approx(227.5 / FLOOR_MM, rel=0.03)
     assert iou(outline_to_geometry(app.session.run.instances[0].outline), BOX.geometry) >= 0.93
+
+
+def test_enter_on_a_proposal_clears_the_object_filter_for_the_next_object(app: Any) -> None:
+    from cepb_annotate.app.panels import set_value
+
+    s = app.session
+    key(app, "A")
+    set_value(app.panels.find, "cracker")  # typed in Find object: one match, chosen
+    app._filter_objects("cracker", choose=True)
+    assert s.draft_object == 1 and len(app.panels.object.options) == 2
+    click(app, *deepest(BOX.geometry))
+    key(app, "Enter")
+    assert len(s.run.instances) == 1 and app.assist.pending is None
+    # The filter is empty and the list whole again: the next object can be typed at once.
+    assert app.panels.find.value == ""
+    assert len(app.panels.object.options) > 10
+    app._filter_objects("#4", choose=True)
+    assert s.draft_object == 4

@@ -287,6 +287,10 @@ class AnnotateApp:
     def close_draft(self) -> None:
         """Close the outline; the object filter is cleared for picking the next object."""
         self.session.close_draft()
+        self._clear_find()
+
+    def _clear_find(self) -> None:
+        """The object filter emptied, so the next object can be typed at once."""
         if self.panels.find.value:
             set_value(self.panels.find, "")
             self._filter_objects("")
@@ -334,8 +338,11 @@ class AnnotateApp:
             self.notify(client, f"Deleted {inst.label}", "Z (undo) brings it back.", color="gray", seconds=5)
 
     def _enter(self) -> None:
-        """Enter accepts the assist's proposal, else closes the outline."""
-        if not self.assist.accept():
+        """Enter accepts the assist's proposal, else closes the outline (either way the
+        object filter is cleared for the next object)."""
+        if self.assist.accept():
+            self._clear_find()
+        else:
             self.close_draft()
 
     def _escape(self) -> None:
