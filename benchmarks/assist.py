@@ -9,9 +9,10 @@ scale comes from the proposals accepted before on the same photo
 more clicks go to the centre of the largest visible error (a positive click where the
 proposal misses the object, a negative one where it covers something else).
 
-It prints, per subset and overall, for each condition (depth or not; the clean render or
-a degraded copy: sensor noise, blur, uneven light, JPEG at quality 60; the degraded
-depth has more noise and more holes):
+It prints, per subset and overall, for each condition (depth, none, or the box's floor
+corners marked instead, each within :data:`CORNER_ERROR_PX`; the clean render or a
+degraded copy: sensor noise, blur, uneven light, JPEG at quality 60; the degraded depth
+has more noise and more holes):
 
 * the median and 10th-percentile IoU of the proposal with the true amodal outline;
 * the share of objects at IoU >= 0.9 after one click and after up to three;
@@ -42,6 +43,8 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from cepb_annotate.assist.camera import default_intrinsics
+from cepb_annotate.assist.floor import FloorPlane, floor_plane
 from cepb_annotate.assist.propose import propose, scale_from_accepted
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.model import Outline
@@ -53,7 +56,9 @@ from cepb_annotate.synth.generator import generate_scene, scene_run
 from cepb_annotate.synth.render import Rendering, render_scene
 
 SEED = 9000
-CONDITIONS = ("depth", "no-depth", "degraded+depth", "degraded")
+CONDITIONS = ("depth", "no-depth", "floor", "degraded+depth", "degraded", "degraded+floor")
+CORNER_ERROR_PX = 2.0
+"""The simulated user marks the box's floor corners within this many pixels (each axis, uniformly)."""
 
 
 def degrade(r: Rendering, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -78,6 +83,17 @@ def degrade(r: Rendering, seed: int) -> tuple[np.ndarray, np.ndarray]:
     depth = np.clip(np.round(z), 0, 65535).astype(np.uint16)
     depth[holes | (r.depth_mm == 0)] = 0
     return rgb, depth
+
+
+def marked_floor(scene: object, rgb: np.ndarray, box: object, seed: int) -> FloorPlane:
+    """The floor as a user marks it: its four true corners, each off by up to
+    :data:`CORNER_ERROR_PX`."""
+    cam = scene.setup.camera  # type: ignore[attr-defined]
+    fl, fw = scene.setup.box.floor  # type: ignore[attr-defined]
+    pts = cam.project(np.array([[-fl / 2, -fw / 2, 0], [fl / 2, -fw / 2, 0], [fl / 2, fw / 2, 0], [-fl / 2, fw / 2, 0]]))
+    pts = pts + np.random.default_rng(seed).uniform(-CORNER_ERROR_PX, CORNER_ERROR_PX, pts.shape)
+    h, w = rgb.shape[:2]
+    return floor_plane([(float(x), float(y)) for x, y in pts], box, default_intrinsics(w, h))  # type: ignore[arg-type]
 
 
 def deepest_point(mask: np.ndarray) -> tuple[float, float]:
@@ -135,6 +151,7 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool) ->
     r = render_scene(scene)
     rgb, depth = (degrade(r, SEED + index) if condition.startswith("degraded") else (r.rgb, r.depth_mm))
     use_depth = condition in ("depth", "degraded+depth")
+    floor = marked_floor(scene, rgb, table.box_for(subset), SEED + index) if condition.endswith("floor") else None
     truth = scene_run(scene, catalog)
     shape = r.visible.shape
     tally = Tally()
@@ -151,7 +168,8 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool) ->
         clicks = [deepest_point(vis)]
         negatives: list[tuple[float, float]] = []
         kw = dict(shape=table.shape(scene.objects[i].catalog_id), in_front=list(accepted),
-                  depth=depth if use_depth else None, scale=None if use_depth else scale_from_accepted(scales))
+                  depth=depth if use_depth else None, scale=None if use_depth else scale_from_accepted(scales),
+                  floor=floor)
         p = propose(rgb, clicks=clicks, **kw)  # type: ignore[arg-type]
         first = p
         score = iou(outline_to_geometry(p.outline), gt)

@@ -37,11 +37,13 @@ class Placed:
     base_mm: float
     colour: tuple[int, int, int]
     squash: tuple[float, float] = (1.0, 1.0)
+    tilt: tuple[float, ...] | None = None
+    """Resting on a floor tilted this way (:attr:`Placement.tilt`); None: facing the camera."""
 
     @property
     def placement(self) -> Placement:
         pose = load_shape_table().shape(self.catalog_id).pose(self.pose)
-        return Placement(pose, self.centre, math.radians(self.angle_deg), self.base_mm, self.squash)
+        return Placement(pose, self.centre, math.radians(self.angle_deg), self.base_mm, self.squash, self.tilt)
 
     @property
     def geometry(self) -> BaseGeometry:

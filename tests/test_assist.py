@@ -147,3 +147,95 @@ def test_no_depth_reading_at_the_click_is_said(box_under_bar) -> None:
     holes[:, :] = 0
     p = _propose(photo, holes, BOX, in_front=[COVER], front_objects=[COVER])
     assert any("no reading at the click" in w for w in p.warnings)
+
+
+# --- the box's floor corners as the scale source -----------------------------------------------
+
+BOX_42 = TABLE.box(42)
+
+
+def _floor_corners(rotation: np.ndarray, centre: np.ndarray) -> list[tuple[float, float]]:
+    """The box 42 floor's corners as CAMERA sees them: the floor's frame turned by
+    ``rotation`` (its columns the floor's x, y and up, camera coordinates) about ``centre``."""
+    a, b = BOX_42.floor_mm
+    local = np.array([[-a / 2, -b / 2, 0], [a / 2, -b / 2, 0], [a / 2, b / 2, 0], [-a / 2, b / 2, 0]])
+    cam = centre + local @ rotation.T
+    return [(float(CAMERA.cx + CAMERA.fx * x / z), float(CAMERA.cy + CAMERA.fy * y / z)) for x, y, z in cam]
+
+
+FACING = np.diag([1.0, 1.0, -1.0])
+"""The floor's frame when it faces the camera (up is towards it)."""
+
+
+def _tilted(degrees: float) -> np.ndarray:
+    t = math.radians(degrees)
+    about_x = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
+    return about_x @ FACING
+
+
+def _ray_to_plane(x: float, y: float, rotation: np.ndarray, centre: np.ndarray, height: float = 0.0) -> float:
+    n = rotation[:, 2]
+    ray = np.array([(x - CAMERA.cx) / CAMERA.fx, (y - CAMERA.cy) / CAMERA.fy, 1.0])
+    return float((height + n @ centre) / (n @ ray))
+
+
+def test_the_floor_corners_give_the_floors_distance_and_tilt() -> None:
+    from cepb_annotate.assist.floor import floor_plane
+
+    centre = np.array([0.0, 0.0, FLOOR_MM])
+    corners = _floor_corners(FACING, centre)
+    for marked in (corners, corners[::-1], corners[2:] + corners[:2]):  # in any order around
+        plane = floor_plane(marked, BOX_42, CAMERA)
+        assert plane.tilt_degrees < 0.5 and plane.tilt is None and plane.misfit_px < 0.1
+        assert plane.distance_at(CAMERA, 160, 120) == pytest.approx(FLOOR_MM, rel=1e-3)
+        assert plane.distance_at(CAMERA, 100, 80, 60.0) == pytest.approx(FLOOR_MM - 60, rel=1e-3)
+    # The box turned by 90 degrees: its length runs down the photo.
+    turned = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, -1]])
+    plane = floor_plane(_floor_corners(turned, centre), BOX_42, CAMERA)
+    assert plane.distance_at(CAMERA, 160, 120) == pytest.approx(FLOOR_MM, rel=1e-3)
+    # Seen at an angle (a tilted table): the tilt and each pixel's distance.
+    rotation, far = _tilted(25.0), np.array([10.0, -20.0, 700.0])
+    plane = floor_plane(_floor_corners(rotation, far), BOX_42, CAMERA)
+    assert plane.tilt_degrees == pytest.approx(25.0, abs=0.2)
+    for x, y in ((160, 120), (60, 200), (250, 40)):
+        assert plane.distance_at(CAMERA, x, y) == pytest.approx(_ray_to_plane(x, y, rotation, far), rel=2e-3)
+
+
+def test_corners_that_are_no_floor_are_a_located_error() -> None:
+    from cepb_annotate.assist.floor import floor_plane, parse_floor
+
+    with pytest.raises(CepbError, match="do not make a convex quadrilateral"):
+        floor_plane([(10, 10), (200, 10), (200, 200), (120, 60)], BOX_42, CAMERA)  # one corner inside
+    with pytest.raises(CepbError, match="do not fit a 390 x 280 mm floor"):
+        floor_plane([(10, 10), (200, 10), (290, 100), (100, 100)], BOX_42, CAMERA)  # a sheared parallelogram: no rectangle looks so
+    with pytest.raises(CepbError, match="do not make a convex quadrilateral"):
+        floor_plane([(10, 10), (12, 10), (12, 12), (10, 12)], BOX_42, CAMERA)
+    with pytest.raises(CepbError, match="four corners"):
+        parse_floor("1,2,3,4,5,6")
+    with pytest.raises(CepbError, match="four corners"):
+        parse_floor("1,2,3,4,5,6,7,x")
+    assert parse_floor("1,2,3,4,5,6,7,8") == [(1, 2), (3, 4), (5, 6), (7, 8)]
+
+
+def test_without_depth_the_floor_corners_fix_the_scale(box_under_bar) -> None:
+    from cepb_annotate.assist.floor import floor_plane
+
+    photo, _ = box_under_bar
+    plane = floor_plane(_floor_corners(FACING, np.array([0.0, 0.0, FLOOR_MM])), BOX_42, CAMERA)
+    p = _propose(photo, None, BOX, in_front=[COVER], front_objects=[COVER], floor=plane)
+    assert p.scale_source == "floor" and not any("estimated" in w for w in p.warnings)
+    assert iou(outline_to_geometry(p.outline), BOX.geometry) >= 0.9
+    assert p.px_per_mm is not None and abs(p.px_per_mm / (CAMERA.fx / BOX.base_mm) - 1) < 0.06
+
+
+def test_on_a_tilted_floor_the_outline_follows_the_tilt() -> None:
+    from cepb_annotate.assist.floor import floor_plane
+
+    rotation, centre = _tilted(30.0), np.array([0.0, 0.0, 650.0])
+    tilt = tuple(float(v) for v in rotation.ravel())
+    at = (150.0, 130.0)
+    bar = Placed(4, "flat", at, 20, _ray_to_plane(*at, rotation, centre), (40, 160, 60), tilt=tilt)
+    photo, _ = render([bar])
+    plane = floor_plane(_floor_corners(rotation, centre), BOX_42, CAMERA)
+    p = propose(photo, shape=TABLE.shape(4), clicks=[deepest(bar.geometry)], camera=CAMERA, floor=plane)
+    assert p.pose == "flat" and iou(outline_to_geometry(p.outline), bar.geometry) >= 0.9

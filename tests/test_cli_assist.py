@@ -107,3 +107,33 @@ def test_a_scene_of_another_photo_size(files: dict[str, Path], tmp_path: Path, c
     other.write_bytes(scene_file_to_bytes(SceneFile(runs=(run,))))
     code, _, err = _run(capsys, files["photo"], "--object", "1", "--click", "10,10", "--scene", other)
     assert code == 2 and "its photo is 640x480" in err
+
+
+def test_the_floor_corners_give_the_scale_without_depth(files: dict[str, Path], capsys: pytest.CaptureFixture[str],
+                                                        tmp_path: Path) -> None:
+    from cepb_annotate.formats.scene_file import read_scene_file
+
+    a, b = 390 * CAMERA.fx / FLOOR_MM / 2, 280 * CAMERA.fx / FLOOR_MM / 2  # box 42's floor, 600 mm away
+    corners = [(round(x, 2), round(y, 2)) for x, y in ((160 - a, 120 - b), (160 + a, 120 - b), (160 + a, 120 + b),
+                                                       (160 - a, 120 + b))]
+    floor = ",".join(f"{v:.2f}" for c in corners for v in c)
+    base = [files["photo"], "--object", "1", "--click", _click(), "--intrinsics", INTRINSICS, "--scene", files["scene"],
+            "--json"]
+    code, out, err = _run(capsys, *base, "--floor", floor)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert not any("estimated" in w for w in doc["warnings"])
+    assert iou(shapely.Polygon(doc["outline"][0][0]), BOX.geometry) >= 0.9
+    # The same corners marked in the scene file are used without --floor.
+    scene = read_scene_file(files["scene"].read_bytes())
+    marked = tmp_path / "marked.json"
+    marked.write_bytes(scene_file_to_bytes(SceneFile(runs=(Run(**{**scene.runs[0].__dict__, "floor_corners": corners}),))))
+    code, again, err = _run(capsys, *[marked if v == files["scene"] else v for v in base])
+    assert code == 0, err
+    assert json.loads(again)["outline"] == doc["outline"]
+    # Bad corners: one located line, exit 2.
+    code, _, err = _run(capsys, *base, "--floor", "1,2,3")
+    assert code == 2
+    assert "--floor" in err and "four corners" in err and "Traceback" not in err
+    code, _, err = _run(capsys, *base, "--floor", "10,10,200,10,290,100,100,100")
+    assert code == 2 and "--floor" in err and "do not fit" in err

@@ -46,6 +46,8 @@ ROUND_TRIPS = [
     ("hole", one_run(Instance("1", "Mug", outline=RING_WITH_HOLE, catalog_id=10))),
     ("two holes, two parts", one_run(Instance("1", "Mug", catalog_id=10, outline=(
         (square(0, 0, 40), square(5, 5, 5), square(20, 20, 10)), (square(60, 0),))))),
+    ("floor corners", one_run(Instance("1", "Mug", outline=((square(0, 0),),), catalog_id=10),
+                              floor_corners=((10.5, 20.0), (600.0, 22.25), (598.0, 470.0), (12.0, 468.0)))),
     ("multi-part", one_run(Instance("7", "Scissors", outline=TWO_PARTS, depth=3, catalog_id=4))),
     ("hidden without outline", one_run(Instance("1", "Mug", hidden=True, depth=2, catalog_id=10))),
     ("hidden with outline", one_run(Instance("1", "Mug", outline=((square(1, 1),),), hidden=True, catalog_id=10))),
@@ -522,3 +524,18 @@ def test_the_schema_bounds_are_the_readers_bounds() -> None:
     assert schema["$defs"]["id"]["maximum"] == MAX_EXACT_INT
     depth = schema["$defs"]["annotation"]["properties"]["attributes"]["properties"]["depth"]
     assert depth["maximum"] == MAX_ORDER
+
+
+def test_floor_corners_are_written_as_version_2_and_bad_ones_are_located():
+    scene = one_run(floor_corners=((10, 20), (600, 22), (598, 470), (12, 468)))
+    doc = scene_file_to_dict(scene)
+    assert doc["cepb"]["version"] == 2
+    assert doc["images"][0]["cepb"]["floor_corners"] == [[10.0, 20.0], [600.0, 22.0], [598.0, 470.0], [12.0, 468.0]]
+    assert roundtrip(scene).runs[0].floor_corners == scene.runs[0].floor_corners
+    assert scene_file_to_dict(one_run())["cepb"]["version"] == 1  # none marked: still version 1
+    doc["images"][0]["cepb"]["floor_corners"] = [[10, 20], [600, 22], [598, 470]]
+    with pytest.raises(FormatError, match=r"images\[0\]\.cepb\.floor_corners"):
+        read_scene_file(json.dumps(doc), source="t.json")
+    doc["images"][0]["cepb"]["floor_corners"] = [[10, 20], [600, 22], [598, 470], [12, "x"]]
+    with pytest.raises(FormatError, match=r"images\[0\]\.cepb\.floor_corners\[3\]\[1\]"):
+        read_scene_file(json.dumps(doc), source="t.json")

@@ -118,6 +118,7 @@ OPERATIONS = [
     ("set_elapsed", lambda s, a, b: s.set_elapsed(123.5)),
     ("set_stage", lambda s, a, b: s.set_stage("sequential")),
     ("set_subset", lambda s, a, b: s.set_subset("2")),
+    ("set_floor_corners", lambda s, a, b: s.set_floor_corners([(10, 10), (190, 12), (188, 150), (12, 148)])),
     ("set_detail", lambda s, a, b: s.set_detail("team", "  Lab X ")),
     ("set_convention", lambda s, a, b: s.set_convention(Convention(gamma="sum"))),
     ("first draft point", lambda s, a, b: (s.begin_outline(SOUP), s.add_draft_point(3, 4))),

@@ -8,7 +8,8 @@ width). A depth image is in millimetres along the optical axis, aligned to the p
 A pose's silhouette is projected as the camera sees it: the object's footprint centre
 at pixel ``centre`` on its base plane, which lies ``base_mm`` from the camera, turned by
 ``angle`` about the vertical, optionally foreshortened along one of its own axes (an
-object resting tilted on another); every layer of every part goes through the pinhole
+object resting tilted on another), on a base plane facing the camera or tilted like
+the box's floor (:attr:`Placement.tilt`); every layer of every part goes through the pinhole
 and each part's silhouette is the convex hull of its projected layers (the shape
 table's model, :mod:`cepb_annotate.core.shape_table`).
 """
@@ -79,25 +80,42 @@ class Placement:
     """Distance from the camera to the object's base plane along the optical axis."""
     squash: tuple[float, float] = (1.0, 1.0)
     """Foreshortening along the object's own x and y (1 = lying flat)."""
+    tilt: tuple[float, ...] | None = None
+    """The surface the object rests on, when it does not face the camera: the rotation
+    (row major, 3 x 3) from that surface's frame (x, y in it, z up) to the camera's; the
+    base plane then passes through the footprint centre's point at ``base_mm`` with that
+    tilt (the box's floor marked by its corners, :mod:`~cepb_annotate.assist.floor`).
+    None: the surface faces the camera."""
 
 
 def part_pixels(camera: Intrinsics, placement: Placement) -> list[np.ndarray]:
     """Per part of the pose: its layers' points projected to photo pixels, shape (n, 2)."""
+    out = []
+    for part in placement.pose.parts:
+        pts = part.solid_points.reshape(-1, 3)
+        out.append(_project(camera, placement, pts[:, :2] * placement.squash, pts[:, 2]))
+    return out
+
+
+def _project(camera: Intrinsics, placement: Placement, local: np.ndarray, z: np.ndarray | float) -> np.ndarray:
+    """Points of the object's frame (``local`` x, y on its base, ``z`` up) to photo pixels."""
     c, s = math.cos(placement.angle), math.sin(placement.angle)
     u0, v0 = placement.centre
     zb = placement.base_mm
     # The footprint centre on the base plane, in camera mm.
     x0 = (u0 - camera.cx) * zb / camera.fx
     y0 = (v0 - camera.cy) * zb / camera.fy
-    out = []
-    for part in placement.pose.parts:
-        pts = part.solid_points.reshape(-1, 3)
-        local = pts[:, :2] * placement.squash
-        x = x0 + local[:, 0] * c - local[:, 1] * s
-        y = y0 + local[:, 0] * s + local[:, 1] * c
-        depth = np.maximum(zb - pts[:, 2], 1.0)
-        out.append(np.column_stack((camera.cx + camera.fx * x / depth, camera.cy + camera.fy * y / depth)))
-    return out
+    lx = local[:, 0] * c - local[:, 1] * s
+    ly = local[:, 0] * s + local[:, 1] * c
+    up = np.broadcast_to(np.asarray(z, float), lx.shape)
+    if placement.tilt is None:
+        x, y, depth = x0 + lx, y0 + ly, zb - up
+    else:
+        r = np.asarray(placement.tilt, float).reshape(3, 3)
+        cam = np.array([x0, y0, zb])[:, None] + r @ np.vstack((lx, ly, up))
+        x, y, depth = cam[0], cam[1], cam[2]
+    depth = np.maximum(depth, 1.0)
+    return np.column_stack((camera.cx + camera.fx * x / depth, camera.cy + camera.fy * y / depth))
 
 
 def silhouette(camera: Intrinsics, placement: Placement) -> BaseGeometry:
@@ -107,21 +125,9 @@ def silhouette(camera: Intrinsics, placement: Placement) -> BaseGeometry:
     geom = shapely.union_all(hulls)
     pose = placement.pose
     if pose.holes:
-        c, s = math.cos(placement.angle), math.sin(placement.angle)
         for hole in pose.holes:
             ring = np.asarray(hole, float) * placement.squash
-            low = _project_flat(camera, placement, ring, 0.0, c, s)
-            high = _project_flat(camera, placement, ring, pose.height, c, s)
+            low = _project(camera, placement, ring, 0.0)
+            high = _project(camera, placement, ring, pose.height)
             geom = geom.difference(shapely.Polygon(low).intersection(shapely.Polygon(high)))
     return geom
-
-
-def _project_flat(camera: Intrinsics, placement: Placement, ring: np.ndarray, z: float, c: float, s: float) -> np.ndarray:
-    u0, v0 = placement.centre
-    zb = placement.base_mm
-    x0 = (u0 - camera.cx) * zb / camera.fx
-    y0 = (v0 - camera.cy) * zb / camera.fy
-    x = x0 + ring[:, 0] * c - ring[:, 1] * s
-    y = y0 + ring[:, 0] * s + ring[:, 1] * c
-    d = max(zb - z, 1.0)
-    return np.column_stack((camera.cx + camera.fx * x / d, camera.cy + camera.fy * y / d))

@@ -16,8 +16,10 @@ outlines already drawn in front of it, and returns a :class:`Proposal`:
    hull where the hull lies under what is in front, flagged ``visible_only``.
 
 The expected scale: with a depth image, the distance to the object's visible top plus
-the pose's height is the distance to its base (within +-1.5 %); without one, the
-``scale`` range given (pixels per mm on the object's base plane; the app passes what
+the pose's height is the distance to its base (within +-1.5 %); without one, the box's
+floor (``floor``, from its marked corners: the base lies between the floor and the rim's
+height along the click's ray, and the silhouettes are tilted with the floor), narrowed
+by the ``scale`` range given, else that range alone (pixels per mm on the object's base plane; the app passes what
 the proposals accepted on the same photo found), else the default camera 400-1000 mm
 away (:data:`DEFAULT_DISTANCE_MM`).
 """
@@ -36,6 +38,7 @@ from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.assist.camera import Intrinsics, Placement, default_intrinsics, part_pixels, silhouette
 from cepb_annotate.assist.fit import KEEP, Fit, Search, turns
+from cepb_annotate.assist.floor import FloorPlane
 from cepb_annotate.assist.segment import Expected, visible_region
 from cepb_annotate.assist.window import Window, fill_work
 from cepb_annotate.core.errors import CepbError
@@ -89,6 +92,9 @@ class Proposal:
     """The fits of every pose, best first (the first is the proposal unless ``visible_only``)."""
     px_per_mm: float | None = None
     """The fitted scale on the object's base plane (feeds the next proposal without depth)."""
+    scale_source: str = "estimated"
+    """Where the expected scale came from: ``depth``, ``floor`` (the box's floor corners),
+    ``accepted`` (the proposals accepted before) or ``estimated`` (the default camera range)."""
 
 
 def _check_point(p: tuple[float, float], size: tuple[int, int], what: str) -> tuple[float, float]:
@@ -133,6 +139,7 @@ def propose(
     depth: np.ndarray | None = None,
     camera: Intrinsics | None = None,
     scale: tuple[float, float] | None = None,
+    floor: FloorPlane | None = None,
 ) -> Proposal:
     """The proposal for the object under ``clicks`` (see the module's description)."""
     start = time.perf_counter()
@@ -146,7 +153,8 @@ def propose(
     at_click = _depth_at(depth, clicks)
     if depth is not None and at_click is None:
         warnings.append("the depth image has no reading at the click: the scale is estimated instead")
-    dists = _distances(shape, at_click, cam, scale)
+    dists, source = _distances(shape, at_click, cam, scale, floor, (cx, cy))
+    tilt = floor.tilt if floor is not None else None
     # The window: large enough for the largest pose at the nearest distance.
     size_mm = max(shape.size_mm) if shape is not None else FREE_SIZE_MM
     longest_px = size_mm * cam.fx / min(d for d in dists)
@@ -161,7 +169,7 @@ def propose(
     front = _front_mask(win, in_front)
     work_clicks = [tuple(win.to_work(np.array(p))) for p in clicks]
     work_neg = [tuple(win.to_work(np.array(p))) for p in negatives]
-    expected = _expected(shape, cam, win, dists, (cx, cy))
+    expected = _expected(shape, cam, win, dists, (cx, cy), tilt)
     seg = visible_region(
         image,
         clicks=[(float(x), float(y)) for x, y in work_clicks],
@@ -187,12 +195,12 @@ def propose(
         else:
             # Scales at which the whole silhouette would be smaller than what is seen are not tried.
             seen_area = float(seg.region.sum()) / win.scale ** 2
-            bases = {p.name: [d for d in dists if _area_at(cam, p, (cx, cy), d) >= 0.8 * seen_area] or [min(dists)]
+            bases = {p.name: [d for d in dists if _area_at(cam, p, (cx, cy), d, tilt) >= 0.8 * seen_area] or [min(dists)]
                      for p in shape.poses}
         search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
                         [(float(x), float(y)) for x, y in work_neg], seg.alike,
                         outside=-1.0 if seg.depth_region_used else NO_DEPTH_OUTSIDE)
-        trial = [Placement(p, (cx, cy), a, zb) for p in shape.poses for a in turns(p) for zb in bases[p.name]]
+        trial = [Placement(p, (cx, cy), a, zb, tilt=tilt) for p in shape.poses for a in turns(p) for zb in bases[p.name]]
         ranked = search.coarse(trial)
         picked: list[tuple[float, Placement]] = []
         for name in [p.name for p in shape.poses]:  # the best of each pose
@@ -241,8 +249,9 @@ def propose(
         if best_fit.visible_share < MOSTLY_HIDDEN:
             warnings.append(f"only {best_fit.visible_share:.0%} of the fitted outline is visible: check the pose")
             confidence *= 0.7
-        if seg.top_mm is None and depth is None and scale is None:
-            warnings.append("no depth image: the object's scale was estimated from the photo")
+        if seg.top_mm is None and source == "estimated":
+            warnings.append("no depth image: the object's scale was estimated from the photo (marking the box's "
+                            "floor corners fixes it)")
         if best_fit.placement.squash != (1.0, 1.0):
             warnings.append("the object seems tilted: its outline is foreshortened")
         pose: str | None = first.pose
@@ -254,15 +263,16 @@ def propose(
         confidence = 0.0 if not seg.region.any() else 0.3
         pose, visible_only, px_per_mm = None, True, None
     return Proposal(outline, visible, pose, visible_only, round(agreement, 4), round(confidence, 4),
-                    round(time.perf_counter() - start, 4), tuple(warnings), tuple(candidates), px_per_mm)
+                    round(time.perf_counter() - start, 4), tuple(warnings), tuple(candidates), px_per_mm,
+                    "depth" if seg.top_mm is not None else source)
 
 
 def _open(pose: Pose) -> bool:
     return any(part.open_top for part in pose.parts)
 
 
-def _area_at(cam: Intrinsics, pose: Pose, at: tuple[float, float], base: float) -> float:
-    return float(silhouette(cam, Placement(pose, at, 0.0, base)).area)
+def _area_at(cam: Intrinsics, pose: Pose, at: tuple[float, float], base: float, tilt: tuple[float, ...] | None) -> float:
+    return float(silhouette(cam, Placement(pose, at, 0.0, base, tilt=tilt)).area)
 
 
 def _turn_gap(a: Placement, b: Placement) -> float:
@@ -282,31 +292,40 @@ def _depth_at(depth: np.ndarray | None, clicks: Sequence[tuple[float, float]]) -
     return float(np.median(got)) if got.size >= 5 else None
 
 
-def _distances(shape: Shape | None, at_click: float | None, cam: Intrinsics,
-               scale: tuple[float, float] | None) -> list[float]:
-    """The camera-to-base distances to try (mm)."""
+def _distances(shape: Shape | None, at_click: float | None, cam: Intrinsics, scale: tuple[float, float] | None,
+               floor: FloorPlane | None, at: tuple[float, float]) -> tuple[list[float], str]:
+    """The camera-to-base distances to try (mm), and where they come from."""
     if at_click is not None:
         heights = [p.height for p in shape.poses] if shape is not None else [0.0]
-        return [at_click + hgt for hgt in heights]
+        return [at_click + hgt for hgt in heights], "depth"
+    source = "estimated"
+    near, far = DEFAULT_DISTANCE_MM
+    if floor is not None:
+        # Resting in the box: the base lies between the floor and the rim's height.
+        near, far = floor.distance_at(cam, *at, floor.wall_mm), floor.distance_at(cam, *at, 0.0)
+        source = "floor"
     if scale is not None:
         lo, hi = sorted(scale)
-        near, far = cam.fx / hi, cam.fx / lo
-    else:
-        near, far = DEFAULT_DISTANCE_MM
+        a, b = cam.fx / hi, cam.fx / lo
+        if floor is None:
+            near, far, source = a, b, "accepted"
+        elif max(near, a) < min(far, b):
+            # The accepted proposals narrow the floor's range (never past the floor).
+            near, far = max(near, a), min(far, b)
     n = max(2, int(math.ceil(math.log(far / near) / math.log(1.12))) + 1)
-    return [float(near * (far / near) ** (i / (n - 1))) for i in range(n)]
+    return [float(near * (far / near) ** (i / (n - 1))) for i in range(n)], source
 
 
 def _expected(shape: Shape | None, cam: Intrinsics, win: Window, dists: list[float],
-              at: tuple[float, float]) -> Expected:
+              at: tuple[float, float], tilt: tuple[float, ...] | None) -> Expected:
     if shape is None:
         d = max(dists)
         extent = 40.0 * cam.fx / d * win.scale
         return Expected(extent, (FREE_SIZE_MM * cam.fx / min(dists) * win.scale) ** 2)
     widths, areas = [], []
     for pose in shape.poses:
-        far = Placement(pose, at, 0.0, math.sqrt(max(dists) * min(dists)) + pose.height)
-        near = Placement(pose, at, 0.0, min(dists) + pose.height)
+        far = Placement(pose, at, 0.0, math.sqrt(max(dists) * min(dists)) + pose.height, tilt=tilt)
+        near = Placement(pose, at, 0.0, min(dists) + pose.height, tilt=tilt)
         pts = np.concatenate(part_pixels(cam, far)) * win.scale
         rect = cv2.minAreaRect(pts.astype(np.float32))
         widths.append(min(rect[1]))

@@ -10,6 +10,10 @@ JSON with ``--json``::
      "pose": str|null, "visible_only": bool, "agreement": float, "confidence": float,
      "seconds": float, "warnings": [str]}
 
+Without ``--depth``, the box's floor corners (``--floor``, or those marked in
+``--scene``) give the scale: the floor's plane from its four corners and the box's
+known inner size (:mod:`cepb_annotate.assist.floor`).
+
 PARTS is a list of parts, each a list of rings (the exterior first, then holes), each
 ring a list of ``[x, y]`` photo pixels.
 """
@@ -22,7 +26,8 @@ import math
 import os
 from typing import Any
 
-from cepb_annotate.assist.camera import parse_intrinsics
+from cepb_annotate.assist.camera import default_intrinsics, parse_intrinsics
+from cepb_annotate.assist.floor import floor_plane, parse_floor
 from cepb_annotate.assist.propose import Proposal, propose
 from cepb_annotate.commands._common import emit, read_file
 from cepb_annotate.core.catalog import as_object_id, load_catalog
@@ -58,6 +63,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--depth", metavar="DEPTH.png", help="the aligned 16-bit depth image in mm")
     parser.add_argument("--intrinsics", metavar="FX,FY,CX,CY",
                         help="the camera in pixels (default: the D435 colour camera scaled to the photo)")
+    parser.add_argument("--floor", metavar="X,Y,X,Y,X,Y,X,Y",
+                        help="the clear box's inner floor corners on the photo (the scale without --depth; "
+                             "default: those marked in --scene)")
+    parser.add_argument("--box", type=int, choices=(42, 43), metavar="42|43",
+                        help="the clear box whose floor --floor marks (default: 43 for a full-set trial of "
+                             "--scene, else 42)")
     parser.add_argument("--scene", metavar="SCENE.json",
                         help="a scene file with the objects already outlined (all in front of this one)")
     parser.add_argument("--json", action="store_true", help="print the proposal as JSON")
@@ -76,7 +87,8 @@ def _target(text: str) -> tuple[str, int | None, str | None, list[str]]:
     return obj.name, obj.id, obj.name, []
 
 
-def _scene_outlines(path: str, photo_name: str, size: tuple[int, int]) -> list[Outline]:
+def _scene_run(path: str, photo_name: str, size: tuple[int, int]) -> Run:
+    """The trial of ``--scene`` that holds this photo."""
     scene = read_scene_file(read_file(path), source=path)
     runs: list[Run] = list(scene.runs)
     if not runs:
@@ -90,6 +102,10 @@ def _scene_outlines(path: str, photo_name: str, size: tuple[int, int]) -> list[O
     w, h = size
     if (run.image.width, run.image.height) != (w, h):
         raise CepbError(f"{path}: its photo is {run.image.width}x{run.image.height}, {photo_name} is {w}x{h}")
+    return run
+
+
+def _outlines(run: Run) -> list[Outline]:
     return [i.outline for i in run.instances if i.outline and not i.hidden]
 
 
@@ -126,12 +142,28 @@ def run(args: argparse.Namespace) -> int:
         for x, y in points:
             if not (0 <= x < w and 0 <= y < h):
                 raise CepbError(f"{flag} {x:g},{y:g}: outside the {w}x{h} photo {args.photo}")
-    in_front = _scene_outlines(args.scene, args.photo, (w, h)) if args.scene else []
+    scene_run = _scene_run(args.scene, args.photo, (w, h)) if args.scene else None
+    in_front = _outlines(scene_run) if scene_run is not None else []
+    try:
+        corners = parse_floor(args.floor) if args.floor else (scene_run.floor_corners if scene_run else None)
+    except CepbError as e:
+        raise CepbError(f"--floor: {e}") from None
+    floor = None
+    if corners is not None:
+        for x, y in corners:
+            if not (0 <= x <= w and 0 <= y <= h):
+                raise CepbError(f"--floor corner {x:g},{y:g}: outside the {w}x{h} photo {args.photo}")
+        box_id = args.box or (43 if scene_run is not None and scene_run.subset == "full" else 42)
+        where = "--floor" if args.floor else f"{args.scene}: the marked floor corners"
+        try:
+            floor = floor_plane(corners, load_shape_table().box(box_id), camera or default_intrinsics(w, h))
+        except CepbError as e:
+            raise CepbError(f"{where}: {e}") from None
     shape = load_shape_table().shapes.get(catalog_id) if catalog_id is not None else None
     if catalog_id is not None and shape is None:
         notes.append(f"{name} has no shape in the shape table: the visible-only outline is given")
     p = propose(photo, shape=shape, clicks=list(args.click), negatives=list(args.negative), in_front=in_front,
-                depth=depth, camera=camera)
+                depth=depth, camera=camera, floor=floor)
     p = type(p)(**{**p.__dict__, "warnings": tuple(notes) + p.warnings})
     if args.json:
         emit(json.dumps(proposal_json(p, label, catalog_id, name)) + "\n")

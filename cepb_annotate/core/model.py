@@ -305,12 +305,21 @@ class Run:
     sequence_overrides: Mapping[str, str] = field(default_factory=dict)
     """Stage 3: uid -> why an object placed out of the sequence's order still counts as
     placed (the user's decision, kept with its reason)."""
+    floor_corners: tuple[tuple[float, float], ...] | None = None
+    """The clear box's inner floor as marked on the photo: its four corners (photo
+    pixels, in the order marked); the assist's scale without a depth image. None: not marked."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "instances", tuple(self.instances))
         if self.outcomes is not None:
             object.__setattr__(self, "outcomes", _frozen_mapping(self.outcomes))
         object.__setattr__(self, "extra", _frozen_mapping(self.extra))
+        if self.floor_corners is not None:
+            corners = tuple((float(x), float(y)) for x, y in self.floor_corners)
+            if len(corners) != 4 or not all(math.isfinite(v) for c in corners for v in c):
+                raise InvalidValue(f"image {self.image.file_name!r}: the floor corners are four finite (x, y) points, "
+                                   f"got {self.floor_corners!r}")
+            object.__setattr__(self, "floor_corners", corners)
         object.__setattr__(self, "sequence_overrides", _frozen_mapping(self.sequence_overrides))
         if self.sequence is not None:
             object.__setattr__(self, "sequence", tuple(self.sequence))

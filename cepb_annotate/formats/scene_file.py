@@ -336,6 +336,14 @@ class _Reader:
                 self._object(f"images[{n}].cepb.sequence[{k}]", object_id)
                 if sequence.index(object_id) != k:
                     raise self.fail(f"images[{n}].cepb.sequence[{k}]", "names an object twice in the sequence", object_id)
+        corners = block.get("floor_corners")
+        if corners is not None:
+            for k, point in enumerate(corners):
+                for c, value in enumerate(point):
+                    if abs(value) > MAX_COORDINATE:
+                        raise self.fail(f"images[{n}].cepb.floor_corners[{k}][{c}]",
+                                        f"a photo-pixel coordinate must be within ±{MAX_COORDINATE:.0f}", value)
+            corners = tuple((float(x), float(y)) for x, y in corners)
         elapsed = block.get("elapsed_s")
         return Run(
             image=image,
@@ -348,6 +356,7 @@ class _Reader:
             sequence=None if sequence is None else tuple(sequence),
             placed_order=None if placed_order is None else tuple(placed_order),
             sequence_overrides=overrides,
+            floor_corners=corners,
         )
 
     def _object(self, location: str, value: Any) -> int:
@@ -611,7 +620,8 @@ def uses_version_2(scene_file: SceneFile) -> bool:
         scene_file.phase_trials
         or configurations.names
         or configurations.imported_from is not None
-        or any(r.sequence is not None or r.placed_order is not None or r.sequence_overrides for r in scene_file.runs)
+        or any(r.sequence is not None or r.placed_order is not None or r.sequence_overrides
+               or r.floor_corners is not None for r in scene_file.runs)
     )
 
 
@@ -631,6 +641,8 @@ def _image(run: Run, ids: Mapping[tuple[int, str], int]) -> dict[str, Any]:
     if run.sequence_overrides:
         overrides = {number[uid]: reason for uid, reason in run.sequence_overrides.items()}
         block["sequence_overrides"] = {str(k): overrides[k] for k in sorted(overrides)}
+    if run.floor_corners is not None:
+        block["floor_corners"] = [[x, y] for x, y in run.floor_corners]
     image["cepb"] = block
     return image
 

@@ -521,6 +521,20 @@ class Session:
             raise EditError(f"a stage is one of {', '.join(STAGES)}, got {stage!r}")
         self._state.edit("stage", run=dataclasses.replace(self.run, stage=cast(Stage | None, stage)))
 
+    def set_floor_corners(self, corners: Sequence[tuple[float, float]] | None) -> None:
+        """The clear box's inner floor on this trial's photo: its four corners (photo
+        pixels), or None to clear them; one undo step."""
+        if corners is not None:
+            w, h = self.run.image.width, self.run.image.height
+            if len(corners) != 4:
+                raise EditError(f"the floor needs four corners, got {len(corners)}")
+            for x, y in corners:
+                if not (0 <= x <= w and 0 <= y <= h):
+                    raise EditError(f"the floor corner {x:g},{y:g} is outside the {w}x{h} photo")
+        value = None if corners is None else tuple((float(x), float(y)) for x, y in corners)
+        self._state.edit("floor corners" if value is not None else "floor corners cleared",
+                         run=dataclasses.replace(self.run, floor_corners=value))
+
     def set_subset(self, subset: int | str | None) -> None:
         """The subset of Table II (1-4 or ``"full"``; ``"2"`` is read as 2), or None."""
         value = read_subset(subset, error=EditError)

@@ -1,0 +1,153 @@
+"""The clear box's floor as the assist's scale source when no depth image is given.
+
+The user marks the four corners of the box's inner floor on the photo, once per photo.
+The floor's size is known (the shape table's ``boxes``: Table I rows 42 and 43), so the
+four corners and the camera's intrinsics fix where the floor is: its plane's distance
+and tilt (a planar pose, :func:`cv2.solvePnP` with the IPPE method on the floor's
+homography). From the plane:
+
+* the distance along any pixel's ray to the floor, and to a plane parallel to it at any
+  height above it: an object resting in the box has its base between the floor and the
+  box's rim, which bounds its scale at the click far better than a guessed camera
+  distance;
+* the floor's tilt, so that silhouettes are projected as lying on the floor seen at
+  that angle, not facing the camera (:attr:`~cepb_annotate.assist.camera.Placement.tilt`).
+
+Which of the quadrilateral's sides is the floor's length is not asked: both ways are
+tried and the one the camera can see (the smaller reprojection error) is taken.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import shapely
+
+from cepb_annotate.assist.camera import Intrinsics
+from cepb_annotate.core.errors import CepbError
+from cepb_annotate.core.shape_table import ClearBox
+
+MISFIT_SHARE = 0.03
+"""Corners whose best reprojection error is above this share of the floor's size in
+pixels do not match a rectangle of the box's proportions (a wrong corner, or other intrinsics)."""
+FLAT_DEGREES = 0.5
+"""A floor tilted less than this faces the camera: no tilt is applied."""
+
+
+@dataclass(frozen=True)
+class FloorPlane:
+    """The box's floor in camera coordinates (mm; x right, y down the photo, z along the optical axis)."""
+
+    centre: tuple[float, float, float]
+    """The floor's centre."""
+    normal: tuple[float, float, float]
+    """Unit normal, pointing up from the floor (towards the camera's side)."""
+    x_axis: tuple[float, float, float]
+    """Unit vector in the floor: the photo's x direction laid onto the floor."""
+    tilt_degrees: float
+    """Angle between the floor's normal and the optical axis."""
+    misfit_px: float
+    """The corners' reprojection error (root mean square, photo pixels)."""
+    wall_mm: float
+    """The box's inner wall height: objects in the box rest at most this high above the floor."""
+
+    def distance_at(self, camera: Intrinsics, x: float, y: float, height_mm: float = 0.0) -> float:
+        """The distance along the optical axis (mm) where the ray through photo pixel
+        (x, y) meets the plane ``height_mm`` above the floor (parallel to it)."""
+        ray = np.array([(x - camera.cx) / camera.fx, (y - camera.cy) / camera.fy, 1.0])
+        n = np.asarray(self.normal)
+        along = float(n @ ray)
+        if along >= -1e-6:
+            raise CepbError(f"the point {x:g},{y:g} looks past the marked floor's horizon")
+        return (height_mm + float(n @ np.asarray(self.centre))) / along
+
+    @property
+    def tilt(self) -> tuple[float, ...] | None:
+        """The rotation from the floor's frame (x, y in it, z up) to the camera's, row
+        major; None when the floor faces the camera (the projection's default)."""
+        if self.tilt_degrees < FLAT_DEGREES:
+            return None
+        n = np.asarray(self.normal)
+        x = np.asarray(self.x_axis)
+        y = np.cross(x, n)
+        return tuple(float(v) for v in np.column_stack((x, y, n)).ravel())
+
+
+def order_corners(corners: Sequence[tuple[float, float]]) -> np.ndarray:
+    """The four corners in order around their centre (clockwise in the photo), the
+    first the one nearest the photo's top left; :class:`CepbError` when they do not
+    make a convex quadrilateral."""
+    pts = np.asarray(corners, float)
+    if pts.shape != (4, 2) or not np.isfinite(pts).all():
+        raise CepbError(f"the floor needs four corners (x, y photo pixels), got {len(corners)}")
+    centre = pts.mean(axis=0)
+    order = np.argsort(np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0]))
+    pts = pts[order]
+    start = int(np.argmin(pts.sum(axis=1)))
+    pts = np.roll(pts, -start, axis=0)
+    quad = shapely.Polygon(pts)
+    hull = quad.convex_hull
+    if not quad.is_valid or quad.area < 0.98 * hull.area or quad.area < 100.0:
+        listed = " ".join(f"{x:g},{y:g}" for x, y in np.asarray(corners, float))
+        raise CepbError(f"the floor corners {listed} do not make a convex quadrilateral of some size: "
+                        "mark the four corners of the box's inner floor")
+    return pts
+
+
+def floor_plane(corners: Sequence[tuple[float, float]], box: ClearBox, camera: Intrinsics) -> FloorPlane:
+    """The floor's plane from its four corners on the photo and the box's inner size."""
+    pts = order_corners(corners)
+    length, width = box.floor_mm
+    k = np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]])
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    for a, b in ((length, width), (width, length)):
+        # Side 0-1 is a long the first way, b the second. Photo pixels are continuous
+        # coordinates, as the intrinsics are (camera.py): no half-pixel shift.
+        obj = np.array([[-a / 2, -b / 2, 0.0], [a / 2, -b / 2, 0.0], [a / 2, b / 2, 0.0], [-a / 2, b / 2, 0.0]])
+        img = np.ascontiguousarray(pts)
+        ok, rvec, tvec = cv2.solvePnP(obj, img, k, None, flags=cv2.SOLVEPNP_IPPE)
+        if not ok:
+            continue
+        back, _ = cv2.projectPoints(obj, rvec, tvec, k, None)
+        err = float(np.sqrt(np.mean(np.sum((back.reshape(-1, 2) - img) ** 2, axis=1))))
+        if best is None or err < best[0]:
+            best = (err, rvec, tvec)
+    if best is None:
+        raise CepbError("the floor corners give no pose of the floor: mark the four corners of the box's inner floor")
+    err, rvec, tvec = best
+    rot, _ = cv2.Rodrigues(rvec)
+    centre = tvec.reshape(3)
+    if centre[2] <= 0:
+        raise CepbError("the marked floor lies behind the camera: check the corners and the intrinsics")
+    normal = rot[:, 2]
+    if normal @ centre > 0:  # point up, towards the camera
+        normal = -normal
+    size_px = math.sqrt(shapely.Polygon(pts).area)
+    if err > MISFIT_SHARE * size_px:
+        raise CepbError(f"the floor corners do not fit a {length:g} x {width:g} mm floor seen by this camera "
+                        f"(they are off by {err:.0f} px): check the corners, the box and the intrinsics")
+    # The photo's x direction laid onto the floor (for turns measured as in the photo).
+    ex = np.array([1.0, 0.0, 0.0])
+    x_axis = ex - (ex @ normal) * normal
+    if np.linalg.norm(x_axis) < 1e-6:
+        x_axis = np.array([0.0, 1.0, 0.0]) - normal[1] * normal
+    x_axis /= np.linalg.norm(x_axis)
+    tilt = math.degrees(math.acos(min(1.0, abs(float(normal[2])))))
+    return FloorPlane(tuple(float(v) for v in centre), tuple(float(v) for v in normal),  # type: ignore[arg-type]
+                      tuple(float(v) for v in x_axis), tilt, err, box.wall_mm)  # type: ignore[arg-type]
+
+
+def parse_floor(text: str) -> list[tuple[float, float]]:
+    """``X,Y,X,Y,X,Y,X,Y`` (the four corners, photo pixels); :class:`CepbError` saying what is wrong."""
+    parts = text.split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise CepbError(f"the floor is X,Y,X,Y,X,Y,X,Y (four corners), got {text!r}") from None
+    if len(values) != 8 or not all(math.isfinite(v) for v in values):
+        raise CepbError(f"the floor is X,Y,X,Y,X,Y,X,Y (four corners, eight numbers), got {text!r}")
+    return [(values[i], values[i + 1]) for i in range(0, 8, 2)]
