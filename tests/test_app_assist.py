@@ -50,7 +50,7 @@ def click(app: Any, x: float, y: float, handler: str = "on_click") -> None:
 def key(app: Any, name: str) -> None:
     """Press a key: run the command registered for it, as the browser's hotkey does."""
     fn = {"Enter": app._enter, "Escape": app._escape, "A": app.assist.switch, "P": app.assist.next_pose,
-          "T": app.assist.turn}[name]
+          "T": app.assist.turn, "B": app.assist.mark_floor}[name]
     app.guard(lambda e: fn())(Click((0, 0, 1), (0, 0, -1), app.fake))
 
 
@@ -136,3 +136,56 @@ def test_enter_on_a_proposal_clears_the_object_filter_for_the_next_object(app: A
     assert len(app.panels.object.options) > 10
     app._filter_objects("#4", choose=True)
     assert s.draft_object == 4
+
+
+def _box_floor() -> list[tuple[float, float]]:
+    """Box 42's inner floor (390 x 280 mm) 600 mm from the app's default camera for 320 x 240."""
+    a, b = 390 * 227.5 / FLOOR_MM / 2, 280 * 227.5 / FLOOR_MM / 2
+    return [(160 - a, 120 - b), (160 + a, 120 - b), (160 + a, 120 + b), (160 - a, 120 + b)]
+
+
+def test_the_floor_corners_are_marked_kept_drawn_undone_and_give_the_scale(app: Any) -> None:
+    s = app.session
+    key(app, "B")
+    assert "corner 1 of 4" in app.panels.assist_status.content
+    corners = _box_floor()
+    for x, y in corners[:3]:
+        click(app, x, y)
+    assert "corner 4 of 4" in app.panels.assist_status.content and s.run.floor_corners is None
+    with app.lock:
+        assert app.assist._floor_drawn is not None  # the corners so far are shown
+    click(app, *corners[3])
+    assert s.run.floor_corners is not None
+    assert np.allclose(s.run.floor_corners, corners, atol=0.05)
+    assert app.assist.marking is None and s.history_labels["undo"] == "floor corners"
+    with app.lock:
+        assert app.assist._floor_drawn is not None
+    # A proposal without depth takes its scale from the floor.
+    key(app, "A")
+    app._choose(app_text.choice_label(app._choices, 1))
+    click(app, *deepest(BOX.geometry))
+    proposal = app.assist.pending.proposal
+    assert proposal.scale_source == "floor" and not any("estimated" in w for w in proposal.warnings)
+    assert iou(outline_to_geometry(s.run.instances[0].outline), BOX.geometry) >= 0.9
+    key(app, "Enter")
+    s.undo()  # the proposal
+    s.undo()  # the corners: one step
+    assert s.run.floor_corners is None
+    app._draw_scene_later()
+    with app.lock:
+        assert app.assist._floor_drawn is None
+
+
+def test_marking_the_floor_is_stopped_by_escape_and_bad_corners_are_refused(app: Any) -> None:
+    s = app.session
+    key(app, "B")
+    click(app, 40, 40)
+    key(app, "Escape")
+    assert app.assist.marking is None and s.run.floor_corners is None
+    click(app, 50, 50)  # an ordinary click again (no outline started, says how to start)
+    assert app.assist.marking is None
+    key(app, "B")
+    for x, y in ((10, 10), (200, 10), (290, 100), (100, 100)):  # no rectangle looks so
+        click(app, x, y)
+    assert s.run.floor_corners is None and app.assist.marking is None
+    assert app.fake.notes[-1][0] == "Not possible"

@@ -149,3 +149,28 @@ def test_pressing_a_leaves_the_view_where_it_was(env: Any) -> None:
     time.sleep(3.0)  # within the time the view is kept: every move the tab reports is undone
     after = np.asarray(bh.settled_camera(server).position, float)
     assert np.allclose(before, after, atol=1e-3), (before, after)
+
+
+def test_b_and_four_clicks_mark_the_box_floor_shown_in_cyan(env: Any) -> None:
+    app, session, lock, server, page = env
+    page.keyboard.press("b")
+    bh.wait_for_text(page, "corner 1 of 4")
+    camera = bh.settled_camera(server)
+    canvas = page.locator("canvas").first.bounding_box()
+    f = 910.0 * WIDTH * SCALE / 1280
+    a, b = 390 * f / FLOOR_MM / 2, 280 * f / FLOOR_MM / 2  # box 42's floor, 600 mm away
+    cx, cy = WIDTH * SCALE / 2, HEIGHT * SCALE / 2
+    corners = [(cx - a, cy - b), (cx + a, cy - b), (cx + a, cy + b), (cx - a, cy + b)]
+    for k, (x, y) in enumerate(corners):
+        sx, sy = bh.pixel_to_screen(camera, app.drawer.frame.to_world([(x, y)])[0], canvas)
+        page.mouse.click(sx, sy)
+        if k < 3:
+            bh.wait_for_text(page, f"corner {k + 2} of 4")
+    _wait(lock, lambda: session.run.floor_corners is not None)
+    got = np.asarray(session.run.floor_corners)
+    assert np.abs(got - np.asarray(corners)).max() < 6  # a click lands within a few photo pixels
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/floor'] != null", timeout=20_000)
+    _shot(page, "04_floor")
+    page.keyboard.press("z")
+    _wait(lock, lambda: session.run.floor_corners is None)
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/floor'] == null", timeout=20_000)

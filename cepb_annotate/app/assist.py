@@ -14,6 +14,11 @@ the numbers update; it is drawn with a thick orange edge while it is a proposal.
 * More clicks refine it (shift + click: a point that is not the object).
 * **P** shows the next pose's fit, **T** turns the proposal by 90 degrees.
 
+**B** (or the Floor corners button) marks the clear box's inner floor: the next four
+clicks on the photo are its corners, kept with the trial (one undo step) and drawn in
+cyan; without a depth image they give the proposals' scale and the floor's tilt
+(:mod:`cepb_annotate.assist.floor`). Escape while marking stops it.
+
 The mode is off by default: a plain click keeps adding outline points, as without the
 assist. The trial's depth image, when the app has one (found beside the input or
 uploaded in the Depth tab), is used; without one the scale comes from the proposals
@@ -37,6 +42,7 @@ import viser
 from cepb_annotate.app.host import AppHost
 from cepb_annotate.app.panels import set_value
 from cepb_annotate.assist.camera import default_intrinsics, silhouette
+from cepb_annotate.assist.floor import FloorPlane, floor_plane
 from cepb_annotate.assist.propose import Proposal, propose, scale_from_accepted
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import Outline, Run
@@ -45,6 +51,8 @@ from cepb_annotate.core.shape_table import load_shape_table
 from cepb_annotate.formats.images import read_photo
 
 PROPOSAL_COLOR = (255, 140, 0)
+FLOOR_COLOR = (0, 200, 230)
+"""The box's floor as marked: a cyan quadrilateral with its corners."""
 KEEP_VIEW_S = 4.0
 """After A, for this long the view is kept (viser moves the camera while the key is held)."""
 SLOW_SECONDS = 0.5
@@ -88,6 +96,9 @@ class AssistMode:
         self._drawn: viser.LineSegmentsHandle | None = None
         self._held: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
         self._watched: set[int] = set()
+        self.marking: tuple[int, list[tuple[float, float]]] | None = None
+        """While the floor's corners are being marked: the trial's image id and the corners so far."""
+        self._floor_drawn: viser.LineSegmentsHandle | None = None
 
     @property
     def on(self) -> bool:
@@ -126,9 +137,91 @@ class AssistMode:
                 cam.up_direction = (0.0, 1.0, 0.0)
 
     def show_status(self) -> None:
+        if self.marking is not None:
+            self.status.content = (f"**Floor corners**: click corner {len(self.marking[1]) + 1} of 4 of the box's "
+                                   "inner floor on the photo (in order around it; **Esc** stops).")
+            return
         if self.pending is not None:
             return
-        self.status.content = ("**Assist on**: choose an object, then click it on the photo." if self.on else "")
+        lines = ["**Assist on**: choose an object, then click it on the photo."] if self.on else []
+        if self.on and self.app.session.scene_file.runs:
+            if self.app.session.run.floor_corners is not None:
+                lines.append("The box's floor is marked: without depth, the scale comes from it (**B** marks it again).")
+            else:
+                lines.append("Without a depth image, marking the box's floor corners (**B**) fixes the scale.")
+        self.status.content = "\n\n".join(lines)
+
+    # --- the box's floor --------------------------------------------------------------
+
+    def mark_floor(self) -> None:
+        """B: the next four clicks on the photo are the box floor's corners."""
+        s = self.app.session
+        if not s.scene_file.runs:
+            raise CepbError("open a photo first: the floor's corners are marked on it")
+        if self._live() is not None:
+            raise CepbError("keep (Enter) or discard (Esc) the proposal first, then mark the floor")
+        self.marking = (s.run.image.id, [])
+        self.show_status()
+        self.draw()
+
+    def stop_marking(self) -> bool:
+        """Escape while marking: stop, nothing kept. False when not marking."""
+        if self.marking is None:
+            return False
+        self.marking = None
+        self.show_status()
+        self.draw()
+        return True
+
+    def wants_floor_click(self) -> bool:
+        s = self.app.session
+        if self.marking is not None and (not s.scene_file.runs or s.run.image.id != self.marking[0]):
+            self.marking = None  # another trial is shown: the marking was for the one before
+            self.show_status()
+        return self.marking is not None
+
+    def floor_click(self, x: float, y: float) -> None:
+        """One corner; the fourth keeps them (checked first: they must be a floor the camera can see)."""
+        assert self.marking is not None
+        image_id, corners = self.marking
+        corners.append((x, y))
+        if len(corners) < 4:
+            self.show_status()
+            self.draw()
+            return
+        self.marking = None
+        s = self.app.session
+        try:
+            self.floor_for(s.run, corners, strict=True)
+        except CepbError as e:
+            self.show_status()
+            self.draw()
+            raise CepbError(f"{e} (press B to mark them again)") from None
+        s.set_floor_corners(corners)
+        self.show_status()
+        self.draw()
+
+    def clear_floor(self) -> None:
+        """The floor's corners removed from the trial (one undo step)."""
+        s = self.app.session
+        if s.scene_file.runs and s.run.floor_corners is not None:
+            s.set_floor_corners(None)
+        self.show_status()
+
+    def floor_for(self, run: Run, corners: list[tuple[float, float]] | None = None, *,
+                  strict: bool = False) -> FloorPlane | None:
+        """The trial's floor plane from its marked corners (the box of its subset; the
+        default camera); None when not marked, or (unless ``strict``) when they no longer fit."""
+        marked = corners if corners is not None else run.floor_corners
+        if marked is None:
+            return None
+        box = load_shape_table().box_for(run.subset)
+        try:
+            return floor_plane(list(marked), box, default_intrinsics(run.image.width, run.image.height))
+        except CepbError:
+            if strict:
+                raise
+            return None
 
     # --- state ------------------------------------------------------------------------
 
@@ -181,7 +274,7 @@ class AssistMode:
         if depth is not None and depth.shape != photo.shape[:2]:
             depth = None
         proposal = propose(photo, shape=shape, clicks=list(pending.clicks), negatives=list(pending.negatives),
-                           in_front=in_front, depth=depth,
+                           in_front=in_front, depth=depth, floor=self.floor_for(s.run),
                            scale=None if depth is not None else scale_from_accepted(self._scales.get(pending.image_id, [])))
         if not proposal.outline:
             if not pending.uid:
@@ -280,6 +373,40 @@ class AssistMode:
         return pixels
 
     def draw(self) -> None:
+        """The proposal's edge and the box's floor."""
+        self._draw_proposal()
+        self._draw_floor()
+
+    def _draw_floor(self) -> None:
+        """The marked floor (a cyan quadrilateral), or the corners being marked; each
+        corner a cyan cross."""
+        s = self.app.session
+        corners: list[tuple[float, float]] = []
+        closed = False
+        if self.marking is not None:
+            corners = list(self.marking[1])
+        elif s.scene_file.runs and s.run.floor_corners is not None:
+            corners, closed = list(s.run.floor_corners), True
+        if not corners:
+            if self._floor_drawn is not None:
+                self._floor_drawn.remove()
+                self._floor_drawn = None
+            return
+        pts = np.asarray(corners, float)
+        segs = []
+        if len(pts) >= 2:
+            ends = np.roll(pts, -1, axis=0) if closed else pts[1:]
+            segs.append(np.stack([pts[: len(ends)], ends], axis=1))
+        run = s.run
+        r = max(run.image.width, run.image.height) / 80.0
+        for d in ((r, r), (r, -r)):
+            segs.append(np.stack([pts - d, pts + d], axis=1))
+        frame = self.app.drawer.frame
+        seg = frame.to_world(np.concatenate(segs).reshape(-1, 2), 0.015).reshape(-1, 2, 3)
+        self._floor_drawn = self.app.server.scene.add_line_segments("/assist/floor", seg, colors=FLOOR_COLOR,
+                                                                    thickness=3.0, thickness_units="screen")
+
+    def _draw_proposal(self) -> None:
         """The proposal's edge, thick and orange, over everything (nothing when none is on show)."""
         old, self._drawn = self._drawn, None
         p = self.pending

@@ -103,6 +103,8 @@ class Panels:
                                              hint="The chosen object is in the box but cannot be seen at all")
             self.assist = gui.add_checkbox("Assist (A): a click outlines the chosen object", False,
                                            hint="One click proposes the object's whole outline (see Help)")
+            self.floor = gui.add_button_group("Box floor corners", ("Mark (B)", "Clear"))
+            """The clear box's inner floor, four clicks: the assist's scale without a depth image."""
             self.assist_status = gui.add_markdown("")
             with gui.add_folder("Selected object"):
                 self.selected = gui.add_markdown("Nothing selected: click inside an outline.")

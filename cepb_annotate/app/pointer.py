@@ -121,6 +121,9 @@ class Pointer:
         if p is None:
             return
         s, tol = self.app.session, self._tolerance(event.client)
+        if self.app.assist.wants_floor_click():
+            self.app.assist.floor_click(*p)
+            return
         if self.app.assist.wants_click():
             self.app.assist.click(*p)
             return

@@ -199,6 +199,8 @@ class AnnotateApp:
             handle.on_upload(self.guard(fn, locked=False))  # parsing runs outside the lock
 
         changed(p.assist, lambda e: self.assist.show_status())
+        clicked(p.floor, lambda e: self.assist.mark_floor() if p.floor.value.startswith("Mark")
+                else self.assist.clear_floor())
         changed(p.find, lambda e: self._filter_objects(p.find.value, choose=True))
         changed(p.object, lambda e: self._choose(p.object.value))
         clicked(p.new_outline, lambda e: self.session.begin_outline())
@@ -238,6 +240,7 @@ class AnnotateApp:
             ("Close outline (Enter)", "enter", None, lambda e: self._enter()),
             ("Cancel outline", "escape", None, lambda e: self._escape()),
             ("Assist on/off", "A", None, lambda e: self.assist.switch(e.client)),
+            ("Mark the box's floor corners", "B", None, lambda e: self.assist.mark_floor()),
             # P: the next pose while Assist shows a proposal, else the selected object's outcome "placed".
             ("Next pose of the proposal, or outcome: placed", "P", None, lambda e: self._p_key(e)),
             ("Turn the proposal by 90 degrees", "T", None, lambda e: self.assist.turn()),
@@ -346,8 +349,8 @@ class AnnotateApp:
             self.close_draft()
 
     def _escape(self) -> None:
-        """Escape discards the assist's proposal, else cancels the outline."""
-        if not self.assist.discard():
+        """Escape stops marking the floor, else discards the assist's proposal, else cancels the outline."""
+        if not self.assist.stop_marking() and not self.assist.discard():
             self.session.cancel_draft()
 
     def _backspace(self) -> None:
