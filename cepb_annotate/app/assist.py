@@ -183,7 +183,7 @@ class AssistMode:
     def floor_click(self, x: float, y: float) -> None:
         """One corner; the fourth keeps them (checked first: they must be a floor the camera can see)."""
         assert self.marking is not None
-        image_id, corners = self.marking
+        corners = self.marking[1]
         corners.append((x, y))
         if len(corners) < 4:
             self.show_status()

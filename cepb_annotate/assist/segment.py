@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 GRABCUT_ITERATIONS = 3
+GRABCUT_SEED = 12345
 
 
 def edge_jump_mm(distance_mm: float, noise_mm: float = 0.0) -> float:
@@ -207,6 +208,9 @@ def visible_region(
         if sub_fg.sum() >= 4 and sub_bg.sum() >= 4:
             bgd = np.zeros((1, 65), np.float64)
             fgd = np.zeros((1, 65), np.float64)
+            # GrabCut's colour models start from k-means on OpenCV's global random
+            # generator: seeded, the same input gives the same region whatever ran before.
+            cv2.setRNGSeed(GRABCUT_SEED)
             cv2.grabCut(np.ascontiguousarray(image[y0:y1, x0:x1]), sub, (0, 0, 1, 1), bgd, fgd, GRABCUT_ITERATIONS,
                         cv2.GC_INIT_WITH_MASK)
             out = np.zeros((h, w), bool)
