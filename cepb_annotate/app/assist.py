@@ -231,7 +231,7 @@ class AssistMode:
         s = self.app.session
         if p is None:
             return None
-        if not s.scene_file.runs or s.run.image.id != p.image_id or all(i.uid != p.uid for i in s.run.instances):
+        if not s.has_trial or s.run.image.id != p.image_id or all(i.uid != p.uid for i in s.run.instances):
             self._drop()
             return None
         return p
@@ -249,7 +249,7 @@ class AssistMode:
         if self._live() is not None:
             return True
         s = self.app.session
-        return bool(s.scene_file.runs) and s.draft_object is not None and not s.draft
+        return s.has_trial and s.draft_object is not None and not s.draft
 
     # --- actions ----------------------------------------------------------------------
 

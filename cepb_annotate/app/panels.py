@@ -19,6 +19,7 @@ import viser
 from cepb_annotate.app import thumbnails
 from cepb_annotate.app.files import parse_seconds_or_none
 from cepb_annotate.app.phases import PhasesPanel
+from cepb_annotate.app.vision_panel import VisionWidgets
 from cepb_annotate.app.order_panel import OrderWidgets
 from cepb_annotate.view import scene, text
 from cepb_annotate.core.catalog import Catalog
@@ -31,6 +32,11 @@ NO_STAGE = "(not set)"
 """The stage dropdown's entry for a run whose stage is not recorded."""
 DEPTH_MOVES = ("Front", "Forward", "Backward", "Back")
 T = TypeVar("T")
+
+VISION_SHOWN = "(a Vision photo is shown: choose a trial)"
+"""The trial dropdown's first entry while a Vision photo is shown (choosing a trial shows it again)."""
+VISION_NOTE = ("_A Vision photo is shown: outline its object as usual; the IoU with the prediction and the "
+               "result are in the **Vision** tab._")
 
 CHOOSE = "(choose an object)"
 """The first entry of the object lists: picking a real entry is then always a change."""
@@ -162,6 +168,9 @@ class Panels:
             self.remove_trial = gui.add_button("Remove this trial…", color="red",
                                                hint="Asks first; Z on the trial shown next brings it back")
 
+        with tabs.add_tab("Vision", icon=None):
+            self.vision = VisionWidgets(gui)
+
         with tabs.add_tab("Phases", icon=None):
             self.phases = PhasesPanel(gui)
 
@@ -205,9 +214,10 @@ class Panels:
         submission bundle still needs (``(field, description)``; None: leave as shown).
         """
         p, s = self, session
-        has_run = bool(s.scene_file.runs)
+        has_run = s.has_trial
         p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem), STATUS_LINES)
-        set_options(p.trial, text.trial_options(s))
+        if s.vision_photo is None:
+            set_options(p.trial, text.trial_options(s))
         p.phases.show(s, catalog)
         if bundle_missing is not None:
             self._show_bundle_state(bundle_missing, timed=any(k in TIME_FIELDS for k in missing_detail_fields(s.scene_file)))
@@ -229,23 +239,40 @@ class Panels:
             p.warnings.content = ""
             return
         run = s.run
-        tables = scene.tables(s, channel=p.rows_channel)
-        p.scene_numbers.content = tables.numbers_html
-        p.objects_table.content = tables.objects_html
-        p.warnings.content = tables.warnings_html
-        p.depth_list.content = tables.depth_html
-        p.trials_table.content = text.trials_html(s.summary, s.current)
-        p.scores.content = tables.numbers_html
+        vision = s.vision_photo is not None
+        if vision:
+            # A Vision photo: the outline tools edit its labelled instance; its numbers are in the Vision tab.
+            for h in (p.scene_numbers, p.objects_table, p.depth_list, p.outcomes_text):
+                h.content = ""
+            p.warnings.content = VISION_NOTE
+        else:
+            tables = scene.tables(s, channel=p.rows_channel)
+            p.scene_numbers.content = tables.numbers_html
+            p.objects_table.content = tables.objects_html
+            p.warnings.content = tables.warnings_html
+            p.depth_list.content = tables.depth_html
+            p.scores.content = tables.numbers_html
+            p.outcomes_text.content = text.outcomes_markdown(run)
+            p.chart.data = tables.chart.data
         p.selected.content = fixed_height(text.selected_markdown(s), SELECTED_LINES)
-        p.outcomes_text.content = text.outcomes_markdown(run)
-        p.chart.data = tables.chart.data
-        set_value(p.trial, text.trial_options(s)[s.current])
-        set_value(p.subset, text.subset_option(run.subset))
-        set_value(p.stage, STAGE_TEXT[run.stage] if run.stage else stage_options()[0])
+        trial = s.scene_file.runs[s.current] if s.scene_file.runs else None
+        p.subset.disabled = p.stage.disabled = p.elapsed.disabled = p.remove_trial.disabled = vision
+        if vision:
+            # The Run tab keeps the final-test trials: choosing one leaves the Vision photo.
+            set_options(p.trial, (VISION_SHOWN, *text.trial_options(s)) if trial else (VISION_SHOWN,))
+            set_value(p.trial, VISION_SHOWN)
+        if trial is not None:
+            p.trials_table.content = text.trials_html(s.summary, s.current)
+            if not vision:
+                set_value(p.trial, text.trial_options(s)[s.current])
+            set_value(p.subset, text.subset_option(trial.subset))
+            set_value(p.stage, STAGE_TEXT[trial.stage] if trial.stage else stage_options()[0])
+            if "elapsed" not in typing and parse_seconds_or_none(p.elapsed.value) != trial.elapsed_s:
+                set_value(p.elapsed, "" if trial.elapsed_s is None else f"{trial.elapsed_s:g}")
+        else:
+            p.trials_table.content = p.scores.content = ""
         inst = s.selected_instance
         set_value(p.hidden, bool(inst and inst.hidden))
-        if "elapsed" not in typing and parse_seconds_or_none(p.elapsed.value) != run.elapsed_s:
-            set_value(p.elapsed, "" if run.elapsed_s is None else f"{run.elapsed_s:g}")
         # The list shows the object being outlined, and otherwise asks for one: choosing
         # the same object again (a second outline) is then still a change.
         chosen = text.choice_label(choices, s.draft_object) if s.draft is not None else None
@@ -255,7 +282,7 @@ class Panels:
         set_options(p.set_object, (CHOOSE, *choices))
         set_value(p.set_object, own if own is not None else CHOOSE)
         set_value(p.rank, inst.depth if inst is not None else p.rank.value)
-        p.all_placed.disabled = not run.instances or all(i.uid in (run.outcomes or {}) for i in run.instances)
+        p.all_placed.disabled = vision or not run.instances or all(i.uid in (run.outcomes or {}) for i in run.instances)
         for widget in (p.set_rank, p.delete, p.set_object, p.hidden):
             widget.disabled = inst is None
         p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None

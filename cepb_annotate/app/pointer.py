@@ -112,7 +112,7 @@ class Pointer:
         return CLICK_TOLERANCE * self.app.drawer.frame.pixels_per_screen_pixel(client.camera)
 
     def _pixel(self, event: viser.SceneClickEvent) -> tuple[float, float] | None:
-        if not self.app.session.scene_file.runs:
+        if not self.app.session.has_trial:
             return None
         return self.app.drawer.frame.ray_to_pixel(event.ray_origin, event.ray_direction)
 

@@ -29,9 +29,10 @@ from cepb_annotate.app.assist import AssistMode
 from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.app.host import NoteColor
 from cepb_annotate.app.order_panel import OrderSuggester
-from cepb_annotate.app.panels import CHOOSE, Panels, set_options, set_value, stage_from_option
+from cepb_annotate.app.panels import CHOOSE, VISION_SHOWN, Panels, set_options, set_value, stage_from_option
 from cepb_annotate.app.pointer import Pointer
 from cepb_annotate.app.uploads import UploadLimit
+from cepb_annotate.app.vision_panel import VisionMode
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import SceneFile, Subset
@@ -97,6 +98,7 @@ class AnnotateApp:
         self.drawer = SceneDrawer(server, self.pointer.on_drag)
         self.order = OrderSuggester(self, self.panels.order, self.panels.order_range)
         self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status, depth_of=self.order.depth_of)
+        self.vision = VisionMode(self, self.panels.vision)
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
@@ -109,9 +111,11 @@ class AnnotateApp:
         """Text fields typed into whose text is not in the session yet (see ``_after_typing``)."""
         self.pointer.wire()
         self.order.wire()
+        self.vision.wire()
         self._wire_panels()
         self._wire_commands()
         with self.lock:
+            self.vision.start()
             self.refresh(force=True)
             self.draw_scene()
 
@@ -213,7 +217,7 @@ class AnnotateApp:
         clicked(p.history, lambda e: self._undo(e.client) if p.history.value.startswith("Undo") else self._redo(e.client))
         clicked(p.depth_moves, lambda e: self.session.move_depth(self._need_selected(), p.depth_moves.value.lower()))
         clicked(p.set_rank, lambda e: self.session.set_depth(self._need_selected(), int(p.rank.value)))
-        changed(p.trial, lambda e: self._switch_run(text.trial_index(p.trial.value)))
+        changed(p.trial, lambda e: None if p.trial.value == VISION_SHOWN else self._switch_run(text.trial_index(p.trial.value)))
         changed(p.subset, lambda e: self.session.set_subset(text.subset_from_option(p.subset.value)))
         changed(p.stage, lambda e: self.session.set_stage(stage_from_option(p.stage.value)))
         changed(p.elapsed, lambda e: self._after_typing(
@@ -268,7 +272,7 @@ class AnnotateApp:
     # --- small helpers behind the events ------------------------------------------------------
 
     def _has_run(self) -> bool:
-        return bool(self.session.scene_file.runs)
+        return self.session.has_trial
 
     def _need_selected(self) -> str:
         if self.session.selected is None:
@@ -432,10 +436,10 @@ class AnnotateApp:
         if client is None:
             return
         s = self.session
-        run = s.run
-        if len(s.scene_file.runs) == 1:
+        if len(s.scene_file.runs) <= 1:
             raise CepbError("a scene file keeps at least one trial; add another before removing this one")
         index = s.current
+        run = s.scene_file.runs[index]
         with client.gui.add_modal(f"Remove trial {index + 1}?") as modal:
             client.gui.add_markdown(
                 f"Trial {index + 1} ({scene.esc(run.image.file_name)}, {len(run.instances)} objects) leaves the "
@@ -538,11 +542,13 @@ class AnnotateApp:
                 self.drawer.draft(drawing.draft)
                 self.assist.draw()
                 self.order.draw()
+                self.vision.draw()
             else:
                 self.drawer.objects((), {})
                 self.drawer.handles(None, None)
                 self.drawer.draft(None)
                 self.order.draw()
+                self.vision.draw()
 
     def _bundle_missing(self) -> tuple[tuple[str, str], ...] | None:
         """What the submission bundle still needs, as ``(field, description)`` pairs; None
@@ -567,6 +573,7 @@ class AnnotateApp:
                          bundle_missing=self._bundle_missing(),
                          typing=set(self._typing))
         self.order.show()
+        self.vision.show()
 
     def _set_choices(self, subset: Subset | None) -> None:
         if subset == self._choices_subset:

@@ -33,6 +33,7 @@ that prediction (the highest score) with IoU 0.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Hashable, Literal, Sequence
 
@@ -44,6 +45,9 @@ from cepb_annotate.core.outlines import outline_to_geometry
 IouKind = Literal["mask", "box"]
 DETECTION_IOU = 0.75
 """An object is detected when the IoU is strictly greater than this."""
+
+IOU_CACHE = 4096
+"""(outline, prediction) pairs whose IoU is remembered."""
 
 Corners = tuple[float, float, float, float]
 """A box as (x0, y0, x1, y1)."""
@@ -114,8 +118,12 @@ def iou_kind(outline: Outline, prediction: Prediction) -> IouKind:
     return "box" if prediction.kind == "box" or is_box_outline(outline) else "mask"
 
 
+@functools.lru_cache(maxsize=IOU_CACHE)
 def prediction_iou(outline: Outline, prediction: Prediction) -> tuple[float, IouKind]:
-    """The IoU of a labelled outline and a prediction, and which IoU it is."""
+    """The IoU of a labelled outline and a prediction, and which IoU it is.
+
+    Remembered for the last :data:`IOU_CACHE` pairs (by value): while one outline of a
+    Vision trial is edited, scoring the trial again measures only that one."""
     kind = iou_kind(outline, prediction)
     if kind == "box":
         a, b = outline_corners(outline), prediction_corners(prediction)

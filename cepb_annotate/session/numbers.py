@@ -76,7 +76,7 @@ class LiveNumbers:
 
     def report(self, index: int) -> RunReport:
         """The scores of any trial (cached until it or the convention changes)."""
-        if index == self.state.current:
+        if index == self.state.current and self.state.vision is None:
             return self.current().report
         run = self.state.scene_file.runs[index]
         convention = self.state.scene_file.convention

@@ -80,6 +80,7 @@ from cepb_annotate.core.model import (
     seconds,
 )
 from cepb_annotate.core.occlusion import clean_outline
+from cepb_annotate.core.vision_photos import vision_trial_of
 from cepb_annotate.core.scoring import RunReport, ScoreSummary
 from cepb_annotate.formats.shapes import ImportResult
 from cepb_annotate.session import autosave
@@ -144,8 +145,22 @@ class Session:
 
     @property
     def run(self) -> Run:
-        """The current trial (EditError when the scene file has none)."""
+        """The current trial, or the Vision photo shown as one (EditError when there is neither)."""
         return self._state.run
+
+    @property
+    def has_trial(self) -> bool:
+        """Whether there is a current trial to show and edit: a final-test trial, or a Vision photo."""
+        return self._state.has_run
+
+    @property
+    def vision_photo(self) -> int | None:
+        """The image id of the Vision photo shown instead of the current trial (None: none is).
+
+        While one is shown, :attr:`run` is its labelled instances as a run and the outline
+        edits (draft, vertices, delete, the assist's proposal, undo) apply to it; the run's
+        own fields (outcomes, stage, subset, elapsed time) are refused."""
+        return self._state.vision if self._state.vision_trial() is not None else None
 
     @property
     def selected_instance(self) -> Instance | None:
@@ -480,11 +495,17 @@ class Session:
 
     # --- the trial's own fields and the scene-wide ones -----------------------------------
 
+    def _need_final_trial(self, what: str) -> None:
+        if self.vision_photo is not None:
+            raise EditError(f"a Vision photo is shown: it has no {what} (its result is the IoU with the prediction, "
+                            "in the Vision tab); choose a trial in the Run tab first")
+
     def set_outcome(self, uid: str, outcome: str | None) -> None:
         """Record what the robot did with one object (None clears it).
 
         Clearing the last recorded outcome returns the trial to "not recorded" (no score).
         """
+        self._need_final_trial("outcomes")
         s = self._state
         inst = s.instance(uid)
         if outcome is not None and outcome not in OUTCOMES:
@@ -499,6 +520,7 @@ class Session:
     def set_outcomes(self, changes: Mapping[str, str | None], label: str = "outcomes") -> None:
         """Record several outcomes as one undo step (None clears one): "all placed", then
         the failures one by one."""
+        self._need_final_trial("outcomes")
         s = self._state
         outcomes = dict(s.run.outcomes or {})
         for uid, outcome in changes.items():
@@ -513,10 +535,12 @@ class Session:
 
     def set_elapsed(self, value: float | str | None) -> None:
         """The whole task's elapsed time in seconds (None: not timed)."""
+        self._need_final_trial("elapsed time of its own")
         elapsed = None if value is None else seconds(value, "the elapsed time", error=EditError)
         self._state.edit("elapsed time", run=dataclasses.replace(self.run, elapsed_s=elapsed))
 
     def set_stage(self, stage: str | None) -> None:
+        self._need_final_trial("stage")
         if stage is not None and stage not in STAGES:
             raise EditError(f"a stage is one of {', '.join(STAGES)}, got {stage!r}")
         self._state.edit("stage", run=dataclasses.replace(self.run, stage=cast(Stage | None, stage)))
@@ -537,6 +561,7 @@ class Session:
 
     def set_subset(self, subset: int | str | None) -> None:
         """The subset of Table II (1-4 or ``"full"``; ``"2"`` is read as 2), or None."""
+        self._need_final_trial("subset of its own")
         value = read_subset(subset, error=EditError)
         self._state.edit("subset", run=dataclasses.replace(self.run, subset=value))
 
@@ -572,6 +597,29 @@ class Session:
 
     def _show_trial(self, index: int) -> None:
         self._state.current = index
+        self._state.vision = None
+        self._state.draft = None
+        self._state.bump()
+
+    def show_vision(self, image_id: int) -> None:
+        """Show a Vision photo (its image id) instead of the current trial: the outline
+        tools then edit its labelled instance. Not an undo step."""
+        s = self._state
+        if vision_trial_of(s.scene_file, image_id) is None:
+            raise EditError(f"no Vision trial has a photo with image id {image_id!r}")
+        if s.vision == image_id:
+            return
+        self._leave_trial()
+        s.vision = image_id
+        s.draft = None
+        s.bump()
+
+    def leave_vision(self) -> None:
+        """Show the current trial again instead of a Vision photo. Not an undo step."""
+        if self._state.vision is None:
+            return
+        self._leave_trial()
+        self._state.vision = None
         self._state.draft = None
         self._state.bump()
 
@@ -596,7 +644,7 @@ class Session:
 
     def switch_run(self, index: int) -> None:
         self._check_trial(index)
-        if index == self.current:
+        if index == self.current and self._state.vision is None:
             return
         self._leave_trial()
         self._show_trial(index)
@@ -608,6 +656,8 @@ class Session:
         if len(s.scene_file.runs) == 1:
             raise EditError("a scene file keeps at least one trial; add another before removing this one")
         gone = s.scene_file.runs[index]
+        if s.vision is not None:
+            self.leave_vision()  # the removal is a step of the trials' history, not the photo's
         if index == s.current:
             self._leave_trial()
             s.current = index - 1 if index > 0 else 1

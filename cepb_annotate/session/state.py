@@ -17,7 +17,19 @@ from typing import Any, Final
 
 from cepb_annotate.core import editing
 from cepb_annotate.core.editing import EditError
-from cepb_annotate.core.model import Convention, Instance, Point, Run, SceneFile, SubmissionDetails, filed_photos, max_numeric_uid
+from cepb_annotate.core.model import (
+    Convention,
+    Instance,
+    PhaseTrial,
+    Point,
+    Run,
+    SceneFile,
+    SubmissionDetails,
+    VisionTrial,
+    filed_photos,
+    max_numeric_uid,
+)
+from cepb_annotate.core.vision_photos import photo_run, replaced_trial, vision_trial_of, with_photo_run
 from cepb_annotate.session.history import History, Snapshot, Step
 
 
@@ -40,7 +52,12 @@ class EditState:
         """Start afresh on a scene file: first trial, nothing selected, no history."""
         self.scene_file = scene_file
         self.current = 0
-        """The index of the trial every edit applies to."""
+        """The index of the trial every edit applies to (unless a Vision photo is shown)."""
+        self.vision: int | None = None
+        """The image id of the Vision photo shown instead of the current trial (None: none
+        is); while it is set, :attr:`run` is that photo's labelled instances as a run
+        (:func:`~cepb_annotate.core.vision_photos.photo_run`) and every edit goes to it."""
+        self._vision_run: tuple[VisionTrial, int, Run] | None = None
         self.selected: str | None = None
         self.draft: tuple[Point, ...] | None = None
         """The points of the outline being drawn (None: none is)."""
@@ -50,7 +67,7 @@ class EditState:
         """The undo history of each trial, by image id."""
         self.uid_floor = max_numeric_uid(filed_photos(scene_file))
         """The largest uid the session has seen or handed out: new uids are above it."""
-        self.image_floor = max((r.image.id for r in scene_file.runs), default=0)
+        self.image_floor = max((r.image.id for r in filed_photos(scene_file)), default=0)
         """The largest image id the session has used: a new trial never takes the id of a
         removed one (whose removal may still be undone)."""
 
@@ -58,11 +75,25 @@ class EditState:
 
     @property
     def has_run(self) -> bool:
-        return bool(self.scene_file.runs)
+        """Whether there is a current trial (a final-test trial, or a Vision photo shown)."""
+        return bool(self.scene_file.runs) or self.vision_trial() is not None
+
+    def vision_trial(self) -> int | None:
+        """The index in the phase trials of the Vision trial whose photo is shown (None: none is)."""
+        return None if self.vision is None else vision_trial_of(self.scene_file, self.vision)
 
     @property
     def run(self) -> Run:
-        """The current trial (EditError when the scene file has none)."""
+        """The current trial, or the Vision photo shown as one (EditError when there is neither)."""
+        if self.vision is not None:
+            k = self.vision_trial()
+            if k is not None:
+                trial = self.scene_file.phase_trials[k]
+                assert isinstance(trial, VisionTrial)
+                cached = self._vision_run
+                if cached is None or cached[0] is not trial or cached[1] != self.vision:
+                    cached = self._vision_run = (trial, self.vision, photo_run(trial, self.vision))
+                return cached[2]
         if not self.scene_file.runs:
             raise EditError("there is no trial yet: open a photo or a scene file first")
         return self.scene_file.runs[self.current]
@@ -132,8 +163,10 @@ class EditState:
         ``run``, ``convention`` and ``details`` are the new values of what the edit
         changes (None: unchanged); the editing state arguments likewise (default: kept).
         Edits sharing a ``drag_id`` make one step. An edit that changes nothing records
-        no step.
+        no step. A run that cannot be written back to its Vision photo raises and changes nothing.
         """
+        if run is not None:
+            self._written(self.scene_file, run)
         before = dataclasses.replace(
             self._ui(),
             run=self.run if run is not None else None,
@@ -164,12 +197,24 @@ class EditState:
         self.history().record(step)
         self.apply(step.after)
 
+    @staticmethod
+    def _written(scene: SceneFile, run: Run) -> tuple[PhaseTrial, ...] | None:
+        """The phase trials with ``run`` written back to its Vision photo; None when it is no Vision photo."""
+        k = vision_trial_of(scene, run.image.id)
+        if k is None:
+            return None
+        trial = scene.phase_trials[k]
+        assert isinstance(trial, VisionTrial)
+        return replaced_trial(scene.phase_trials, k, with_photo_run(trial, run))
+
     def apply(self, snap: Snapshot) -> None:
         """Put one side of a step in place (the current trial stays current)."""
         scene = self.scene_file
         runs = list(scene.runs)
-        here = self.run.image.id
-        if snap.run is not None:
+        here = runs[self.current].image.id if runs else None
+        written = self._written(scene, snap.run) if snap.run is not None else None
+        phase_trials = written if written is not None else scene.phase_trials
+        if written is None and snap.run is not None:
             runs = [snap.run if r.image.id == snap.run.image.id else r for r in runs]
         if snap.insert_run is not None:
             index, run = snap.insert_run
@@ -179,10 +224,11 @@ class EditState:
         self.scene_file = dataclasses.replace(
             scene,
             runs=tuple(runs),
+            phase_trials=phase_trials,
             convention=snap.convention if snap.convention is not None else scene.convention,
             details=snap.details if snap.details is not None else scene.details,
         )
-        self.current = next(k for k, r in enumerate(runs) if r.image.id == here)
+        self.current = next((k for k, r in enumerate(runs) if r.image.id == here), 0)
         self.selected, self.draft, self.draft_object = snap.selected, snap.draft, snap.draft_object
         if self.selected is not None and self.find(self.selected) is None:
             self.selected = None

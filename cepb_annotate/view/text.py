@@ -100,7 +100,9 @@ def choice_label(choices: Mapping[str, int], object_id: int | None) -> str | Non
 def status_markdown(session: Session, catalog: Catalog, *, photo_problem: str | None = None) -> str:
     """One line saying what a click does now."""
     s = session
-    if not s.scene_file.runs:
+    if not s.has_trial:
+        if s.scene_file.vision_trials:
+            return "**Click a configuration in the Vision tab** (or press **J**) to show its photo."
         return "**Open a photo or a scene file** (Files tab) to start."
     parts = []
     if s.draft is not None:
@@ -113,6 +115,9 @@ def status_markdown(session: Session, catalog: Catalog, *, photo_problem: str | 
         inst = s.selected_instance
         parts.append(f"Selected **{esc(inst.label)}**: drag its round handles; shift-click an edge adds a point; "
                      "**Delete** removes it. Pick an object in the list to outline the next one.")
+    elif s.vision_photo is not None and not s.run.instances:
+        parts.append("**This Vision photo's object is not labelled:** choose it in the **Object** list, then click "
+                     "its outline point by point (or press **A** and click it once).")
     elif not s.run.instances:
         parts.append("**Start here:** choose the object on top of the pile in the **Object** list, then click "
                      "its whole outline on the photo point by point, hidden parts included. The **Help** tab "
@@ -128,9 +133,12 @@ def status_markdown(session: Session, catalog: Catalog, *, photo_problem: str | 
 
 
 def selected_markdown(session: Session) -> str:
-    inst = session.selected_instance if session.scene_file.runs else None
+    inst = session.selected_instance if session.has_trial else None
     if inst is None:
         return "Nothing selected: click inside an outline."
+    if session.vision_photo is not None:
+        catalog_text = f"catalog id {inst.catalog_id}" if inst.catalog_id is not None else "not in the catalog"
+        return f"**{esc(inst.label)}** ({catalog_text}), the labelled instance of this Vision photo."
     x = 1.0 if inst.hidden else session.fractions.get(inst.uid)
     state = "hidden" if inst.hidden else f"occluded {percent(x)}"
     catalog_text = f"catalog id {inst.catalog_id}" if inst.catalog_id is not None else "not in the catalog"

@@ -1,0 +1,269 @@
+"""The Vision tab and overlay of the browser app: Stage 1, phase 1 (Vision) on the canvas.
+
+:class:`VisionWidgets` are the tab's widgets; :class:`VisionMode` shows a Vision trial's
+photos one configuration at a time. A click on a configuration's row (or **J** / **K**,
+the next / previous one) shows its photo with the labelled instance, which the app's
+ordinary outline tools edit (drag, shift-click, alt-click, Delete, undo, the assist; the
+session writes the edits back to the trial, :mod:`cepb_annotate.core.vision_photos`),
+and the system's prediction drawn over it, dashed
+(:data:`~cepb_annotate.view.vision.PREDICTION_COLOR`). The table gives every
+configuration's IoU, its kind (mask or box) and the result; it and the score (formula 5),
+the maximum and the timed score follow every edit, during a drag too. The numbers are
+those of :func:`cepb_annotate.core.phases.score_phase_trial`, as ``cepb-annotate score``
+and ``vision`` print them.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import viser
+
+from cepb_annotate.app.host import AppHost
+from cepb_annotate.core.errors import CepbError
+from cepb_annotate.core.model import Convention, Configurations, Prediction, VisionTrial
+from cepb_annotate.core.phases import PhaseTrialReport, score_phase_trial
+from cepb_annotate.core.vision_photos import photo_ids, vision_trial_of
+from cepb_annotate.view import vision as view
+from cepb_annotate.view.scene import esc
+
+Z_PREDICTION = 0.007
+"""Height of the prediction's outline: above the fills and outlines (0.003-0.005), under the handles (0.01)."""
+PREDICTION_WIDTH = 2.5
+
+INTRO = (
+    "Stage 1, phase 1: each object alone, once per configuration. A click on a row shows its photo "
+    "(**J** next, **K** previous): the labelled outline is edited with the usual tools, the system's "
+    "prediction is drawn dashed in pink. Detected when the IoU is **greater than 0.75** and the class matches."
+)
+
+
+def _set(widget: Any, value: Any) -> None:
+    widget.value = value
+
+
+class VisionWidgets:
+    """The widgets of the Vision tab (create it inside the tab)."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        gui.add_markdown(INTRO)
+        self.trial = gui.add_dropdown("Vision trial", ("(no Vision trial)",))
+        self.score = gui.add_markdown("")
+        self.nav = gui.add_button_group("Configuration", ("Previous (K)", "Next (J)"))
+        self.shown = gui.add_markdown("")
+        self.table = gui.add_html("")
+        # The rows' channel: a click on a row sends "go <image id> " (see view.scene.send_js).
+        self.rows = gui.add_button_group("vision rows", ("go",), visible=False)
+        self.rows_channel: str = self.rows._impl.uuid
+        """The widget id the rows' messages are addressed to (viser 1.1.1 keeps it in ``_impl``)."""
+
+
+class VisionMode:
+    """Shows Vision photos and their predictions; one part of the app shell (see the module docstring)."""
+
+    def __init__(self, app: AppHost, widgets: VisionWidgets) -> None:
+        self.app = app
+        self.widgets = widgets
+        self._chosen = 0
+        """The Vision trial the tab shows when no photo of one is shown (index among the Vision trials)."""
+        self._scored: tuple[VisionTrial, Convention, Configurations, PhaseTrialReport] | None = None
+        self._nodes: dict[str, Any] = {}
+        self._drawn: dict[str, Any] = {}
+
+    # --- events ---------------------------------------------------------------------------
+
+    def wire(self) -> None:
+        w, app = self.widgets, self.app
+
+        def by_user(fn: Any) -> Any:
+            def run(event: viser.GuiEvent[Any]) -> None:
+                if event.client is not None:  # assigned from Python: not the user's choice
+                    fn(event)
+            run.__name__ = getattr(fn, "__name__", "vision")
+            return run
+
+        w.trial.on_update(app.guard(by_user(lambda e: self.choose_trial(w.trial.value))))
+        w.nav.on_click(app.guard(lambda e: self.step(-1 if w.nav.value.startswith("Previous") else 1)))
+        w.rows.on_click(app.guard(lambda e: self._row(w.rows.value)))
+        gui = app.server.gui
+        for label, key, delta in (("Next Vision configuration", "J", 1), ("Previous Vision configuration", "K", -1)):
+            command = gui.add_command(label, hotkey=key)  # type: ignore[arg-type]
+            command.on_trigger(app.guard(functools.partial(self._step_key, delta)))
+
+    def start(self) -> None:
+        """A scene file of Vision trials only opens on its first photo (lock held)."""
+        s = self.app.session
+        if not s.scene_file.runs and s.vision_photo is None:
+            for trial in self.trials():
+                if trial.views:
+                    self.go(trial.views[0].image.id)
+                    return
+
+    def _step_key(self, delta: int, event: viser.CommandEvent) -> None:
+        self.step(delta)
+
+    def _row(self, message: str) -> None:
+        action, _, rest = message.partition(" ")
+        image_id = rest.strip()
+        if action == "go" and image_id.isdigit():
+            self.go(int(image_id))
+
+    # --- which photo ----------------------------------------------------------------------
+
+    def trials(self) -> tuple[VisionTrial, ...]:
+        return self.app.session.scene_file.vision_trials
+
+    def trial_index(self) -> int | None:
+        """The Vision trial shown in the tab (index among the Vision trials), None without one."""
+        s = self.app.session
+        trials = self.trials()
+        if not trials:
+            return None
+        if s.vision_photo is not None:
+            k = vision_trial_of(s.scene_file, s.vision_photo)
+            trial = s.scene_file.phase_trials[k] if k is not None else None
+            for n, t in enumerate(trials):
+                if t is trial:
+                    self._chosen = n
+        self._chosen = min(self._chosen, len(trials) - 1)
+        return self._chosen
+
+    def go(self, image_id: int) -> None:
+        """Show a Vision photo; its labelled instance is selected (its handles show at once)."""
+        s = self.app.session
+        s.show_vision(image_id)
+        if s.run.instances and s.selected is None:
+            s.select(s.run.instances[0].uid)
+
+    def choose_trial(self, option: str) -> None:
+        options = view.trial_options(self.trials())
+        if option not in options or not self.trials():
+            return
+        self._chosen = options.index(option)
+        ids = photo_ids(self.trials()[self._chosen])
+        if ids:
+            self.go(ids[0])
+
+    def step(self, delta: int) -> None:
+        """The next (+1) or previous (-1) configuration's photo; the first when none is shown."""
+        k = self.trial_index()
+        if k is None:
+            raise CepbError("there is no Vision trial: open a scene file with one (Files tab)")
+        ids = photo_ids(self.trials()[k])
+        if not ids:
+            raise CepbError("this Vision trial has no photo")
+        shown = self.app.session.vision_photo
+        if shown not in ids:
+            self.go(ids[0] if delta > 0 else ids[-1])
+            return
+        n = ids.index(shown) + delta
+        if not 0 <= n < len(ids):
+            raise CepbError(f"this is the {'last' if delta > 0 else 'first'} configuration of the trial "
+                            f"({len(ids)} photos)")
+        self.go(ids[n])
+
+    # --- the tab --------------------------------------------------------------------------
+
+    def report(self, trial: VisionTrial) -> PhaseTrialReport:
+        """The trial scored (kept until it, the convention or the configuration lists change)."""
+        scene = self.app.session.scene_file
+        known = self._scored
+        if (known is not None and known[0] is trial and known[1] == scene.convention
+                and known[2] is scene.configurations):
+            return known[3]
+        report = score_phase_trial(trial, self.app.catalog, scene.convention, scene.configurations)
+        self._scored = (trial, scene.convention, scene.configurations, report)
+        return report
+
+    def show(self) -> None:
+        """Fill the tab (call with the app's lock held)."""
+        w, s = self.widgets, self.app.session
+        trials = self.trials()
+        options = view.trial_options(trials)
+        if tuple(w.trial.options) != options:
+            w.trial.options = options
+        k = self.trial_index()
+        if w.trial.value != options[k or 0]:
+            _set(w.trial, options[k or 0])
+        if k is None:
+            w.table.content = ""
+            w.score.content = "No Vision trial in this scene file: open one in the Files tab (`cepb-annotate " \
+                              "vision LABELS --predictions PRED.json -o SCENE` makes one)."
+            w.shown.content = ""
+            return
+        report = self.report(trials[k])
+        shown = s.vision_photo
+        w.table.content = view.table_html(report, shown, w.rows_channel)
+        w.score.content = view.score_markdown(report)
+        if shown is None:
+            w.shown.content = "_No photo shown: click a row, or press **J**._"
+        else:
+            name = s.run.image.file_name
+            w.shown.content = f"**{esc(name)}**: {esc(view.photo_line(report, shown))}"
+
+    # --- the overlay ----------------------------------------------------------------------
+
+    def _predictions(self) -> tuple[Prediction, ...]:
+        s = self.app.session
+        k = vision_trial_of(s.scene_file, s.vision_photo) if s.vision_photo is not None else None
+        if k is None:
+            return ()
+        trial = s.scene_file.phase_trials[k]
+        assert isinstance(trial, VisionTrial)
+        found: list[Prediction] = []
+        for v in trial.views:
+            if v.image.id == s.vision_photo and v.prediction is not None and all(v.prediction is not p for p in found):
+                found.append(v.prediction)
+        return tuple(found)
+
+    def draw(self) -> None:
+        """Draw the shown photo's prediction and its result line (call with the lock held,
+        inside the app's ``atomic`` block); remove them when no Vision photo is shown."""
+        s = self.app.session
+        frame = self.app.drawer.frame
+        predictions = self._predictions() if s.vision_photo is not None else ()
+        key = (s.vision_photo, predictions, frame)
+        if not _same(key, self._drawn.get("prediction")):
+            self._drawn["prediction"] = key
+            self._remove("prediction")
+            rings = [r for p in predictions for r in view.prediction_rings(p)]
+            segments = view.dashed(rings, view.DASH_FRACTION * max(frame.width, frame.height))
+            if len(segments):
+                points = frame.to_world(segments.reshape(-1, 2)).reshape(-1, 2, 3)
+                self._nodes["prediction"] = self.app.server.scene.add_line_segments(
+                    "/vision/prediction", points, colors=view.PREDICTION_COLOR, thickness=PREDICTION_WIDTH,
+                    thickness_units="screen", position=(0.0, 0.0, Z_PREDICTION))
+        trial_k = vision_trial_of(s.scene_file, s.vision_photo) if s.vision_photo is not None else None
+        if trial_k is None or s.vision_photo is None:
+            self._remove("label")
+            self._drawn.pop("label", None)
+            return
+        trial = s.scene_file.phase_trials[trial_k]
+        assert isinstance(trial, VisionTrial)
+        line = view.photo_line(self.report(trial), s.vision_photo)
+        outline = s.run.instances[0].outline if s.run.instances else ()
+        at = view.label_point(predictions[0] if predictions else None, outline, frame.width, frame.height)
+        x, y, z = (float(v) for v in frame.to_world([at], Z_PREDICTION)[0])
+        position = (x, y, z)
+        state = (line, position)
+        if self._drawn.get("label") == state:
+            return
+        self._drawn["label"] = state
+        node = self._nodes.get("label")
+        if node is None:
+            self._nodes["label"] = self.app.server.scene.add_label(
+                "/vision/label", line, position=position, anchor="bottom-center", font_screen_scale=0.95)
+        else:
+            node.text, node.position = line, position
+
+    def _remove(self, name: str) -> None:
+        node = self._nodes.pop(name, None)
+        if node is not None:
+            node.remove()
+
+
+def _same(a: tuple[Any, ...], b: Any) -> bool:
+    """Two keys equal, predictions compared by identity (their regions can be large)."""
+    return (isinstance(b, tuple) and len(a) == len(b) and a[0] == b[0] and a[2] == b[2]
+            and len(a[1]) == len(b[1]) and all(x is y for x, y in zip(a[1], b[1])))

@@ -1,0 +1,258 @@
+"""Vision (Stage 1, phase 1) in the app without a browser: a Vision photo edited with the
+outline tools, its IoU and pass/fail following every drag step, and the Vision tab."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import re
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from cepb_annotate.app import files as app_files
+from cepb_annotate.core.catalog import load_catalog
+from cepb_annotate.core.editing import EditError
+from cepb_annotate.core.model import Image, Instance, Prediction, Run, SceneFile, VisionTrial, VisionView
+from cepb_annotate.core.phases import score_phase_trial
+from cepb_annotate.core.vision_photos import photo_run, with_photo_run
+from cepb_annotate.formats.scene_file import read_scene_file
+from cepb_annotate.session.session import Session
+from cepb_annotate.view import vision as vision_view
+from test_app import Camera, Click, FakeClient
+
+CATALOG = load_catalog()
+SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+MUG = CATALOG.resolve("Mug")
+W, H = 400, 300
+# A square of 100 px with a fifth, collinear point in the middle of its bottom edge: not a
+# box outline, so the IoU is the mask IoU; against the top three quarters it is exactly 0.75.
+SQUARE = ((((100.0, 100.0), (200.0, 100.0), (200.0, 200.0), (150.0, 200.0), (100.0, 200.0)),),)
+TOP = ((((100.0, 100.0), (200.0, 100.0), (200.0, 175.0), (100.0, 175.0)),),)
+
+
+def _views(outline: Any = SQUARE) -> tuple[VisionView, ...]:
+    labelled = Instance("1", "Mug", outline, catalog_id=MUG.id)
+    return (
+        VisionView(Image(11, "mug_upright.jpg", W, H), labelled, "upright",
+                   Prediction("Mug", MUG.id, 0.9, region=TOP, index=0)),
+        VisionView(Image(12, "mug_lying.jpg", W, H), None, "lying",
+                   Prediction("Mug", MUG.id, 0.8, box=(100.0, 100.0, 100.0, 100.0), index=1)),
+    )
+
+
+def _scene(*, with_run: bool = False) -> SceneFile:
+    runs = (Run(Image(1, "clutter.jpg", W, H), subset=1),) if with_run else ()
+    return SceneFile(runs=runs, phase_trials=(VisionTrial(_views(), subset=1),))
+
+
+# --- the rule: a Vision photo as a run, and back ------------------------------------------------
+
+
+def test_a_photo_run_written_back_keeps_each_configuration_and_its_prediction() -> None:
+    trial = VisionTrial(_views(), subset=1)
+    run = photo_run(trial, 11)
+    assert [i.uid for i in run.instances] == ["1"] and run.subset == 1
+    moved = dataclasses.replace(run.instances[0], outline=TOP)
+    back = with_photo_run(trial, dataclasses.replace(run, instances=(moved,)))
+    assert back.views[0].instance is moved and back.views[0].prediction is trial.views[0].prediction
+    assert back.views[0].configuration == "upright" and back.views[1] is trial.views[1]
+    # deleting the outline leaves the configuration, unlabelled; a new outline labels it again
+    emptied = with_photo_run(trial, dataclasses.replace(run, instances=()))
+    assert emptied.views[0].instance is None and emptied.views[0].configuration == "upright"
+    again = with_photo_run(emptied, dataclasses.replace(run, instances=(moved,)))
+    assert again.views[0].instance is moved
+    # a second outline on a photo whose configuration is labelled is refused
+    with pytest.raises(EditError, match="each labelled already"):
+        with_photo_run(trial, dataclasses.replace(run, instances=(run.instances[0], dataclasses.replace(moved, uid="2"))))
+
+
+def test_editing_a_vision_photo_changes_its_trial_and_undo_brings_it_back() -> None:
+    s = Session(_scene(with_run=True), catalog=CATALOG)
+    s.show_vision(11)
+    assert s.vision_photo == 11 and s.run.image.file_name == "mug_upright.jpg"
+    s.move_vertex("1", 0, 0, 3, 150.0, 190.0, drag_id=1)
+    s.move_vertex("1", 0, 0, 3, 150.0, 180.0, drag_id=1)  # one drag: one undo step
+    view = s.scene_file.vision_trials[0].views[0]
+    assert view.instance is not None and view.instance.outline[0][0][3] == (150.0, 180.0)
+    assert s.scene_file.runs[0].instances == ()  # the clutter trial is untouched
+    assert s.undo() and s.scene_file.vision_trials[0].views[0].instance.outline == SQUARE
+    assert not s.undo()
+    with pytest.raises(EditError, match="Vision photo"):
+        s.set_outcome("1", "placed")
+    s.switch_run(0)  # the trial list leaves the photo
+    assert s.vision_photo is None and s.run.image.file_name == "clutter.jpg"
+
+
+def test_a_new_outline_labels_the_configuration_that_has_none() -> None:
+    s = Session(_scene(), catalog=CATALOG)
+    s.show_vision(12)
+    assert s.run.instances == ()
+    s.begin_outline(MUG.id)
+    for x, y in [(100, 100), (200, 100), (200, 200), (100, 200)]:
+        s.add_draft_point(x, y)
+    s.close_draft()
+    view = s.scene_file.vision_trials[0].views[1]
+    assert view.instance is not None and view.instance.catalog_id == MUG.id and view.configuration == "lying"
+    s.begin_outline(MUG.id)
+    for x, y in [(10, 10), (50, 10), (50, 50)]:
+        s.add_draft_point(x, y)
+    with pytest.raises(EditError, match="each labelled already"):
+        s.close_draft()
+    assert s.draft is not None and len(s.draft) == 3  # the draft is kept, nothing changed
+    assert len([v for v in s.scene_file.vision_trials[0].views if v.image.id == 12]) == 1
+
+
+# --- the app, driven by fake events ------------------------------------------------------------
+
+
+@dataclass
+class Drag:
+    phase: str
+    instance_index: int | None
+    end_position: tuple[float, float, float]
+    client: Any
+
+
+@pytest.fixture
+def app() -> Any:
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+
+    session = Session(_scene(), catalog=CATALOG)
+    server = start_server("127.0.0.1", 0)
+    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
+                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
+    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+    yield a
+    a.close()
+    server.stop()
+
+
+def _drag(app: Any, vertex: tuple[int, int, int], to: list[tuple[float, float]]) -> None:
+    with app.lock:
+        app.draw_scene()  # the handles of the selected outline
+        index = app.drawer.handle_map.index(vertex)
+    phases = ["start"] + ["update"] * (len(to) - 2) + ["end"]
+    for phase, (x, y) in zip(phases, to):
+        world = tuple(float(v) for v in app.drawer.frame.to_world([(x, y)])[0])
+        asyncio.run(app.pointer.on_drag(Drag(phase, index, world, app.fake)))
+
+
+def _row(app: Any, attempt: int) -> list[str]:
+    """The cells of one row of the Vision table."""
+    for row in re.findall(r"<tr[^>]*>(.*?)</tr>", app.panels.vision.table.content):
+        cells = [re.sub(r"<[^>]+>", "", c) for c in re.findall(r"<td[^>]*>(.*?)</td>", row)]
+        if cells and cells[0] == str(attempt):
+            return cells
+    raise AssertionError(f"no row {attempt}")
+
+
+def test_the_app_opens_a_vision_scene_on_its_first_photo_with_the_prediction_drawn(app: Any) -> None:
+    s = app.session
+    assert s.vision_photo == 11 and s.selected == "1"  # the labelled outline is selected: its handles show
+    with app.lock:
+        app.draw_scene()
+    assert len(app.drawer.handle_map) == 5
+    assert app.vision._nodes["prediction"].colors.tolist() == list(vision_view.PREDICTION_COLOR)
+    assert _row(app, 1)[1:] == ["Mug", "upright", "0.750", "mask", "fail: IoU ≤ 0.75"]
+    assert _row(app, 2)[1:] == ["(not labelled)", "lying", "—", "", "not labelled"]
+    assert app.vision._nodes["label"].text == "IoU 0.750 (mask) fail: IoU ≤ 0.75"
+    assert "Score s<sub>I</sub> —" in app.panels.vision.score.content  # an unlabelled photo: no score
+
+
+def test_the_iou_and_the_result_follow_a_vertex_drag_and_flip_just_past_the_threshold(app: Any) -> None:
+    # The fifth point (150, 200) moved up by h cuts a triangle of 50 h off the square:
+    # IoU = 7500 / (10000 - 50 h): 0.75 exactly at h = 0 (not detected: strictly greater is).
+    steps = [(150.0, 200.0), (150.0, 199.0), (150.0, 198.0), (150.0, 196.0)]
+    seen = []
+    with app.lock:
+        trial_before = app.session.scene_file.vision_trials[0]
+    for k in range(2, len(steps) + 1):
+        _drag(app, (0, 0, 3), steps[:k] if k == 2 else [steps[k - 2], steps[k - 1]])
+        seen.append(_row(app, 1)[3:])
+    expected = [7500 / (10000 - 50 * h) for h in (1, 2, 4)]
+    assert [cells[0] for cells in seen] == [f"{v:.3f}" for v in expected]
+    assert all(cells[2] == "pass" for cells in seen)
+    # the numbers in the tab are those of the scoring rule on the edited trial
+    report = score_phase_trial(app.session.scene_file.vision_trials[0], CATALOG)
+    assert report.attempts[0].iou == pytest.approx(expected[-1]) and report.attempts[0].success
+    assert app.session.scene_file.vision_trials[0] is not trial_before
+    # back to the square by undo: exactly 0.75 again, not detected
+    with app.lock:
+        app._undo(app.fake)
+        app._undo(app.fake)
+        app._undo(app.fake)
+        app.refresh()
+    assert _row(app, 1)[3:] == ["0.750", "mask", "fail: IoU ≤ 0.75"]
+
+
+def test_the_result_changes_during_a_drag_not_only_at_its_end(app: Any) -> None:
+    with app.lock:
+        app.draw_scene()
+        index = app.drawer.handle_map.index((0, 0, 3))
+    world = [tuple(float(v) for v in app.drawer.frame.to_world([p])[0]) for p in [(150.0, 200.0), (150.0, 190.0)]]
+    asyncio.run(app.pointer.on_drag(Drag("start", index, world[0], app.fake)))
+    asyncio.run(app.pointer.on_drag(Drag("update", index, world[1], app.fake)))
+    assert app.pointer.dragging
+    assert _row(app, 1)[3:] == [f"{7500 / (10000 - 50 * 10):.3f}", "mask", "pass"]
+    asyncio.run(app.pointer.on_drag(Drag("end", index, world[1], app.fake)))
+
+
+def test_a_class_mismatch_fails_whatever_the_iou(app: Any) -> None:
+    with app.lock:
+        app.session.set_object("1", "Bowl")
+        app.refresh()
+    assert _row(app, 1)[3:] == ["—", "", "fail: wrong class (Mug)"]
+
+
+def test_keys_and_rows_move_between_configurations(app: Any) -> None:
+    with app.lock:
+        app.vision.step(1)
+        app.refresh()
+    assert app.session.vision_photo == 12 and "mug&#95;lying.jpg" in app.panels.vision.shown.content
+    with app.lock:
+        app.draw_scene()
+    assert "prediction" in app.vision._nodes  # the box prediction of the unlabelled photo
+    app.guard(lambda e: app.vision.step(1))(Click((0, 0, 1), (0, 0, -1), app.fake))
+    assert app.fake.notes[-1][0] == "Not possible" and "last configuration" in app.fake.notes[-1][1]
+    with app.lock:
+        app.vision._row("go 11 ")
+        app.refresh()
+    assert app.session.vision_photo == 11
+
+
+def test_the_sample_vision_trial_shows_the_numbers_score_prints() -> None:
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+
+    scene = read_scene_file((SAMPLES / "vision_subset1.json").read_bytes())
+    session = Session(scene, catalog=CATALOG)
+    server = start_server("127.0.0.1", 0)
+    try:
+        a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
+                        details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
+        report = score_phase_trial(scene.vision_trials[0], CATALOG, scene.convention, scene.configurations)
+        content = a.panels.vision.score.content
+        assert f"{report.score:.2f}" in content and f"{report.max_score:.2f}" in content
+        assert f"{report.timed_score:.2f}" in content
+        assert f"detected {report.successes} of {len(report.attempts)}" in content
+        for attempt in report.attempts:
+            assert _row(a, attempt.attempt)[5] == vision_view.result_words(attempt)
+        a.close()
+    finally:
+        server.stop()
+
+
+@pytest.mark.parametrize("dash", [3.2, 1.0, 0.1, 7.0 / 3.0], ids=["sample", "pixel", "fine", "inexact"])
+def test_the_prediction_is_dashed_along_its_outline_half_on_half_off(dash: float) -> None:
+    # a mask's outline of one-pixel steps, and a box: the dashes cover half of each ring
+    steps = tuple((float(x), float(y)) for k in range(20) for x, y in ((k, k), (k + 1, k)))
+    ring = (*steps, (20.0, 20.0), (0.0, 20.0))
+    for rings in ((ring,), vision_view.prediction_rings(Prediction("Mug", 10, box=(5.0, 5.0, 40.0, 30.0)))):
+        segments = vision_view.dashed(rings, dash)
+        total = sum(np.hypot(*np.diff(np.vstack([r, r[:1]]), axis=0).T).sum() for r in map(np.asarray, rings))
+        drawn = np.hypot(*(segments[:, 1] - segments[:, 0]).T).sum()
+        assert drawn == pytest.approx(total / 2, abs=2 * dash)
