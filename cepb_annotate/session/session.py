@@ -548,6 +548,7 @@ class Session:
     def set_floor_corners(self, corners: Sequence[tuple[float, float]] | None) -> None:
         """The clear box's inner floor on this trial's photo: its four corners (photo
         pixels), or None to clear them; one undo step."""
+        self._need_final_trial("box floor")
         if corners is not None:
             w, h = self.run.image.width, self.run.image.height
             if len(corners) != 4:
