@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from contextlib import AbstractContextManager
-from typing import TYPE_CHECKING, Literal, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, Protocol, TypeVar
 
 import viser
 
@@ -66,3 +66,6 @@ class AppHost(Protocol):
 
     def close_draft(self) -> None:
         """Close the outline being drawn."""
+
+    def after_typing(self, field: str, event: viser.GuiEvent[Any], apply: Callable[[], object]) -> None:
+        """Run ``apply`` (under the lock, as a guarded callback) once the typing in ``field`` pauses."""

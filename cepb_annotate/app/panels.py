@@ -11,12 +11,12 @@ session operation.
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping, Sequence
-from typing import TypeVar
 
 import numpy as np
 import viser
 
 from cepb_annotate.app import thumbnails
+from cepb_annotate.app.widgets import set_options, set_value
 from cepb_annotate.app.files import parse_seconds_or_none
 from cepb_annotate.app.phases import PhasesPanel
 from cepb_annotate.app.vision_panel import VisionWidgets
@@ -31,7 +31,6 @@ from cepb_annotate.session.session import Session
 NO_STAGE = "(not set)"
 """The stage dropdown's entry for a run whose stage is not recorded."""
 DEPTH_MOVES = ("Front", "Forward", "Backward", "Back")
-T = TypeVar("T")
 
 VISION_SHOWN = "(a Vision photo is shown: choose a trial)"
 """The trial dropdown's first entry while a Vision photo is shown (choosing a trial shows it again)."""
@@ -318,16 +317,3 @@ def _same_number(typed: str | None, value: object) -> bool:
         return float(typed) == float(value)
     except ValueError:
         return False
-
-
-def set_value(widget: viser.GuiInputHandle[T], value: T) -> None:
-    """Show a value in a widget. viser 1.1.1 declares the ``value`` setter apart from its
-    getter, so the type checker takes the property for read-only: this is the one place
-    that assigns it."""
-    widget.value = value  # type: ignore[misc]
-
-
-def set_options(dropdown: viser.GuiDropdownHandle[str], options: tuple[str, ...]) -> None:
-    """Assign a dropdown's options only when they differ (viser resends them otherwise)."""
-    if tuple(dropdown.options) != tuple(options):
-        dropdown.options = options

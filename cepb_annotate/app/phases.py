@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import viser
 
+from cepb_annotate.app.phase_trials import PhaseTrialWidgets
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.model import SceneFile
 from cepb_annotate.core.phases import PhaseTrialReport, score_phases
@@ -24,6 +25,8 @@ class PhasesPanel:
                          "its trials (formula 5 for Vision and Picking, the isolated score for the final tests). "
                          "`cepb-annotate score` prints the same numbers.")
         self.table = gui.add_html("")
+        self.trials = PhaseTrialWidgets(gui)
+        """Adding a trial of any phase; the Picking grid (wired by :class:`~cepb_annotate.app.phase_trials.PhaseTrialEditor`)."""
         self._shown: SceneFile | None = None
         self._scored: tuple[tuple[object, ...], tuple[PhaseTrialReport, ...]] | None = None
         """(the phase trials and convention scored, their reports): a drag on a final-test

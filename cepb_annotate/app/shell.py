@@ -29,6 +29,7 @@ from cepb_annotate.app.assist import AssistMode
 from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.app.host import NoteColor
 from cepb_annotate.app.order_panel import OrderSuggester
+from cepb_annotate.app.phase_trials import PhaseTrialEditor
 from cepb_annotate.app.panels import CHOOSE, VISION_SHOWN, Panels, set_options, set_value, stage_from_option
 from cepb_annotate.app.pointer import Pointer
 from cepb_annotate.app.uploads import UploadLimit
@@ -99,6 +100,7 @@ class AnnotateApp:
         self.order = OrderSuggester(self, self.panels.order, self.panels.order_range)
         self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status, depth_of=self.order.depth_of)
         self.vision = VisionMode(self, self.panels.vision)
+        self.phase_trials = PhaseTrialEditor(self, self.panels.phases.trials)
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
@@ -112,6 +114,7 @@ class AnnotateApp:
         self.pointer.wire()
         self.order.wire()
         self.vision.wire()
+        self.phase_trials.wire()
         self._wire_panels()
         self._wire_commands()
         with self.lock:
@@ -468,6 +471,10 @@ class AnnotateApp:
 
         self._after_typing(key, event, apply)
 
+    def after_typing(self, field: str, event: viser.GuiEvent[Any], apply: Callable[[], object]) -> None:
+        """:meth:`_after_typing` for the app's parts (:class:`~cepb_annotate.app.host.AppHost`)."""
+        self._after_typing(field, event, apply)
+
     def _after_typing(self, field: str, event: viser.GuiEvent[Any], apply: Callable[[], object]) -> None:
         """Apply a text field once the typing pauses (:data:`TYPING_PAUSE`): one undo step
         (and one error message) per word typed, not per key; the field is left as typed."""
@@ -574,6 +581,7 @@ class AnnotateApp:
                          typing=set(self._typing))
         self.order.show()
         self.vision.show()
+        self.phase_trials.show()
 
     def _set_choices(self, subset: Subset | None) -> None:
         if subset == self._choices_subset:

@@ -39,6 +39,7 @@ from cepb_annotate.core.model import filed_photos
 from cepb_annotate.formats.atomic import atomic_write
 from cepb_annotate.session import file as session_file
 from cepb_annotate.session.history import HISTORY_LIMIT
+from cepb_annotate.session.state import PHASES_HISTORY
 
 if TYPE_CHECKING:
     from cepb_annotate.session.session import Session
@@ -130,7 +131,7 @@ class SessionWriter:
         for image_id, (undo, redo) in state.histories.items():
             if image_id not in ids and not (undo or redo):
                 continue
-            cap = HISTORY_LIMIT if image_id == current else OTHER_TRIALS_HISTORY
+            cap = HISTORY_LIMIT if image_id in (current, PHASES_HISTORY) else OTHER_TRIALS_HISTORY
             histories[image_id] = (undo[-cap:], redo[-cap:])
         state = dataclasses.replace(state, photo_files=dict(self._files), histories=histories)
         return Captured(state, tuple(pending), version)

@@ -9,7 +9,8 @@ Layout (``"cepb_session": 1``)::
                "phases": phases index},           # only when the scene has phase trials or configurations
      "runs": [...], "instances": [...],          # pools: each frozen value written once
      "phases": [...],                             # the intermediate phases, in the scene file's own form
-     "history": {"<image id>": {"undo": [step...], "redo": [step...]}},
+     "phase_trials": [...], "attempts": [...],    # pools of the phases' undo steps (when there are any)
+     "history": {"<image id>": {"undo": [step...], "redo": [step...]}},   # "-1": the intermediate phases
      "scene_file": {...}}                        # a copy in the scene-file format
 
 Frozen values are shared between the scene and the steps of the history (a drag
@@ -24,7 +25,12 @@ by the scene file's own codec: each ``phases`` entry is what
 :func:`~cepb_annotate.formats.scene_file.scene_file_to_dict` writes for a scene file holding
 only them, read back with :func:`~cepb_annotate.formats.scene_file.scene_file_from_dict`, so
 the session file keeps every field the scene file has, by the same rules (a Vision
-instance comes back as the scene file reads it: numbered and repaired as filed). A
+instance comes back as the scene file reads it: numbered and repaired as filed). The
+edits of the phases are undo steps of the history ``"-1"``; a step's ``phase_trial`` and
+``insert_phase_trial`` are ``[index in the scene's phase trials, entry of the
+phase_trials pool]`` (a Picking trial with its attempts in the ``attempts`` pool, each
+written once; a Vision trial as a ``phases`` entry), ``drop_phase_trial`` an index, and
+``configurations`` a ``phases`` entry (null: no list). A
 trial's pick sequence, placing order and overrides are kept in its pooled run. A
 session file written before these were kept still loads (it has none of them).
 """
@@ -36,15 +42,17 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from cepb_annotate.core.errors import CepbError, FormatError
-from cepb_annotate.session.history import Snapshot, Step
+from cepb_annotate.session.history import Phases, Snapshot, Step
 from cepb_annotate.formats.scene_file import scene_file_from_dict, scene_file_to_dict
 from cepb_annotate.formats.json_docs import parse_json
 from cepb_annotate.core.model import (
+    Attempt,
     Configurations,
     Convention,
     Image,
     Instance,
     PhaseTrial,
+    PickingTrial,
     Point,
     Run,
     SceneFile,
@@ -54,8 +62,6 @@ from cepb_annotate.core.model import (
 
 SESSION_FORMAT = 1
 
-Phases = tuple[tuple[PhaseTrial, ...], Configurations]
-"""A scene's intermediate phases: its phase trials and its configuration lists."""
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,10 @@ class _Pools:
         self._run_index: dict[int, tuple[Run, int]] = {}
         self._inst_index: dict[int, tuple[Instance, int]] = {}
         self._phase_index: dict[tuple[int, int], tuple[Phases, int]] = {}
+        self.phase_trials: list[dict[str, Any]] = []
+        self.attempts: list[dict[str, Any]] = []
+        self._trial_index: dict[int, tuple[PhaseTrial, int]] = {}
+        self._attempt_index: dict[int, tuple[Attempt, int]] = {}
 
     def phase(self, phases: Phases) -> int | None:
         """The phase trials and configurations, in the scene file's form (None: there are none)."""
@@ -99,6 +109,30 @@ class _Pools:
         self.phases.append(scene_file_to_dict(SceneFile(phase_trials=trials, configurations=configurations)))
         self._phase_index[key] = (phases, len(self.phases) - 1)
         return len(self.phases) - 1
+
+    def phase_trial(self, trial: PhaseTrial) -> int:
+        """A trial of the intermediate phases, written once: a Picking trial with its attempts
+        pooled (an edit of one attempt adds one attempt), a Vision trial in the scene file's form."""
+        hit = self._trial_index.get(id(trial))
+        if hit is not None and hit[0] is trial:
+            return hit[1]
+        if isinstance(trial, PickingTrial):
+            entry: dict[str, Any] = {"phase": trial.phase, "subset": trial.subset, "elapsed_s": trial.elapsed_s,
+                                     "attempts": [self.attempt(a) for a in trial.attempts]}
+        else:
+            entry = {"vision": self.phase(((trial,), Configurations()))}
+        self.phase_trials.append(entry)
+        self._trial_index[id(trial)] = (trial, len(self.phase_trials) - 1)
+        return len(self.phase_trials) - 1
+
+    def attempt(self, a: Attempt) -> int:
+        hit = self._attempt_index.get(id(a))
+        if hit is not None and hit[0] is a:
+            return hit[1]
+        self.attempts.append({"catalog_id": a.catalog_id, "position": a.position, "configuration": a.configuration,
+                              "outcome": a.outcome, "time_s": a.time_s, "note": a.note})
+        self._attempt_index[id(a)] = (a, len(self.attempts) - 1)
+        return len(self.attempts) - 1
 
     def instance(self, inst: Instance) -> int:
         hit = self._inst_index.get(id(inst))
@@ -155,6 +189,14 @@ def _snapshot(s: Snapshot, pools: _Pools) -> dict[str, Any]:
         out["insert_run"] = [s.insert_run[0], pools.run(s.insert_run[1])]
     if s.drop_run is not None:
         out["drop_run"] = s.drop_run
+    if s.phase_trial is not None:
+        out["phase_trial"] = [s.phase_trial[0], pools.phase_trial(s.phase_trial[1])]
+    if s.insert_phase_trial is not None:
+        out["insert_phase_trial"] = [s.insert_phase_trial[0], pools.phase_trial(s.insert_phase_trial[1])]
+    if s.drop_phase_trial is not None:
+        out["drop_phase_trial"] = s.drop_phase_trial
+    if s.configurations is not None:
+        out["configurations"] = pools.phase(((), s.configurations))  # None: no configuration list
     return out
 
 
@@ -190,6 +232,8 @@ def encode(state: SessionState) -> dict[str, Any]:
         },
     }
     doc["runs"], doc["instances"], doc["phases"] = pools.runs, pools.instances, pools.phases
+    if pools.phase_trials:
+        doc["phase_trials"], doc["attempts"] = pools.phase_trials, pools.attempts
     try:
         doc["scene_file"] = scene_file_to_dict(scene)
     except CepbError:
@@ -216,6 +260,7 @@ class _Decoder:
         self._runs: dict[int, Run] = {}
         self._insts: dict[int, Instance] = {}
         self._phases: dict[int, Phases] = {}
+        self._trials: dict[int, PhaseTrial] = {}
 
     def fail(self, location: str, message: str, value: Any = FormatError._MISSING) -> FormatError:
         return FormatError(self.source, location, message, value)
@@ -268,6 +313,29 @@ class _Decoder:
             self._phases[k] = (scene.phase_trials, scene.configurations)
         return self._phases[k]
 
+    def phase_trial(self, k: Any, where: str) -> PhaseTrial:
+        """A ``phase_trials`` entry (an undo step's trial of the intermediate phases)."""
+        if k not in self._trials:
+            try:
+                d = self.doc["phase_trials"][k]
+                if "vision" in d:
+                    (trial,) = self.phase(d["vision"], f"phase_trials[{k}]")[0]
+                else:
+                    attempts = []
+                    for n in d["attempts"]:
+                        a = self.doc["attempts"][n]
+                        attempts.append(Attempt(catalog_id=a["catalog_id"], position=a["position"],
+                                                configuration=a["configuration"], outcome=a["outcome"],
+                                                time_s=a["time_s"], note=a["note"]))
+                    trial = PickingTrial(phase=d["phase"], attempts=tuple(attempts), subset=d["subset"],
+                                         elapsed_s=d["elapsed_s"])
+            except FormatError:
+                raise
+            except (CepbError, KeyError, IndexError, TypeError, ValueError) as e:
+                raise self.fail(f"phase_trials[{k}]", f"not a valid phase trial ({e})", where) from None
+            self._trials[k] = trial
+        return self._trials[k]
+
     def snapshot(self, d: Mapping[str, Any], where: str) -> Snapshot:
         try:
             return Snapshot(
@@ -279,6 +347,13 @@ class _Decoder:
                 details=SubmissionDetails(d["details"]) if "details" in d else None,
                 insert_run=(int(d["insert_run"][0]), self.run(d["insert_run"][1], where)) if "insert_run" in d else None,
                 drop_run=int(d["drop_run"]) if "drop_run" in d else None,
+                phase_trial=(int(d["phase_trial"][0]), self.phase_trial(d["phase_trial"][1], where))
+                if "phase_trial" in d else None,
+                insert_phase_trial=(int(d["insert_phase_trial"][0]), self.phase_trial(d["insert_phase_trial"][1], where))
+                if "insert_phase_trial" in d else None,
+                drop_phase_trial=int(d["drop_phase_trial"]) if "drop_phase_trial" in d else None,
+                configurations=(self.phase(d["configurations"], where)[1] if d["configurations"] is not None
+                                else Configurations()) if "configurations" in d else None,
             )
         except FormatError:
             raise

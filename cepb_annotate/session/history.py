@@ -4,7 +4,8 @@ A :class:`Step` holds what one edit changed, *before* and *after*, as
 :class:`Snapshot` values: the editing state (selection, the outline being drawn and
 its object), and, only for the edits that change them, the trial's
 :class:`~cepb_annotate.core.model.Run` (its instances, outcomes, time...), the scene-wide
-convention, the submission details, or the trial list itself. Undo puts the *before* values back and
+convention, the submission details, one trial of the intermediate phases (or that
+list itself), the configuration lists, or the trial list itself. Undo puts the *before* values back and
 redo the *after* ones, so a step never reverts anything it did not change: undoing an
 outline edit of trial 2 leaves a convention changed later on trial 3 alone.
 
@@ -19,10 +20,16 @@ from collections import deque
 from dataclasses import dataclass, replace
 from typing import Hashable
 
-from cepb_annotate.core.model import Convention, Point, Run, SubmissionDetails
+from cepb_annotate.core.model import Configurations, Convention, PhaseTrial, Point, Run, SubmissionDetails
 
 HISTORY_LIMIT = 500
 """Undo steps kept per trial (the newest ones)."""
+
+Phases = tuple[tuple[PhaseTrial, ...], Configurations]
+"""A scene file's intermediate phases: its phase trials and its configuration lists."""
+
+IndexedTrial = tuple[int, PhaseTrial]
+"""A trial of the intermediate phases and its index in ``scene_file.phase_trials``."""
 
 
 @dataclass(frozen=True)
@@ -44,6 +51,20 @@ class Snapshot:
     """Put this trial back at this index (undoing its removal)."""
     drop_run: int | None = None
     """Remove the trial with this image id (redoing its removal)."""
+    phase_trial: IndexedTrial | None = None
+    """A trial of the intermediate phases as it was, at its index."""
+    insert_phase_trial: IndexedTrial | None = None
+    """Put this phase trial in at this index (undoing its removal; redoing its addition)."""
+    drop_phase_trial: int | None = None
+    """Remove the phase trial at this index."""
+    configurations: Configurations | None = None
+    """The configuration lists as they were."""
+
+    @property
+    def of_phases(self) -> bool:
+        """A side of an edit of the intermediate phases (it leaves the runs' editing state alone)."""
+        return (self.phase_trial is not None or self.insert_phase_trial is not None
+                or self.drop_phase_trial is not None or self.configurations is not None)
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,9 @@ Editing model (``docs/editing.md`` says the same for users):
   right after closing an outline reopens the draft. Starting an outline, and cancelling
   one without points, are not steps (they show nothing to undo). Each trial has its own history
   (500 steps). Selecting, choosing the next object and switching trials are not edits.
+  The intermediate phases' edits (``session.phases``, :mod:`cepb_annotate.session.phase_edits`)
+  are steps of one history of their own; undo and redo use the history the last edit
+  went to (:attr:`Session.undo_focus`).
   Removing a trial is undone from the trial shown afterwards; adding or importing
   trials is undone by removing them; opening a scene file starts afresh.
 * **Uids** of new objects are numbers, one more than any in the scene file and any
@@ -88,7 +91,8 @@ from cepb_annotate.session.file import SessionState
 from cepb_annotate.session.history import History, Snapshot
 from cepb_annotate.session.numbers import LiveNumbers
 from cepb_annotate.session.photos import TrialPhotos, photos_by_id
-from cepb_annotate.session.state import EditState
+from cepb_annotate.session.phase_edits import PhaseEdits
+from cepb_annotate.session.state import EditState, Focus
 
 __all__ = ["EditError", "Hit", "Session"]
 
@@ -111,6 +115,7 @@ class Session:
         self._state = EditState(scene_file)
         self._photos = TrialPhotos(photos_by_id(scene_file, photos or {}))
         self._numbers = LiveNumbers(self._state, self._photos, catalog)
+        self._phase_edits = PhaseEdits(self._state, catalog)
 
     # --- read-only state --------------------------------------------------------------
 
@@ -169,16 +174,28 @@ class Session:
 
     @property
     def can_undo(self) -> bool:
-        return self._state.has_run and len(self._state.history()) > 0
+        """Whether undo has a step (in the history in focus: the current trial's, or the phases')."""
+        return len(self._state.active_history) > 0
 
     @property
     def can_redo(self) -> bool:
-        return self._state.has_run and bool(self._state.history().redo_steps)
+        return bool(self._state.active_history.redo_steps)
 
     @property
     def history_labels(self) -> dict[str, str | None]:
         """``{"undo": label, "redo": label}`` of the next steps (None when there is none)."""
-        return self._state.history().describe() if self._state.has_run else {"undo": None, "redo": None}
+        return self._state.active_history.describe()
+
+    @property
+    def undo_focus(self) -> Focus:
+        """Which history undo and redo use: ``runs`` (the current trial's) or ``phases``
+        (the intermediate phases', after an edit of them; see :mod:`cepb_annotate.session.state`)."""
+        return "phases" if self._state.focus == "phases" or not self._state.has_run else "runs"
+
+    @property
+    def phases(self) -> PhaseEdits:
+        """The edits of the intermediate phases (:class:`~cepb_annotate.session.phase_edits.PhaseEdits`)."""
+        return self._phase_edits
 
     @property
     def path(self) -> Path | None:
@@ -645,6 +662,7 @@ class Session:
 
     def switch_run(self, index: int) -> None:
         self._check_trial(index)
+        self._state.focus = "runs"  # undo is then this trial's
         if index == self.current and self._state.vision is None:
             return
         self._leave_trial()

@@ -7,13 +7,19 @@ floors, and a version number that grows with every change. An edit is made by
 redone by :meth:`EditState.undo` / :meth:`EditState.redo`; changes that are not undo
 steps (selecting, switching or adding trials) set the fields and call
 :meth:`EditState.bump`. Knows nothing of the catalog, the photos or the numbers.
+
+The intermediate phases (Vision, Picking and UnknownPicking trials and the configuration
+lists) have no photo of a final-test trial to key a history by: their edits
+(:meth:`EditState.edit_phases`) are steps of one history of their own, kept under
+:data:`PHASES_HISTORY`. :attr:`EditState.focus` says which history undo and redo use:
+the one the last edit went to (a run edit, or switching trials, gives it back to the runs).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Hashable, Iterable
-from typing import Any, Final
+from typing import Any, Final, Literal
 
 from cepb_annotate.core import editing
 from cepb_annotate.core.editing import EditError
@@ -31,6 +37,11 @@ from cepb_annotate.core.model import (
 )
 from cepb_annotate.core.vision_photos import photo_run, replaced_trial, vision_trial_of, with_photo_run
 from cepb_annotate.session.history import History, Snapshot, Step
+
+PHASES_HISTORY: Final = -1
+"""The key of the intermediate phases' history in :attr:`EditState.histories` (image ids are >= 0)."""
+
+Focus = Literal["runs", "phases"]
 
 
 class _Keep:
@@ -64,7 +75,9 @@ class EditState:
         self.draft_object: int | None = None
         """The catalog id of the object the next outline is of."""
         self.histories: dict[int, History] = {}
-        """The undo history of each trial, by image id."""
+        """The undo history of each trial, by image id; the intermediate phases' under :data:`PHASES_HISTORY`."""
+        self.focus: Focus = "runs"
+        """Which history undo and redo use: the current trial's, or the intermediate phases'."""
         self.uid_floor = max_numeric_uid(filed_photos(scene_file))
         """The largest uid the session has seen or handed out: new uids are above it."""
         self.image_floor = max((r.image.id for r in filed_photos(scene_file)), default=0)
@@ -118,6 +131,13 @@ class EditState:
         """The undo history of a trial (default: the current one)."""
         key = self.run.image.id if image_id is None else image_id
         return self.histories.setdefault(key, History())
+
+    @property
+    def active_history(self) -> History:
+        """The history undo and redo use (:attr:`focus`; the phases' when there is no run)."""
+        if self.focus == "phases" or not self.has_run:
+            return self.history(PHASES_HISTORY)
+        return self.history()
 
     # --- numbering --------------------------------------------------------------------------
 
@@ -183,7 +203,19 @@ class EditState:
         if after == before:
             return  # nothing changed (the same value typed again): no undo step
         self.history().record(Step(label, before, after, drag_id))
+        self.focus = "runs"
         self.apply(after)
+
+    def edit_phases(self, label: str, before: Snapshot, after: Snapshot) -> None:
+        """Record an edit of the intermediate phases (``before`` and ``after`` hold a phase
+        trial, its insertion or removal, or the configuration lists) as one step of their
+        history, and apply it. A step that changes nothing records none."""
+        self.focus = "phases"
+        if before == after:
+            return
+        step = Step(label, before, after)
+        self.history(PHASES_HISTORY).record(step)
+        self.apply(step.after)
 
     def record(self, label: str, before: Snapshot, after: Snapshot) -> None:
         """Record a step whose trial-list values the caller built (removing a trial), with the
@@ -221,30 +253,54 @@ class EditState:
             runs.insert(min(index, len(runs)), run)
         if snap.drop_run is not None:
             runs = [r for r in runs if r.image.id != snap.drop_run]
+        if snap.of_phases:
+            phase_trials = self._phases_applied(phase_trials, snap)
+        configurations = snap.configurations if snap.configurations is not None else scene.configurations
         self.scene_file = dataclasses.replace(
             scene,
             runs=tuple(runs),
             phase_trials=phase_trials,
             convention=snap.convention if snap.convention is not None else scene.convention,
             details=snap.details if snap.details is not None else scene.details,
+            configurations=configurations,
         )
         self.current = next((k for k, r in enumerate(runs) if r.image.id == here), 0)
-        self.selected, self.draft, self.draft_object = snap.selected, snap.draft, snap.draft_object
-        if self.selected is not None and self.find(self.selected) is None:
+        if not snap.of_phases:  # a step of the phases leaves the runs' selection and outline alone
+            self.selected, self.draft, self.draft_object = snap.selected, snap.draft, snap.draft_object
+        if self.selected is not None and (not self.has_run or self.find(self.selected) is None):
             self.selected = None
         self.bump()
 
+    @staticmethod
+    def _phases_applied(trials: tuple[PhaseTrial, ...], snap: Snapshot) -> tuple[PhaseTrial, ...]:
+        """The phase trials with one side of a phases' step in place. A Vision trial's own
+        fields (subset, time) come back, its photos stay as they are: their outlines are
+        edited, and undone, in each photo's history."""
+        out = list(trials)
+        if snap.phase_trial is not None:
+            k, trial = snap.phase_trial
+            now = out[k]
+            if isinstance(trial, VisionTrial) and isinstance(now, VisionTrial):
+                trial = dataclasses.replace(now, subset=trial.subset, elapsed_s=trial.elapsed_s)
+            out[k] = trial
+        if snap.insert_phase_trial is not None:
+            out.insert(min(snap.insert_phase_trial[0], len(out)), snap.insert_phase_trial[1])
+        if snap.drop_phase_trial is not None:
+            del out[snap.drop_phase_trial]
+        return tuple(out)
+
     def undo(self) -> bool:
-        """Undo the current trial's last edit; False when there is none."""
-        step = self.history().pop_undo() if self.has_run else None
+        """Undo the last edit of the history in focus; False when there is none."""
+        step = self.active_history.pop_undo()
         if step is None:
             return False
         self.apply(step.before)
         return True
 
     def redo(self) -> bool:
-        """Redo the last undone edit of the current trial; False when there is none."""
-        step = self.history().pop_redo() if self.has_run else None
+        """Redo the last undone edit of the history in focus; False when there is none."""
+        history = self.active_history
+        step = history.pop_redo()
         if step is None:
             return False
         if step.after.drop_run is not None:
@@ -252,6 +308,6 @@ class EditState:
             # redo must bring it back as it is now, not as it was first removed.
             live = [(k, r) for k, r in enumerate(self.scene_file.runs) if r.image.id == step.after.drop_run]
             if live:
-                self.history().amend_last(dataclasses.replace(step, before=dataclasses.replace(step.before, insert_run=live[0])))
+                history.amend_last(dataclasses.replace(step, before=dataclasses.replace(step.before, insert_run=live[0])))
         self.apply(step.after)
         return True

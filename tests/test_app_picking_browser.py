@@ -1,0 +1,77 @@
+"""A Picking trial added and filled from the keyboard in headless Chromium, as a user does it.
+
+The servers, tabs and the offline check are those of :mod:`test_app_browser` (each test
+its own server and tab, so each passes alone).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+import browser_harness as bh
+import test_app_browser as base
+from cepb_annotate.core.model import POSITIONS
+from cepb_annotate.view.picking import grid_rows
+
+offline, start = base.offline, base.start
+"""The fixtures of the browser tests: one Chromium per module, a fresh server and tab per test."""
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+
+def outcomes(env: Any) -> list[list[str | None]]:
+    """The first trial's outcomes as the grid lays them out (rows of five positions)."""
+    with env.lock:
+        trial = env.session.scene_file.phase_trials[0]
+        return [[None if k is None else trial.attempts[k].outcome for k in row.cells] for row in grid_rows(trial.attempts)]
+
+
+def focused(page: Any) -> str | None:
+    return page.evaluate("() => document.activeElement && document.activeElement.dataset.cell || null")
+
+
+def test_a_picking_grid_is_filled_from_the_keyboard_and_undone(start: Any) -> None:
+    env, page = start()
+    page.get_by_role("tab", name="Phases").click()
+    # The phase chooser offers Picking and subset 1 first: add the trial, its grid appears.
+    page.get_by_role("button", name="Add the trial").click()
+    env.wait(lambda: len(env.session.scene_file.phase_trials) == 1)
+    cell = page.locator("td[data-cell='0.0']")
+    cell.wait_for()
+    assert len(outcomes(env)) == 10 and all(len(r) == len(POSITIONS) for r in outcomes(env))
+    cell.click()
+    env.wait(lambda: env.app.phase_trials.cursor == (0, 0))
+    # P, 3 (grasp failed), then 9 (not attempted): each records its cell and moves on along the row.
+    for key in ("p", "3", "9"):
+        page.keyboard.press(key)
+    env.wait(lambda: outcomes(env)[0][:3] == ["placed", "grasp_failed", "not_attempted"])
+    page.wait_for_function("() => document.activeElement && document.activeElement.dataset.cell === '0.3'")
+    # Arrows move without recording (and never move the camera): down two rows, left one.
+    page.keyboard.press("ArrowDown")
+    page.keyboard.press("ArrowDown")
+    page.keyboard.press("ArrowLeft")
+    assert focused(page) == "2.2"
+    page.keyboard.press("4")  # dropped
+    env.wait(lambda: outcomes(env)[2][2] == "dropped")
+    page.wait_for_function("() => document.activeElement && document.activeElement.dataset.cell === '2.3'")
+    # Tab moves on too; 7 (wrong detection) is refused in Picking, said so, and the focus stays.
+    page.keyboard.press("Tab")
+    assert focused(page) == "2.4"
+    page.keyboard.press("7")
+    bh.wait_for_text(page, "a Picking attempt does not record")
+    assert outcomes(env)[2][4] is None and focused(page) == "2.4"
+    page.keyboard.press("p")
+    env.wait(lambda: outcomes(env)[2][4] == "placed")
+    # The numbers follow: 5 of 50 recorded.
+    bh.wait_for_text(page, "50 (5 recorded)")
+    env.shot(page, "30_picking_grid_keys")
+    # Z (still in the grid) undoes the last cell, and says so; the focus stays in the grid.
+    bh.close_notices(page)
+    page.locator("td[data-cell='2.3']").click()
+    page.keyboard.press("z")
+    env.wait(lambda: outcomes(env)[2][4] is None)
+    bh.wait_for_text(page, "Undone")
+    assert outcomes(env)[0][:3] == ["placed", "grasp_failed", "not_attempted"]
+    assert focused(page) == "2.3"
