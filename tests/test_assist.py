@@ -239,3 +239,16 @@ def test_on_a_tilted_floor_the_outline_follows_the_tilt() -> None:
     plane = floor_plane(_floor_corners(rotation, centre), BOX_42, CAMERA)
     p = propose(photo, shape=TABLE.shape(4), clicks=[deepest(bar.geometry)], camera=CAMERA, floor=plane)
     assert p.pose == "flat" and iou(outline_to_geometry(p.outline), bar.geometry) >= 0.9
+
+
+def test_without_depth_an_object_seen_on_both_sides_of_one_across_it_is_fitted_whole() -> None:
+    from cepb_annotate.assist.floor import floor_plane
+
+    across = Placed(27, "flat", (150, 120), 110, FLOOR_MM - 60, (40, 160, 60))
+    photo, _ = render([across, BOX])
+    pieces = [q for q in shapely.get_parts(BOX.geometry.difference(across.geometry)) if q.area > 50]
+    assert len(pieces) == 2  # the box shows on both sides
+    plane = floor_plane(_floor_corners(FACING, np.array([0.0, 0.0, FLOOR_MM])), BOX_42, CAMERA)
+    p = propose(photo, shape=TABLE.shape(1), clicks=[deepest(max(pieces, key=lambda q: q.area))],
+                in_front=[across.outline], camera=CAMERA, floor=plane)
+    assert p.pose == "flat" and iou(outline_to_geometry(p.outline), BOX.geometry) >= 0.9

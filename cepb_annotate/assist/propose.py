@@ -39,7 +39,7 @@ from shapely.geometry.base import BaseGeometry
 from cepb_annotate.assist.camera import Intrinsics, Placement, default_intrinsics, part_pixels, silhouette
 from cepb_annotate.assist.fit import KEEP, Fit, Search, turns
 from cepb_annotate.assist.floor import FloorPlane
-from cepb_annotate.assist.segment import Expected, visible_region
+from cepb_annotate.assist.segment import Expected, Segmentation, visible_region
 from cepb_annotate.assist.window import Window, fill_work
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import Outline
@@ -57,6 +57,8 @@ NO_DEPTH_OUTSIDE = -0.5
 (colour alone finds less of the object: missing a piece is likelier than a neighbour)."""
 MIN_AGREEMENT = 0.55
 """Below this agreement no silhouette is taken to fit: the visible-only fallback applies."""
+RETRY_AGREEMENT = 0.85
+"""Without a depth region, a best agreement under this tries larger GrabCut seeds."""
 MOSTLY_HIDDEN = 0.35
 """A fit with less of itself visible than this is flagged: the pose is a guess."""
 OPEN_FLOOR_MM = 8.0
@@ -170,24 +172,86 @@ def propose(
     work_clicks = [tuple(win.to_work(np.array(p))) for p in clicks]
     work_neg = [tuple(win.to_work(np.array(p))) for p in negatives]
     expected = _expected(shape, cam, win, dists, (cx, cy), tilt)
-    seg = visible_region(
-        image,
-        clicks=[(float(x), float(y)) for x, y in work_clicks],
-        negatives=[(float(x), float(y)) for x, y in work_neg],
-        in_front=front,
-        inside=win.inside,
-        expected=expected,
-        depth=win.depth(depth) if depth is not None and at_click is not None else None,
-        max_height_mm=max((p.height for p in shape.poses), default=0.0) if shape is not None else size_mm,
-        open_depth_mm=max((p.height for p in shape.poses if _open(p)), default=0.0) if shape is not None else 0.0,
-    )
+    depth_window = win.depth(depth) if depth is not None and at_click is not None else None
+
+    def attempt(seed_radius: float | None) -> tuple[Segmentation, list[Fit], list[Candidate]]:
+        seg = visible_region(
+            image,
+            clicks=[(float(x), float(y)) for x, y in work_clicks],
+            negatives=[(float(x), float(y)) for x, y in work_neg],
+            in_front=front,
+            inside=win.inside,
+            expected=expected,
+            depth=depth_window,
+            max_height_mm=max((p.height for p in shape.poses), default=0.0) if shape is not None else size_mm,
+            open_depth_mm=max((p.height for p in shape.poses if _open(p)), default=0.0) if shape is not None else 0.0,
+            seed_radius=seed_radius,
+        )
+        fits, candidates = _fit(seg, shape if fittable else None, cam, win, work_clicks, work_neg, dists, tilt,
+                                (cx, cy), (w, h))
+        return seg, fits, candidates
+
+    seg, fits, candidates = attempt(None)
+    collapsed = float(seg.region.sum()) < math.pi * (0.45 * expected.min_extent) ** 2
+    if not seg.depth_region_used and fittable and collapsed:
+        # Colour alone: GrabCut may have settled on a piece of the object (its colour
+        # models started from too small a seed) or taken in a neighbour. Larger seeds,
+        # sized from the object's likeliest pose at the expected scale, are tried; the
+        # region whose best silhouette agrees best with it is kept.
+        for radius in (0.45 * expected.likely_width,):
+            other = attempt(radius)
+            if other[1] and (not fits or other[1][0].agreement > fits[0].agreement):
+                seg, fits, candidates = other
     visible_geom = _mask_geometry(seg.region, win)
     visible = geometry_to_outline(visible_geom, digits=2)
     if not seg.region.any():
         warnings.append("nothing was found under the click: click inside the object, away from its edge")
+    if shape is None:
+        warnings.append("the label is not a catalog object: only the visible region is outlined; check the hidden part")
+    elif shape.deformable:
+        warnings.append("a deformable object has no fixed silhouette: the visible region is completed by its convex "
+                        "hull under what is in front; check the hidden part")
+    best_fit = fits[0] if fits else None
+    if best_fit is not None and best_fit.agreement < MIN_AGREEMENT:
+        warnings.append(f"no pose's silhouette fits the visible region (agreement {best_fit.agreement:.2f}): only the "
+                        "visible region is outlined, completed by its convex hull; check the hidden part")
+    if candidates and best_fit is not None and best_fit.agreement >= MIN_AGREEMENT:
+        first = candidates[0]
+        outline = first.outline
+        agreement = best_fit.agreement
+        ambiguity = _ambiguity(candidates, w, h)
+        confidence = agreement * (1.0 - 0.5 * ambiguity)
+        if best_fit.visible_share < MOSTLY_HIDDEN:
+            warnings.append(f"only {best_fit.visible_share:.0%} of the fitted outline is visible: check the pose")
+            confidence *= 0.7
+        if seg.top_mm is None and source == "estimated":
+            warnings.append("no depth image: the object's scale was estimated from the photo (marking the box's "
+                            "floor corners fixes it)")
+        if best_fit.placement.squash != (1.0, 1.0):
+            warnings.append("the object seems tilted: its outline is foreshortened")
+        pose: str | None = first.pose
+        visible_only = False
+        px_per_mm: float | None = cam.fx / best_fit.placement.base_mm
+    else:
+        outline = geometry_to_outline(_completed(visible_geom, in_front, w, h), digits=2)
+        agreement = best_fit.agreement if best_fit is not None else 0.0
+        confidence = 0.0 if not seg.region.any() else 0.3
+        pose, visible_only, px_per_mm = None, True, None
+    return Proposal(outline, visible, pose, visible_only, round(agreement, 4), round(confidence, 4),
+                    round(time.perf_counter() - start, 4), tuple(warnings), tuple(candidates), px_per_mm,
+                    "depth" if seg.top_mm is not None else source)
+
+
+def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
+         work_clicks: Sequence[tuple[float, float]], work_neg: Sequence[tuple[float, float]], dists: list[float],
+         tilt: tuple[float, ...] | None, at: tuple[float, float], size: tuple[int, int]) -> tuple[list[Fit], list[Candidate]]:
+    """Every pose's best silhouette for this visible region, best first (none when the
+    object has no fixed shape or nothing was found)."""
+    cx, cy = at
+    w, h = size
     candidates: list[Candidate] = []
     fits: list[Fit] = []
-    if fittable and shape is not None and seg.region.any():
+    if shape is not None and seg.region.any():
         top = seg.top_mm
         if top is not None:
             # A click inside an open top (a cup from above) lands near the object's base.
@@ -231,40 +295,7 @@ def propose(
                 continue
             seen.add(name)
             candidates.append(Candidate(name, f.placement, geometry_to_outline(geom, digits=2), f.agreement, f.score))
-    if shape is None:
-        warnings.append("the label is not a catalog object: only the visible region is outlined; check the hidden part")
-    elif shape.deformable:
-        warnings.append("a deformable object has no fixed silhouette: the visible region is completed by its convex "
-                        "hull under what is in front; check the hidden part")
-    best_fit = fits[0] if fits else None
-    if best_fit is not None and best_fit.agreement < MIN_AGREEMENT:
-        warnings.append(f"no pose's silhouette fits the visible region (agreement {best_fit.agreement:.2f}): only the "
-                        "visible region is outlined, completed by its convex hull; check the hidden part")
-    if candidates and best_fit is not None and best_fit.agreement >= MIN_AGREEMENT:
-        first = candidates[0]
-        outline = first.outline
-        agreement = best_fit.agreement
-        ambiguity = _ambiguity(candidates, w, h)
-        confidence = agreement * (1.0 - 0.5 * ambiguity)
-        if best_fit.visible_share < MOSTLY_HIDDEN:
-            warnings.append(f"only {best_fit.visible_share:.0%} of the fitted outline is visible: check the pose")
-            confidence *= 0.7
-        if seg.top_mm is None and source == "estimated":
-            warnings.append("no depth image: the object's scale was estimated from the photo (marking the box's "
-                            "floor corners fixes it)")
-        if best_fit.placement.squash != (1.0, 1.0):
-            warnings.append("the object seems tilted: its outline is foreshortened")
-        pose: str | None = first.pose
-        visible_only = False
-        px_per_mm: float | None = cam.fx / best_fit.placement.base_mm
-    else:
-        outline = geometry_to_outline(_completed(visible_geom, in_front, w, h), digits=2)
-        agreement = best_fit.agreement if best_fit is not None else 0.0
-        confidence = 0.0 if not seg.region.any() else 0.3
-        pose, visible_only, px_per_mm = None, True, None
-    return Proposal(outline, visible, pose, visible_only, round(agreement, 4), round(confidence, 4),
-                    round(time.perf_counter() - start, 4), tuple(warnings), tuple(candidates), px_per_mm,
-                    "depth" if seg.top_mm is not None else source)
+    return fits, candidates
 
 
 def _open(pose: Pose) -> bool:
@@ -323,14 +354,18 @@ def _expected(shape: Shape | None, cam: Intrinsics, win: Window, dists: list[flo
         extent = 40.0 * cam.fx / d * win.scale
         return Expected(extent, (FREE_SIZE_MM * cam.fx / min(dists) * win.scale) ** 2)
     widths, areas = [], []
-    for pose in shape.poses:
+    likely = max(zip(shape.pose_weights, range(len(shape.poses))))[1]
+    sides = (0.0, 0.0)
+    for k, pose in enumerate(shape.poses):
         far = Placement(pose, at, 0.0, math.sqrt(max(dists) * min(dists)) + pose.height, tilt=tilt)
         near = Placement(pose, at, 0.0, min(dists) + pose.height, tilt=tilt)
         pts = np.concatenate(part_pixels(cam, far)) * win.scale
         rect = cv2.minAreaRect(pts.astype(np.float32))
         widths.append(min(rect[1]))
         areas.append(silhouette(cam, near).area * win.scale ** 2)
-    return Expected(float(min(widths)), float(max(areas)))
+        if k == likely:
+            sides = (float(min(rect[1])), float(max(rect[1])))
+    return Expected(float(min(widths)), float(max(areas)), *sides)
 
 
 def _front_mask(win: Window, in_front: Sequence[Outline]) -> np.ndarray:

@@ -15,7 +15,9 @@ Two cues, the depth image first when there is one:
   the depth region or, without depth, a disk of the object's expected size (probably
   object). With a trusted depth region the result is kept within it.
 
-The region is the connected piece of the result that holds the (first) click.
+The region is the connected piece of the result that holds the (first) click. Without
+depth, the result's other pieces that touch what is in front are taken as the object's
+too (seen on both sides of something lying across it): the fit may cover them freely.
 """
 
 from __future__ import annotations
@@ -51,6 +53,10 @@ class Expected:
     """The smallest width of any of its poses' silhouettes."""
     max_area: float
     """The largest silhouette area of any pose (the whole object could be visible)."""
+    likely_width: float = 0.0
+    """The likeliest pose's silhouette (the shape table's weights): its smaller side..."""
+    likely_length: float = 0.0
+    """...and its larger side."""
 
 
 @dataclass(frozen=True)
@@ -130,6 +136,7 @@ def visible_region(
     depth: tuple[np.ndarray, np.ndarray] | None = None,
     max_height_mm: float = 0.0,
     open_depth_mm: float = 0.0,
+    seed_radius: float | None = None,
 ) -> Segmentation:
     """The visible region of the object under ``clicks`` (working coordinates).
 
@@ -137,7 +144,9 @@ def visible_region(
     photo; ``max_height_mm``: the tallest pose (pixels farther than the clicked surface
     by more than this are behind the object); ``open_depth_mm``: how deep the object's
     open top goes (a click inside a cup seen from above lands this far below its rim, so
-    pixels nearer by up to this much are still the object)."""
+    pixels nearer by up to this much are still the object); ``seed_radius``: without a
+    depth region, the radius of the disk around the clicks GrabCut starts from as
+    probably the object (default: 0.45 of the object's smallest width)."""
     h, w = image.shape[:2]
     front = in_front.copy()
     top: float | None = None
@@ -162,7 +171,7 @@ def visible_region(
     if region_prior is not None:
         mask[region_prior] = cv2.GC_PR_FGD
     else:
-        _disk(mask, clicks, 0.45 * expected.min_extent, cv2.GC_PR_FGD)
+        _disk(mask, clicks, seed_radius if seed_radius is not None else 0.45 * expected.min_extent, cv2.GC_PR_FGD)
     mask[behind] = cv2.GC_BGD
     mask[front] = cv2.GC_BGD
     mask[~inside] = cv2.GC_BGD
@@ -243,4 +252,12 @@ def visible_region(
                 sx, sy, bw, bh, size = (int(v) for v in stats[piece])
                 keep[piece] = size <= expected.max_area and sx > 0 and sy > 0 and sx + bw < w and sy + bh < h
             alike = keep[labels]
+    elif depth is None and region.any() and front.any():
+        # Colour alone: the other pieces GrabCut took for the object that touch what is
+        # in front (the object seen on both sides of something lying across it).
+        near_front = cv2.dilate(front.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        others = cleaned.astype(bool) & ~region & ~front & inside
+        n, labels = cv2.connectedComponents(others.astype(np.uint8), connectivity=8)
+        touching = np.unique(labels[near_front & others])
+        alike = np.isin(labels, touching[touching > 0])
     return Segmentation(region, front, top, region_prior is not None, alike)
