@@ -19,6 +19,7 @@ from cepb_annotate.app import thumbnails
 from cepb_annotate.app.widgets import set_options, set_value
 from cepb_annotate.app.files import parse_seconds_or_none
 from cepb_annotate.app.phases import PhasesPanel
+from cepb_annotate.app.sequence_panel import SequenceWidgets
 from cepb_annotate.app.vision_panel import VisionWidgets
 from cepb_annotate.app.order_panel import OrderWidgets
 from cepb_annotate.view import scene, text
@@ -162,6 +163,8 @@ class Panels:
             self.elapsed = gui.add_text("Elapsed time (s)", "", hint="The whole task's time; empty = not recorded")
             gui.add_markdown("_Outcomes_: in the objects table of the **Annotate** tab.")
             self.scores = gui.add_html("")
+            self.sequence = SequenceWidgets(gui)
+            """Stage 3: the pick sequence, placing order and overrides (wired by :class:`~cepb_annotate.app.sequence_panel.SequencePanel`)."""
             gui.add_divider()
             # Destructive: last, and confirmed (undo from the trial shown next also brings it back).
             self.remove_trial = gui.add_button("Remove this trial…", color="red",

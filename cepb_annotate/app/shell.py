@@ -30,6 +30,7 @@ from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.app.host import NoteColor
 from cepb_annotate.app.order_panel import OrderSuggester
 from cepb_annotate.app.phase_trials import PhaseTrialEditor
+from cepb_annotate.app.sequence_panel import SequencePanel
 from cepb_annotate.app.panels import CHOOSE, VISION_SHOWN, Panels, set_options, set_value, stage_from_option
 from cepb_annotate.app.pointer import Pointer
 from cepb_annotate.app.uploads import UploadLimit
@@ -101,6 +102,7 @@ class AnnotateApp:
         self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status, depth_of=self.order.depth_of)
         self.vision = VisionMode(self, self.panels.vision)
         self.phase_trials = PhaseTrialEditor(self, self.panels.phases.trials)
+        self.sequence = SequencePanel(self, self.panels.sequence)
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
@@ -115,6 +117,7 @@ class AnnotateApp:
         self.order.wire()
         self.vision.wire()
         self.phase_trials.wire()
+        self.sequence.wire()
         self._wire_panels()
         self._wire_commands()
         with self.lock:
@@ -582,6 +585,7 @@ class AnnotateApp:
         self.order.show()
         self.vision.show()
         self.phase_trials.show()
+        self.sequence.show()
 
     def _set_choices(self, subset: Subset | None) -> None:
         if subset == self._choices_subset:

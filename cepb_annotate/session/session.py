@@ -92,6 +92,7 @@ from cepb_annotate.session.history import History, Snapshot
 from cepb_annotate.session.numbers import LiveNumbers
 from cepb_annotate.session.photos import TrialPhotos, photos_by_id
 from cepb_annotate.session.phase_edits import PhaseEdits
+from cepb_annotate.session.sequence_edits import SequenceEdits
 from cepb_annotate.session.state import EditState, Focus
 
 __all__ = ["EditError", "Hit", "Session"]
@@ -116,6 +117,7 @@ class Session:
         self._photos = TrialPhotos(photos_by_id(scene_file, photos or {}))
         self._numbers = LiveNumbers(self._state, self._photos, catalog)
         self._phase_edits = PhaseEdits(self._state, catalog)
+        self._sequence_edits = SequenceEdits(self._state, catalog)
 
     # --- read-only state --------------------------------------------------------------
 
@@ -191,6 +193,12 @@ class Session:
         """Which history undo and redo use: ``runs`` (the current trial's) or ``phases``
         (the intermediate phases', after an edit of them; see :mod:`cepb_annotate.session.state`)."""
         return "phases" if self._state.focus == "phases" or not self._state.has_run else "runs"
+
+    @property
+    def sequence(self) -> SequenceEdits:
+        """Stage 3's pick sequence, placing order and overrides of the current trial
+        (:class:`~cepb_annotate.session.sequence_edits.SequenceEdits`)."""
+        return self._sequence_edits
 
     @property
     def phases(self) -> PhaseEdits:

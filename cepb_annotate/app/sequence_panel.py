@@ -1,0 +1,138 @@
+"""The Run tab's Stage 3 folder: a Sequential trial's pick sequence, placing order and overrides.
+
+:class:`SequenceWidgets` are the widgets (made inside the Run tab by
+:class:`~cepb_annotate.app.panels.Panels`); :class:`SequencePanel` is the part of the
+shell that wires them to ``session.sequence`` (each edit one undo step of the trial) and
+shows the check of :func:`cepb_annotate.view.sequence.sequence_html`.
+
+The pick sequence is typed (names, aliases or ids, separated by commas) or imported from
+the benchmark's list file (the trial's subset's list). The placing order is recorded as
+the robot works: select the object just placed (a click on it, or its row) and press
+**Placed next**; or, when the robot kept to the sequence, **Placing order: as the
+sequence**. An object placed out of order counts as *sequence not respected* unless the
+override field keeps it, with the reason typed there.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import viser
+
+from cepb_annotate.app.files import check_upload
+from cepb_annotate.app.host import AppHost
+from cepb_annotate.app.widgets import set_value
+from cepb_annotate.core.errors import CepbError
+from cepb_annotate.formats.lists import read_pick_sequences
+from cepb_annotate.view import sequence as view
+
+Event = viser.GuiEvent[Any]
+
+
+def _put(handle: object, name: str, value: object) -> None:
+    if getattr(handle, name) != value:
+        setattr(handle, name, value)
+
+
+class SequenceWidgets:
+    """The widgets of Stage 3's folder, made in the current GUI container."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Stage 3: pick sequence", expand_by_default=False):
+            self.sequence = gui.add_text("Pick sequence", "",
+                                         hint="The objects in the order they are to be picked: names or ids, commas between")
+            self.import_list = gui.add_upload_button("Import the sequence list (YAML or text)", color="gray",
+                                                     hint="The benchmark's list: the trial's subset's sequence is used")
+            self.check = gui.add_html("")
+            self.place_next = gui.add_button("Selected object: placed next", color="teal",
+                                             hint="Its outcome becomes placed and it goes last in the placing order")
+            self.unplace = gui.add_button("Selected object: out of the placing order", color="gray")
+            self.as_sequence = gui.add_button("Placing order: as the sequence", color="gray",
+                                              hint="Every placed object, in the pick sequence's order")
+            self.override = gui.add_text("Override for the selected object", "",
+                                         hint="Why an object placed out of order still counts as placed; empty: no override")
+
+
+class SequencePanel:
+    """Events and display of Stage 3's folder (one per app)."""
+
+    def __init__(self, app: AppHost, widgets: SequenceWidgets) -> None:
+        self.app = app
+        self.w = widgets
+        self._shown: dict[str, object] = {}
+
+    def wire(self) -> None:
+        w, app = self.w, self.app
+
+        def by_user(fn: Any) -> Any:
+            def wrapped(event: Event) -> None:
+                if event.client is not None:
+                    fn(event)
+            return wrapped
+
+        w.sequence.on_update(app.guard(by_user(lambda e: self._typed("sequence", e, w.sequence.value)), locked=False))
+        w.override.on_update(app.guard(by_user(lambda e: self._typed("override", e, w.override.value)), locked=False))
+        w.import_list.on_upload(app.guard(lambda e: self._import(e.client, w.import_list.value), locked=False))
+        w.place_next.on_click(app.guard(lambda e: app.session.sequence.place_next(self._selected())))
+        w.unplace.on_click(app.guard(lambda e: app.session.sequence.unplace(self._selected())))
+        w.as_sequence.on_click(app.guard(lambda e: app.session.sequence.order_as_sequence()))
+
+    def _selected(self) -> str:
+        uid = self.app.session.selected
+        if uid is None:
+            raise CepbError("select the object first: click it on the photo, or its row in the objects table")
+        return uid
+
+    def _typed(self, field: str, event: Event, value: str) -> None:
+        with self.app.lock:
+            uid = self.app.session.selected
+        sequence = self.app.session.sequence
+
+        def apply() -> None:
+            if field == "sequence":
+                sequence.set_sequence(value)
+            elif uid is None:
+                raise CepbError("select the object the override is for first")
+            else:
+                sequence.set_override(uid, value)
+
+        self.app.after_typing(f"sequence {field}", event, apply)
+
+    def _import(self, client: viser.ClientHandle | None, uploaded: viser.UploadedFile) -> None:
+        check_upload(uploaded.name, uploaded.content)
+        lists = read_pick_sequences(uploaded.content, source=uploaded.name, catalog=self.app.catalog)
+        with self.app.lock:
+            s = self.app.session
+            ids = lists.for_subset(s.run.subset)
+            if ids is None:
+                raise CepbError(f"{uploaded.name} has no pick sequence for subset {s.run.subset}")
+            s.sequence.set_sequence(ids)
+            self.app.refresh()
+        self.app.notify(client, "Pick sequence imported", f"{len(ids)} objects, from {uploaded.name}", seconds=5)
+
+    def _text(self, key: str, handle: viser.GuiTextHandle, value: str, owner: object) -> None:
+        """Write a field only when what it shows changed (never over typing in progress)."""
+        if self._shown.get(key) != (owner, value):
+            self._shown[key] = (owner, value)
+            if handle.value != value:
+                set_value(handle, value)
+
+    def show(self) -> None:
+        """Show the current trial's sequence and its check (call with the app's lock held)."""
+        w, s = self.w, self.app.session
+        if not s.scene_file.runs or s.vision_photo is not None:
+            for h in (w.sequence, w.import_list, w.place_next, w.unplace, w.as_sequence, w.override):
+                _put(h, "disabled", True)
+            _put(w.check, "content", "")
+            return
+        run = s.run
+        sequential = run.stage == "sequential"
+        for h in (w.sequence, w.import_list, w.as_sequence):
+            _put(h, "disabled", not sequential)
+        selected = s.selected_instance
+        for h in (w.place_next, w.unplace, w.override):
+            _put(h, "disabled", not sequential or selected is None)
+        self._text("sequence", w.sequence, view.sequence_text(run, self.app.catalog), (run.image.id, run.sequence))
+        reason = run.sequence_overrides.get(selected.uid, "") if selected is not None else ""
+        self._text("override", w.override, reason, (run.image.id, selected.uid if selected else None, reason))
+        _put(w.check, "content", view.sequence_html(run, s.report if sequential else None))
