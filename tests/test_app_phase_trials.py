@@ -20,6 +20,7 @@ from cepb_annotate.core.model import PHASE_TEXT, Attempt, Image, PickingTrial, R
 from cepb_annotate.formats.images import encode_png
 from cepb_annotate.formats.scene_file import read_scene_file
 from cepb_annotate.view import picking as view
+from cepb_annotate.view.scene import esc
 from test_app import Camera, Click, FakeClient
 
 CATALOG = load_catalog()
@@ -49,8 +50,6 @@ def _event(app: Any) -> Click:
 
 def _send(app: Any, message: str) -> None:
     """What a cell of the grid sends (see cepb_annotate.view.picking)."""
-    w = app.phase_trials.w
-    w.channel.value = message
     app.guard(lambda e: app.phase_trials._message(message))(_event(app))
 
 
@@ -200,3 +199,43 @@ def test_the_grid_escapes_names_and_keeps_file_text_out_of_its_scripts() -> None
     assert [r.again for r in rows] == [0, 1] and rows[1].cells[0] == 1  # the cell tried again: a row below
     scripts = re.findall(r'on\w+="([^"]*)"', html)
     assert scripts and all("img" not in s and "onerror" not in s for s in scripts)
+
+
+def test_every_attempt_without_an_outcome_placed_is_one_step(app: Any) -> None:
+    _add(app, "picking")
+    s = app.session
+    _send(app, "outcome 0:0.0 dropped")
+    app.guard(lambda e: app.phase_trials._all_placed())(_event(app))
+    outcomes = [a.outcome for a in s.phases.picking(0).attempts]
+    assert outcomes[0] == "dropped" and outcomes[1:] == ["placed"] * 49
+    assert s.history_labels["undo"] == "49 attempts placed (Picking trial 1)"
+    assert "50 (50 recorded)" in app.phase_trials.w.numbers.content
+
+
+def test_each_phases_submission_entry_as_the_bundle_writes_it(app: Any) -> None:
+    from cepb_annotate.formats.inputs import read_input
+    from cepb_annotate.submission.bundle import build_submission
+
+    with app.lock:
+        for name in ("picking_subset1.json", "sequential_subset1.json", "vision_subset1.json"):
+            app.session.import_result(read_input((SAMPLES / name).read_bytes(), name=name, catalog=CATALOG))
+        app.session.set_detail("robot_model", "UR5 <e-series>")
+        app.refresh()
+    w = app.phase_details.w
+    app.guard(lambda e: app.phase_details.build())(_event(app))
+    html = w.entries.content
+    expected = build_submission(app.session.scene_file, CATALOG, draft=True)
+    assert len(expected["phases"]) == 4  # Vision, Picking, Sequential, and the fixture's trial without a stage
+    for sec in expected["phases"]:
+        assert esc(sec["phase_text"] or "trials without a stage") in html
+        if sec["leaderboard_entry"]["score"] is not None:
+            assert f"{sec['leaderboard_entry']['score']:.3f}" in html
+    assert "— (an intermediate phase has none)" in html and "1 in the bundle" in html
+    assert "UR5 &lt;e-series&gt;" in html and "<e-series>" not in html
+    assert "(needed)" in html  # the other system details
+    assert "the phase test of t.jpg" in html  # the fixture's trial has no stage: its entry says so
+    assert w.stale.content == ""
+    with app.lock:
+        app.session.set_detail("video", "run.mp4")
+        app.refresh()
+    assert "changed since this check" in w.stale.content

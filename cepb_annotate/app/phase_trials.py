@@ -83,6 +83,8 @@ class PhaseTrialWidgets:
             self.trial = gui.add_dropdown("Phase trial", (NONE,))
             self.legend = gui.add_markdown("")
             self.grid = gui.add_html("")
+            self.all_placed = gui.add_button("Every attempt without an outcome: placed", color="gray",
+                                             hint="Then mark the failures in the grid; one undo step")
             self.attempt = gui.add_markdown("")
             self.outcome = gui.add_dropdown("Outcome", (NO_OUTCOME,), hint="The focused attempt's outcome")
             self.time = gui.add_text("Time of the attempt (s)", "", hint="Optional; empty = not measured")
@@ -142,6 +144,8 @@ class PhaseTrialEditor:
             # Read the message now, on viser's event loop: the channel holds only the newest
             # one, and a key pressed right after would overwrite it before a worker thread
             # ran. One worker applies them in the order they were sent.
+            if event.client is None:
+                return  # the value assigned from Python (viser calls the callbacks then too)
             message = w.channel.value
             self._worker.submit(app.guard(lambda e: self._message(message)), event)
 
@@ -154,6 +158,7 @@ class PhaseTrialEditor:
         changed(w.subset, lambda e: self._set_subset(w.subset.value))
         changed(w.conf_object, lambda e: self.show())
         w.complete.on_click(app.guard(lambda e: self._complete(e.client)))
+        w.all_placed.on_click(app.guard(lambda e: self._all_placed()))
         w.remove.on_click(app.guard(lambda e: self._confirm_remove(e.client)))
 
     # --- adding -------------------------------------------------------------------------
@@ -309,6 +314,14 @@ class PhaseTrialEditor:
             raise CepbError("add or choose a phase trial first")
         self.app.session.phases.set_subset(self.index, text.subset_from_option(option))
 
+    def _all_placed(self) -> None:
+        if self.index is None:
+            raise CepbError("add or choose a Picking trial first")
+        trial = self.app.session.phases.picking(self.index)
+        todo = {k: "placed" for k, a in enumerate(trial.attempts) if a.outcome is None}
+        if todo:
+            self.app.session.phases.set_outcomes(self.index, todo, f"{len(todo)} attempts placed")
+
     def _complete(self, client: viser.ClientHandle | None) -> None:
         if self.index is None:
             raise CepbError("add or choose a Picking trial first")
@@ -357,7 +370,8 @@ class PhaseTrialEditor:
             self.index = self.cursor = None
         elif self.index is None or self.index >= len(trials):
             self.index = len(trials) - 1
-        for handle in (w.outcome, w.time, w.note, w.subset, w.elapsed, w.remove, w.complete, w.conf_names):
+        for handle in (w.outcome, w.time, w.note, w.subset, w.elapsed, w.remove, w.complete, w.conf_names,
+                       w.all_placed):
             _put(handle, "disabled", self.index is None)
         if self.index is None:
             for shown in (w.grid, w.numbers, w.legend, w.attempt):
@@ -374,7 +388,7 @@ class PhaseTrialEditor:
             set_value(w.subset, text.subset_option(trial.subset))
         self._text("elapsed", w.elapsed, "" if trial.elapsed_s is None else f"{trial.elapsed_s:g}", (index, trial))
         picking = isinstance(trial, PickingTrial)
-        for handle in (w.outcome, w.time, w.note, w.complete):
+        for handle in (w.outcome, w.time, w.note, w.complete, w.all_placed):
             _put(handle, "visible", picking)
         if not isinstance(trial, PickingTrial):
             self.cursor = None

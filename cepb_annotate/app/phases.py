@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import viser
 
+from cepb_annotate.app.phase_details import PhaseDetailsWidgets
 from cepb_annotate.app.phase_trials import PhaseTrialWidgets
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.model import SceneFile
@@ -26,6 +27,8 @@ class PhasesPanel:
                          "`cepb-annotate score` prints the same numbers.")
         self.table = gui.add_html("")
         self.trials = PhaseTrialWidgets(gui)
+        self.details = PhaseDetailsWidgets(gui)
+        """Each phase's leaderboard entry as the bundle writes it (wired by :class:`~cepb_annotate.app.phase_details.PhaseDetails`)."""
         """Adding a trial of any phase; the Picking grid (wired by :class:`~cepb_annotate.app.phase_trials.PhaseTrialEditor`)."""
         self._shown: SceneFile | None = None
         self._scored: tuple[tuple[object, ...], tuple[PhaseTrialReport, ...]] | None = None

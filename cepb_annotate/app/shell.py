@@ -29,6 +29,7 @@ from cepb_annotate.app.assist import AssistMode
 from cepb_annotate.app.draw import SceneDrawer
 from cepb_annotate.app.host import NoteColor
 from cepb_annotate.app.order_panel import OrderSuggester
+from cepb_annotate.app.phase_details import PhaseDetails
 from cepb_annotate.app.phase_trials import PhaseTrialEditor
 from cepb_annotate.app.sequence_panel import SequencePanel
 from cepb_annotate.app.panels import CHOOSE, VISION_SHOWN, Panels, set_options, set_value, stage_from_option
@@ -103,6 +104,7 @@ class AnnotateApp:
         self.vision = VisionMode(self, self.panels.vision)
         self.phase_trials = PhaseTrialEditor(self, self.panels.phases.trials)
         self.sequence = SequencePanel(self, self.panels.sequence)
+        self.phase_details = PhaseDetails(self, self.panels.phases.details)
         self._drawn_version = -1
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
@@ -118,6 +120,7 @@ class AnnotateApp:
         self.vision.wire()
         self.phase_trials.wire()
         self.sequence.wire()
+        self.phase_details.wire()
         self._wire_panels()
         self._wire_commands()
         with self.lock:
@@ -586,6 +589,7 @@ class AnnotateApp:
         self.vision.show()
         self.phase_trials.show()
         self.sequence.show()
+        self.phase_details.show()
 
     def _set_choices(self, subset: Subset | None) -> None:
         if subset == self._choices_subset:

@@ -1,0 +1,67 @@
+"""Each phase's leaderboard entry as the submission bundle writes it, for the Phases tab (pure).
+
+:func:`entries_html` reads a draft of ``submission.json`` (the dict
+:func:`cepb_annotate.submission.bundle.build_submission` builds, never recomputed here):
+per phase and subset, section VIII's facts of that entry (subset, trials, the mean
+measured time, the clutter photos of a final phase test, the score without and with
+time, the category), what that phase still lacks (its entries of ``missing``) and its
+failure causes; then the system details, which every phase of a bundle shares. Every
+string from a file is escaped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from cepb_annotate.core.model import SUBMISSION_FIELDS
+from cepb_annotate.core.phases import CAUSE_TEXT
+from cepb_annotate.view.scene import esc
+
+
+def _num(value: Any) -> str:
+    return "—" if value is None else f"{value:.3f}" if isinstance(value, float) else esc(value)
+
+
+def _section(sec: Mapping[str, Any], missing: Sequence[Mapping[str, Any]]) -> str:
+    entry = sec["leaderboard_entry"]
+    title = esc(sec["phase_text"] or "trials without a stage") + (f", subset {esc(sec['subset'])}"
+                                                                   if sec["subset"] is not None else "")
+    photos = entry["clutter_photos"]
+    mean_time = entry["elapsed_s_mean"]
+    rows = [
+        ("subset", "—" if entry["subset"] is None else esc(entry["subset"])),
+        ("trials", str(len(sec["trials"]))),
+        ("mean measured time", "—" if mean_time is None else f"{mean_time:g} s"),
+        ("clutter photos", "— (an intermediate phase has none)" if photos is None else f"{len(photos)} in the bundle"),
+        ("score (without time)", _num(entry["score"])),
+        ("maximum", _num(entry["max_score"])),
+        ("timed score (with time)", _num(entry["timed_score"])),
+        ("category", "with time" if sec["category"] == "with_time" else "without time"),
+    ]
+    table = "".join(f"<tr><td>{k}</td><td style='text-align:right'>{v}</td></tr>" for k, v in rows)
+    prefix = f"{sec['phase']}." if sec["phase"] else "trials["
+    needs = [m for m in missing if str(m["field"]).startswith(prefix)]
+    lines = "".join(f"<li>{esc(m['description'])} <small>({esc(m['field'])})</small></li>" for m in needs)
+    causes = ", ".join(f"{esc(CAUSE_TEXT.get(c, c))} {n}" for c, n in sec["failure_causes"].items())
+    return (f"<p style='margin:0.6em 0 0.2em'><b>{title}</b></p><table style='width:100%;font-size:0.85em'>{table}"
+            "</table>" + (f"<div style='font-size:0.8em'>failures: {causes}</div>" if causes else "")
+            + (f"<div style='font-size:0.8em'>still needed:</div><ul style='font-size:0.8em;margin:0'>{lines}</ul>"
+               if lines else "<div style='font-size:0.8em'>nothing missing for this entry</div>"))
+
+
+def entries_html(submission: Mapping[str, Any]) -> str:
+    """Every phase's entry of a (draft) submission, then the shared system details."""
+    missing = submission["missing"]
+    sections = "".join(_section(sec, missing) for sec in submission["phases"])
+    if not sections:
+        sections = "<p>No trial yet: add one above.</p>"
+    system = submission["system"]
+    needed = {str(m["field"]).removeprefix("system.") for m in missing if str(m["field"]).startswith("system.")}
+    rows = "".join(
+        f"<tr><td>{esc(key.replace('_', ' '))}</td><td>{esc(system.get(key)) if system.get(key) not in (None, '') else ''}"
+        f"{' <b>(needed)</b>' if key in needed else ''}</td></tr>" for key in SUBMISSION_FIELDS
+    )
+    return (sections + "<p style='margin:0.8em 0 0.2em'><b>System details</b> <small>(the same in every phase's "
+            "entry of a bundle: one bundle per system; edit them in the Files tab)</small></p>"
+            f"<table style='width:100%;font-size:0.8em'>{rows}</table>")
