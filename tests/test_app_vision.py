@@ -256,3 +256,201 @@ def test_the_prediction_is_dashed_along_its_outline_half_on_half_off(dash: float
         total = sum(np.hypot(*np.diff(np.vstack([r, r[:1]]), axis=0).T).sum() for r in map(np.asarray, rings))
         drawn = np.hypot(*(segments[:, 1] - segments[:, 0]).T).sum()
         assert drawn == pytest.approx(total / 2, abs=2 * dash)
+
+
+def test_the_assist_labels_a_vision_photo_in_one_click_and_enter_keeps_it() -> None:
+    """A photo whose configuration has no outline: the object chosen, Assist on, one click
+    on it and Enter; the proposal becomes the configuration's labelled instance and its IoU
+    shows. (The sample's photos have no depth image: the scale is the assist's guess, so
+    the outline is only checked to lie on the object.)"""
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+    from cepb_annotate.core.model import filed_photos
+    from cepb_annotate.core.outlines import outline_to_geometry
+    from cepb_annotate.view import text as app_text
+
+    scene = read_scene_file((SAMPLES / "vision_subset1.json").read_bytes())
+    photos = {r.image.id: (SAMPLES / r.image.file_name).read_bytes() for r in filed_photos(scene)}
+    session = Session(scene, catalog=CATALOG, photos=photos)
+    server = start_server("127.0.0.1", 0)
+    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
+                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
+    try:
+        a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+        k = next(n for n, v in enumerate(scene.vision_trials[0].views) if v.image.file_name.endswith("03_upright.jpg"))
+        truth = scene.vision_trials[0].views[k].instance
+        with a.lock:
+            a.vision.go(scene.vision_trials[0].views[k].image.id)
+            session.delete_instance(truth.uid)
+            a.refresh()
+        assert _row(a, k + 1)[1:4] == ["(not labelled)", "upright", "—"]
+        with a.lock:
+            a._choose(app_text.choice_label(a._choices, truth.catalog_id))
+            a.assist.switch()
+        centre = outline_to_geometry(truth.outline).centroid
+        cam = np.asarray(a.fake.camera.position)
+        target = a.drawer.frame.to_world([(centre.x, centre.y)])[0]
+        a.guard(a.pointer.on_click)(Click(tuple(cam), tuple(target - cam), a.fake))
+        with a.lock:
+            assert a.assist.accept()
+            a.refresh()
+        view = session.scene_file.vision_trials[0].views[k]
+        assert view.instance is not None and view.instance.catalog_id == truth.catalog_id
+        assert outline_to_geometry(view.instance.outline).contains(centre)
+        assert _row(a, k + 1)[1] == "Tomato Soup can" and _row(a, k + 1)[3] != "—"
+        with a.lock:
+            a._undo(a.fake)
+            a.refresh()
+        assert session.scene_file.vision_trials[0].views[k].instance is None  # one undo step
+    finally:
+        a.close()
+        server.stop()
+
+
+# --- predictions in ---------------------------------------------------------------------------
+
+
+def _sample_trial_without_predictions() -> tuple[SceneFile, VisionTrial]:
+    scene = read_scene_file((SAMPLES / "vision_subset1.json").read_bytes())
+    bare = dataclasses.replace(scene.vision_trials[0], views=tuple(
+        dataclasses.replace(v, prediction=None) for v in scene.vision_trials[0].views))
+    return scene, bare
+
+
+def test_loading_the_sample_predictions_matches_them_as_the_vision_command_does() -> None:
+    from cepb_annotate.app.vision_panel import load_predictions, loaded_markdown
+
+    scene, bare = _sample_trial_without_predictions()
+    data = (SAMPLES / "vision_subset1_predictions.json").read_bytes()
+    loaded = load_predictions(bare, data, name="vision_subset1_predictions.json", catalog=CATALOG)
+    assert [v.prediction for v in loaded.trial.views] == [v.prediction for v in scene.vision_trials[0].views]
+    report = score_phase_trial(loaded.trial, CATALOG, scene.convention, scene.configurations)
+    assert (report.successes, len(report.attempts)) == (16, 20)
+    assert loaded.read == len(__import__("json").loads(data)) and loaded.matched == 17 and loaded.other == 2
+    text = loaded_markdown("<b>p</b>.json", loaded, unlabelled=0)
+    assert "&lt;b&gt;" in text and "17 of 20 configurations" in text and "2 only one of another object" in text
+
+
+@pytest.mark.parametrize("data,where", [
+    (b'[{"image_id": 101, "category_id": 1, "bbox": [0, 0, 5], "score": 0.9}]', "p.json: [0].bbox"),
+    (b'{"images": []}', "p.json"),
+    (b"[1, 2", "p.json"),
+], ids=["short-box", "not-results", "broken-json"])
+def test_a_bad_predictions_file_is_a_located_error(data: bytes, where: str) -> None:
+    from cepb_annotate.app.vision_panel import load_predictions
+    from cepb_annotate.core.errors import FormatError
+
+    _, bare = _sample_trial_without_predictions()
+    with pytest.raises(FormatError) as e:
+        load_predictions(bare, data, name="p.json", catalog=CATALOG)
+    assert str(e.value).startswith(where) and "\n" not in str(e.value)
+
+
+def test_a_minimum_score_leaves_the_weaker_predictions_out() -> None:
+    from cepb_annotate.app.vision_panel import load_predictions, read_min_score
+
+    _, bare = _sample_trial_without_predictions()
+    data = (SAMPLES / "vision_subset1_predictions.json").read_bytes()
+    everything = load_predictions(bare, data, name="p.json", catalog=CATALOG)
+    strict = load_predictions(bare, data, name="p.json", catalog=CATALOG, min_score=read_min_score(" 0.95 "))
+    assert strict.matched < everything.matched and any("below 0.95" in w for w in strict.warnings)
+    assert read_min_score("") is None
+    with pytest.raises(Exception, match="the minimum score is a number"):
+        read_min_score("high")
+
+
+def test_a_vision_outline_edit_survives_a_restart_with_its_undo(tmp_path: Path) -> None:
+    path = tmp_path / "session.json"
+    s = Session(_scene(), catalog=CATALOG, path=path)
+    s.show_vision(11)
+    s.move_vertex("1", 0, 0, 3, 150.0, 190.0, drag_id=1)
+    s.save()
+    back = Session.restore(path, catalog=CATALOG)
+    assert back.scene_file.vision_trials[0].views[0].instance.outline[0][0][3] == (150.0, 190.0)
+    back.show_vision(11)
+    assert back.history_labels["undo"] == "move a point of Mug"
+    assert back.undo() and back.scene_file.vision_trials[0].views[0].instance.outline == SQUARE
+
+
+@dataclass
+class Upload:
+    name: str
+    content: bytes
+
+
+@pytest.fixture
+def sample_app() -> Any:
+    """The app on the Vision sample with every prediction taken out (photos not needed)."""
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+
+    _, bare = _sample_trial_without_predictions()
+    scene = read_scene_file((SAMPLES / "vision_subset1.json").read_bytes())
+    session = Session(dataclasses.replace(scene, phase_trials=(bare,)), catalog=CATALOG)
+    server = start_server("127.0.0.1", 0)
+    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
+                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
+    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+    yield a
+    a.close()
+    server.stop()
+
+
+def test_an_uploaded_predictions_file_fills_the_tab_and_z_takes_it_back(sample_app: Any) -> None:
+    a = sample_app
+    event = Click((0, 0, 1), (0, 0, -1), a.fake)
+    assert _row(a, 1)[3:] == ["—", "", "fail: no prediction"]
+    with a.lock:
+        a.draw_scene()
+    assert "prediction" not in a.vision._nodes  # nothing predicted yet: nothing drawn
+    data = (SAMPLES / "vision_subset1_predictions.json").read_bytes()
+    a.guard(lambda e: a.vision.upload(e, Upload("pred.json", data)), locked=False)(event)
+    assert _row(a, 1)[3:] == ["0.900", "mask", "pass"] and _row(a, 19)[5] == "fail: wrong class (Bowl)"
+    assert "detected 16 of 20" in a.panels.vision.score.content
+    assert "**pred.json**" in a.panels.vision.messages.content and "17 of 20 configurations" in a.panels.vision.messages.content
+    assert a.fake.notes[-1][0] == "Predictions from pred.json"
+    with a.lock:
+        a.draw_scene()
+    assert "prediction" in a.vision._nodes
+    # one undo step of the phases: Z takes the predictions back, Y brings them again
+    with a.lock:
+        a._undo(a.fake)
+        a.refresh()
+    assert a.fake.notes[-1] == ("Undone", "predictions from pred.json (Vision trial 1) (Y redoes it)")
+    assert _row(a, 1)[3:] == ["—", "", "fail: no prediction"]
+    with a.lock:
+        a._redo(a.fake)
+        a.refresh()
+    assert _row(a, 1)[3:] == ["0.900", "mask", "pass"]
+
+
+def test_an_outline_edit_after_the_predictions_keeps_them_and_undo_keeps_both_apart(sample_app: Any) -> None:
+    a = sample_app
+    event = Click((0, 0, 1), (0, 0, -1), a.fake)
+    data = (SAMPLES / "vision_subset1_predictions.json").read_bytes()
+    a.guard(lambda e: a.vision.upload(e, Upload("pred.json", data)), locked=False)(event)
+    s = a.session
+    uid = s.run.instances[0].uid
+    x, y = s.run.instances[0].outline[0][0][0]
+    with a.lock:
+        s.move_vertex(uid, 0, 0, 0, x - 80, y - 80, drag_id="d")
+        a.refresh()
+    moved = _row(a, 1)[3]
+    assert moved != "0.900"
+    with a.lock:
+        a._undo(a.fake)  # the outline's step: the predictions stay
+        a.refresh()
+    assert _row(a, 1)[3:] == ["0.900", "mask", "pass"]
+    assert s.scene_file.vision_trials[0].views[0].prediction is not None
+
+
+@pytest.mark.parametrize("content,message", [
+    (b'[{"image_id": 101, "category_id": 1, "bbox": [0, 0, 5], "score": 0.9}]', "p.json: [0].bbox: must be"),
+    (b"", "p.json: the upload is empty"),
+], ids=["short-box", "empty"])
+def test_a_bad_predictions_upload_says_where_in_the_tab_and_changes_nothing(
+        sample_app: Any, content: bytes, message: str) -> None:
+    a = sample_app
+    before = a.session.scene_file
+    a.guard(lambda e: a.vision.upload(e, Upload("p.json", content)), locked=False)(Click((0, 0, 1), (0, 0, -1), a.fake))
+    assert a.fake.notes[-1][0] == "Not possible" and a.fake.notes[-1][1].startswith(message)
+    assert "was not loaded" in a.panels.vision.messages.content and message.split(":")[-1].strip() in a.panels.vision.messages.content
+    assert a.session.scene_file is before

@@ -90,3 +90,32 @@ def test_a_vertex_drag_on_a_vision_photo_flips_its_result_on_the_page(sample: tu
     page.keyboard.press("z")  # undo: the sample's own outline and number again
     bh.wait_for_text(page, "01_flat.jpg: IoU 0.900 (mask) pass")
     assert _row(page, 1)[3:] == ["0.900", "mask", "pass"]
+
+
+def test_predictions_uploaded_in_the_vision_tab_fill_its_table(tmp_path: Path, offline: Any) -> None:  # noqa: F811
+    import dataclasses
+
+    scene = read_scene_file((SAMPLES / "vision_subset1.json").read_bytes())
+    trial = scene.vision_trials[0]
+    bare = dataclasses.replace(trial, views=tuple(dataclasses.replace(v, prediction=None) for v in trial.views))
+    scene = dataclasses.replace(scene, phase_trials=(bare,))
+    photos = {r.image.id: (SAMPLES / r.image.file_name).read_bytes() for r in filed_photos(scene)}
+    env = Env(tmp_path, scene=scene, photos=photos)
+    try:
+        page = env.open(offline.context)
+        page.get_by_role("tab", name="Vision").click()
+        bh.wait_for_text(page, "Score s")
+        assert _row(page, 1)[3:] == ["—", "", "fail: no prediction"]
+        page.get_by_text("Predictions", exact=True).click()  # open the folder
+        upload = page.locator("xpath=//button[contains(., 'Load predictions')]/ancestor::div[1]//input[@type='file']")
+        if upload.count() == 0:
+            upload = page.locator("input[type=file]").last
+        upload.first.set_input_files(str(SAMPLES / "vision_subset1_predictions.json"))
+        bh.wait_for_text(page, "17 of 20 configurations have a prediction of their object")
+        assert _row(page, 1)[3:] == ["0.900", "mask", "pass"]
+        assert _row(page, 13)[3:] == ["0.665", "mask", "fail: IoU ≤ 0.75"]
+        bh.wait_for_text(page, "detected 16 of 20")
+        page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/vision/prediction'] != null")
+        env.shot(page, "vision_predictions_loaded")
+    finally:
+        env.stop()

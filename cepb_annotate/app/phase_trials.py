@@ -393,7 +393,8 @@ class PhaseTrialEditor:
         if not isinstance(trial, PickingTrial):
             self.cursor = None
             legend = ("<small>A Vision trial: its photos, labelled instances and predictions. "
-                      "Its numbers are below.</small>")
+                      "Its numbers are below; the <b>Vision</b> tab shows each photo with its prediction, "
+                      "to outline and to load predictions.</small>")
             _put(w.legend, 'content', legend)
             _put(w.grid, "content", "")
             _put(w.attempt, "content", "")

@@ -16,15 +16,21 @@ and ``vision`` print them.
 from __future__ import annotations
 
 import functools
-from typing import Any
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import viser
 
+from cepb_annotate.app.files import check_upload
 from cepb_annotate.app.host import AppHost
+from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import Convention, Configurations, Prediction, VisionTrial
 from cepb_annotate.core.phases import PhaseTrialReport, score_phase_trial
 from cepb_annotate.core.vision_photos import photo_ids, vision_trial_of
+from cepb_annotate.formats.inputs import scene_file_categories
+from cepb_annotate.formats.predictions import attach_predictions, read_predictions
 from cepb_annotate.view import vision as view
 from cepb_annotate.view.scene import esc
 
@@ -39,8 +45,82 @@ INTRO = (
 )
 
 
+PREDICTIONS_HELP = (
+    "<small>A COCO results file (a JSON list of `{image_id, category_id, bbox | segmentation, score}`) "
+    "replaces this trial's predictions: each photo's best-IoU prediction of its object's class, as "
+    "`cepb-annotate vision` matches them. Photos are named by image id or file name, classes by Table I "
+    "id or catalog name. Z undoes it.</small>"
+)
+
+
 def _set(widget: Any, value: Any) -> None:
     widget.value = value
+
+
+@dataclass(frozen=True)
+class LoadedPredictions:
+    """A predictions file matched to a Vision trial: the trial with its new predictions, and what happened."""
+
+    trial: VisionTrial
+    read: int
+    """Entries in the file."""
+    matched: int
+    """Configurations holding a prediction of their own object."""
+    other: int
+    """Configurations holding only a prediction of another object (a wrong class)."""
+    warnings: tuple[str, ...]
+
+
+def read_min_score(text: str) -> float | None:
+    """The "leave out scores below" field: empty for none, else a finite number."""
+    text = text.strip()
+    if not text:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise CepbError(f"the minimum score is a number (a prediction scored below it is left out), got {text!r}")
+    return value
+
+
+def load_predictions(trial: VisionTrial, data: bytes, *, name: str, catalog: Catalog,
+                     min_score: float | None = None) -> LoadedPredictions:
+    """Read a COCO results file and match it to the trial's labelled photos, as the ``vision``
+    command does on a scene file (:func:`~cepb_annotate.formats.predictions.read_predictions`,
+    :func:`~cepb_annotate.formats.predictions.attach_predictions`; category ids are Table I
+    ids); a located :class:`~cepb_annotate.core.errors.FormatError` for a bad file."""
+    records = read_predictions(data, source=name)
+    match = attach_predictions([trial], records, catalog=catalog, source=name, min_score=min_score,
+                               categories=scene_file_categories(catalog))
+    (new,) = match.trials
+    own = sum(1 for index in match.matched[0] if index is not None)
+    held = sum(1 for v in new.views if v.prediction is not None)
+    return LoadedPredictions(trial=new, read=len(records), matched=own, other=held - own, warnings=match.warnings)
+
+
+def loaded_markdown(name: str, loaded: LoadedPredictions, unlabelled: int) -> str:
+    """What a load did, for the tab (escaped)."""
+    n = len(loaded.trial.views)
+    lines = [f"**{esc(name)}**: {loaded.read} prediction{'s' if loaded.read != 1 else ''}; "
+             f"{loaded.matched} of {n} configurations have a prediction of their object"
+             + (f", {loaded.other} only one of another object" if loaded.other else "")]
+    if unlabelled:
+        lines.append(f"_{unlabelled} configuration{'s have' if unlabelled > 1 else ' has'} no labelled outline: "
+                     "outline it, then load the predictions again._")
+    lines += [f"_{esc(w)}_" for w in loaded.warnings]
+    return "  \n".join(lines)
+
+
+class Uploaded(Protocol):
+    """What an upload gives: the file's name and bytes (viser's ``UploadedFile``)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def content(self) -> bytes: ...
 
 
 class VisionWidgets:
@@ -53,6 +133,13 @@ class VisionWidgets:
         self.nav = gui.add_button_group("Configuration", ("Previous (K)", "Next (J)"))
         self.shown = gui.add_markdown("")
         self.table = gui.add_html("")
+        with gui.add_folder("Predictions"):
+            gui.add_markdown(PREDICTIONS_HELP)
+            self.min_score = gui.add_text("Leave out scores below", "",
+                                          hint="Your system's operating threshold; empty: every prediction counts")
+            self.upload = gui.add_upload_button("Load predictions (COCO results JSON)", mime_type=".json,application/json",
+                                                hint="detectron2, MMDetection, Ultralytics or BOP results")
+            self.messages = gui.add_markdown("")
         # The rows' channel: a click on a row sends "go <image id> " (see view.scene.send_js).
         self.rows = gui.add_button_group("vision rows", ("go",), visible=False)
         self.rows_channel: str = self.rows._impl.uuid
@@ -86,6 +173,8 @@ class VisionMode:
         w.trial.on_update(app.guard(by_user(lambda e: self.choose_trial(w.trial.value))))
         w.nav.on_click(app.guard(lambda e: self.step(-1 if w.nav.value.startswith("Previous") else 1)))
         w.rows.on_click(app.guard(lambda e: self._row(w.rows.value)))
+        # the file is read outside the lock
+        w.upload.on_upload(app.guard(lambda e: self.upload(e, w.upload.value), locked=False))
         gui = app.server.gui
         for label, key, delta in (("Next Vision configuration", "J", 1), ("Previous Vision configuration", "K", -1)):
             command = gui.add_command(label, hotkey=key)  # type: ignore[arg-type]
@@ -99,6 +188,43 @@ class VisionMode:
                 if trial.views:
                     self.go(trial.views[0].image.id)
                     return
+
+    def upload(self, event: viser.GuiEvent[Any], uploaded: Uploaded) -> None:
+        """A predictions file for the Vision trial the tab shows: read and matched (outside
+        the lock, on the trial as it was), then put in as one undo step of the phases."""
+        w, app = self.widgets, self.app
+        name = uploaded.name
+        try:
+            check_upload(name, uploaded.content)
+            min_score = read_min_score(w.min_score.value)
+            with app.lock:
+                trial, index = self._shown_trial()
+            loaded = load_predictions(trial, uploaded.content, name=name, catalog=app.catalog, min_score=min_score)
+            with app.lock:
+                now, index = self._shown_trial()
+                if now is not trial:  # edited meanwhile: match the trial as it is now
+                    loaded = load_predictions(now, uploaded.content, name=name, catalog=app.catalog,
+                                              min_score=min_score)
+                app.session.phases.set_predictions(index, loaded.trial, name)
+                unlabelled = sum(1 for v in loaded.trial.views if v.instance is None)
+                w.messages.content = loaded_markdown(name, loaded, unlabelled)
+                app.refresh()
+        except CepbError as e:
+            w.messages.content = f"**{esc(name)} was not loaded:** {esc(e)}"
+            raise
+        app.notify(event.client, f"Predictions from {name}",
+                   f"{loaded.matched} of {len(loaded.trial.views)} configurations have a prediction of their "
+                   "object; Z undoes it.", color="green", seconds=6)
+
+    def _shown_trial(self) -> tuple[VisionTrial, int]:
+        """The Vision trial the tab shows and its index among the phase trials (lock held)."""
+        k = self.trial_index()
+        if k is None:
+            raise CepbError("there is no Vision trial to load predictions for: open a scene file with one, or add "
+                            "one in the Phases tab")
+        trial = self.trials()[k]
+        index = next(n for n, t in enumerate(self.app.session.scene_file.phase_trials) if t is trial)
+        return trial, index
 
     def _step_key(self, delta: int, event: viser.CommandEvent) -> None:
         self.step(delta)

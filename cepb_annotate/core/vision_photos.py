@@ -24,6 +24,7 @@ subset, no outcomes); :func:`with_photo_run` puts an edited run back:
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 from cepb_annotate.core.editing import EditError
 from cepb_annotate.core.model import PhaseTrial, Run, SceneFile, VisionTrial
@@ -82,6 +83,19 @@ def with_photo_run(trial: VisionTrial, run: Run) -> VisionTrial:
             f"{run.image.file_name} is a Vision photo with {labelled} configuration{'s' if labelled > 1 else ''}, "
             f"each labelled already (one outline per configuration): edit its outline, or delete it first")
     return dataclasses.replace(trial, views=tuple(views))
+
+
+def with_trial_fields(now: VisionTrial, then: VisionTrial) -> VisionTrial:
+    """``now``'s photos and labelled instances with ``then``'s subset and time and, photo by
+    photo, its configurations, predictions and times: what undoing or redoing an edit of the
+    trial's own fields puts back (the outlines have their own photos' undo)."""
+    views = tuple(
+        dataclasses.replace(v, configuration=old.configuration, prediction=old.prediction, time_s=old.time_s)
+        if old is not None and old.image.id == v.image.id else v
+        for v, old in itertools.zip_longest(now.views, then.views[:len(now.views)])
+        if v is not None
+    )
+    return dataclasses.replace(now, views=views, subset=then.subset, elapsed_s=then.elapsed_s)
 
 
 def replaced_trial(trials: tuple[PhaseTrial, ...], index: int, trial: PhaseTrial) -> tuple[PhaseTrial, ...]:

@@ -99,9 +99,14 @@ def _scene_result(data: bytes, name: str, mapping: Mapping[str, Any] | None) -> 
             for run in scene_file.runs for inst in run.instances
         }),
         file_notes=file_notes,
-        # A scene file's category ids are Table I ids, whichever objects it holds.
-        categories=MappingProxyType({o.id: o.name for o in load_catalog().objects}),
+        categories=scene_file_categories(load_catalog()),
     )
+
+
+def scene_file_categories(catalog: Catalog) -> Mapping[int, str]:
+    """The category table of a scene file: its category ids are Table I ids, whichever
+    objects it holds (predictions on a scene file's photos name classes by them)."""
+    return MappingProxyType({o.id: o.name for o in catalog.objects})
 
 
 def _member_name_ok(member: str) -> bool:

@@ -124,6 +124,20 @@ class PhaseEdits:
                                 Snapshot(insert_phase_trial=(index, trial)))
         return index
 
+    def vision(self, index: int) -> VisionTrial:
+        trial = self.trial(index)
+        if not isinstance(trial, VisionTrial):
+            raise EditError(f"phase trial {index + 1} is a {PHASE_NAME[trial.phase]} trial: it has attempts, not photos")
+        return trial
+
+    def set_predictions(self, index: int, trial: VisionTrial, source: str) -> None:
+        """A Vision trial's predictions (and the photos' times) replaced by those of ``trial``,
+        the same trial matched to a predictions file (``source``: its name, for the undo label)."""
+        now = self.vision(index)
+        if [v.image.id for v in trial.views] != [v.image.id for v in now.views]:
+            raise EditError("the predictions were matched to other photos than the trial's: load them again")
+        self._replace(f"predictions from {source}", index, trial)
+
     def remove_trial(self, index: int) -> None:
         """Remove a phase trial (Z brings it back)."""
         title, trial = self.title(index), self.trial(index)

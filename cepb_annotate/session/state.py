@@ -35,7 +35,13 @@ from cepb_annotate.core.model import (
     filed_photos,
     max_numeric_uid,
 )
-from cepb_annotate.core.vision_photos import photo_run, replaced_trial, vision_trial_of, with_photo_run
+from cepb_annotate.core.vision_photos import (
+    photo_run,
+    replaced_trial,
+    vision_trial_of,
+    with_photo_run,
+    with_trial_fields,
+)
 from cepb_annotate.session.history import History, Snapshot, Step
 
 PHASES_HISTORY: Final = -1
@@ -274,14 +280,15 @@ class EditState:
     @staticmethod
     def _phases_applied(trials: tuple[PhaseTrial, ...], snap: Snapshot) -> tuple[PhaseTrial, ...]:
         """The phase trials with one side of a phases' step in place. A Vision trial's own
-        fields (subset, time) come back, its photos stay as they are: their outlines are
-        edited, and undone, in each photo's history."""
+        fields (subset, time) and its photos' configurations and predictions come back, its
+        outlines stay as they are: they are edited, and undone, in each photo's history
+        (:func:`~cepb_annotate.core.vision_photos.with_trial_fields`)."""
         out = list(trials)
         if snap.phase_trial is not None:
             k, trial = snap.phase_trial
             now = out[k]
             if isinstance(trial, VisionTrial) and isinstance(now, VisionTrial):
-                trial = dataclasses.replace(now, subset=trial.subset, elapsed_s=trial.elapsed_s)
+                trial = with_trial_fields(now, trial)
             out[k] = trial
         if snap.insert_phase_trial is not None:
             out.insert(min(snap.insert_phase_trial[0], len(out)), snap.insert_phase_trial[1])

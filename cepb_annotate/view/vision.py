@@ -75,7 +75,7 @@ def table_html(report: PhaseTrialReport, shown: int | None, channel: str | None 
             f"{esc(result_words(a))}</td></tr>")
     if not rows:
         rows.append("<tr><td colspan='6'>This Vision trial has no photo.</td></tr>")
-    cols = "".join(f"<col style='width:{w}'>" for w in ("1.8em", "auto", "6.2em", "3.4em", "2.9em", "7.6em"))
+    cols = "".join(f"<col style='width:{w}'>" for w in ("1.7em", "auto", "5.4em", "3.1em", "2.9em", "7.4em"))
     head = ("<tr><th>#</th><th>object</th><th style='text-align:left'>configuration</th>"
             "<th style='text-align:right'>IoU</th><th>kind</th>"
             f"<th title='detected when IoU &gt; {DETECTION_IOU} and the class matches'>result</th></tr>")
