@@ -85,6 +85,11 @@ def test_the_phase_chooser_offers_every_phase_and_a_picking_trial_comes_with_its
     assert "no outcome recorded for attempt" in w.numbers.content
     _add(app, "vision")
     assert s.scene_file.phase_trials[1].phase == "vision" and w.grid.content == ""
+    # Choosing a Stage 2 phase chooses its subset, 2.
+    w.add_phase.value = PHASE_TEXT["unknown_picking"]
+    w.add_subset.value = "1"
+    app.phase_trials._phase_chosen()
+    assert w.add_subset.value == "2"
     # A final phase test needs its photo: the button is off, the upload is on.
     w.add_phase.value = PHASE_TEXT["sequential"]
     app.phase_trials.show()

@@ -62,6 +62,8 @@ def test_a_picking_grid_is_filled_from_the_keyboard_and_undone(start: Any) -> No
     page.keyboard.press("7")
     bh.wait_for_text(page, "a Picking attempt does not record")
     assert outcomes(env)[2][4] is None and focused(page) == "2.4"
+    page.keyboard.press("n")  # the app's other keys stay out of the grid: no outline starts
+    assert focused(page) == "2.4"
     page.keyboard.press("p")
     env.wait(lambda: outcomes(env)[2][4] == "placed")
     # The numbers follow: 5 of 50 recorded.
@@ -75,3 +77,5 @@ def test_a_picking_grid_is_filled_from_the_keyboard_and_undone(start: Any) -> No
     bh.wait_for_text(page, "Undone")
     assert outcomes(env)[0][:3] == ["placed", "grasp_failed", "not_attempted"]
     assert focused(page) == "2.3"
+    with env.lock:
+        assert env.session.draft is None

@@ -136,7 +136,7 @@ class PhaseTrialEditor:
 
             handle.on_update(app.guard(by_user, locked=locked))
 
-        changed(w.add_phase, lambda e: self._show_add())
+        changed(w.add_phase, lambda e: self._phase_chosen())
         w.add.on_click(app.guard(lambda e: self._add(e.client)))
         w.add_photo.on_upload(app.guard(lambda e: self._add_photo(e, w.add_photo.value), locked=False))
         changed(w.trial, lambda e: self._choose(w.trial.value))
@@ -162,6 +162,12 @@ class PhaseTrialEditor:
         w.remove.on_click(app.guard(lambda e: self._confirm_remove(e.client)))
 
     # --- adding -------------------------------------------------------------------------
+
+    def _phase_chosen(self) -> None:
+        """Stage 2's phases take the generalization items: their subset is 2."""
+        if phase_from_option(self.w.add_phase.value) in ("unknown_picking", "unknown_clutter"):
+            set_value(self.w.add_subset, "2")
+        self._show_add()
 
     def _show_add(self) -> None:
         phase = phase_from_option(self.w.add_phase.value)

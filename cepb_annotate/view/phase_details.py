@@ -17,6 +17,7 @@ from typing import Any
 from cepb_annotate.core.model import SUBMISSION_FIELDS
 from cepb_annotate.core.phases import CAUSE_TEXT
 from cepb_annotate.view.scene import esc
+from cepb_annotate.view.text import field_words
 
 
 def _num(value: Any) -> str:
@@ -59,7 +60,7 @@ def entries_html(submission: Mapping[str, Any]) -> str:
     system = submission["system"]
     needed = {str(m["field"]).removeprefix("system.") for m in missing if str(m["field"]).startswith("system.")}
     rows = "".join(
-        f"<tr><td>{esc(key.replace('_', ' '))}</td><td>{esc(system.get(key)) if system.get(key) not in (None, '') else ''}"
+        f"<tr><td>{esc(field_words(key))}</td><td>{esc(system.get(key)) if system.get(key) not in (None, '') else ''}"
         f"{' <b>(needed)</b>' if key in needed else ''}</td></tr>" for key in SUBMISSION_FIELDS
     )
     return (sections + "<p style='margin:0.8em 0 0.2em'><b>System details</b> <small>(the same in every phase's "

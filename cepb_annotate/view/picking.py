@@ -6,7 +6,8 @@ corners), each cell one attempt showing its outcome by its key (**P** placed, **
 the failure causes in the spec's order, **9** not attempted; the keys of the objects
 table, :data:`cepb_annotate.view.scene.OUTCOME_KEYS`) and a colour. The cells take the
 keyboard focus: the arrow keys and Tab move it, an outcome key records the attempt and
-moves on to the next cell, 0 clears it; Z and Y stay the app's undo and redo. The keys
+moves on to the next cell, 0 clears it; Z and Y stay the app's undo and redo, and no
+other letter reaches the app's keys while a cell has the focus. The keys
 are handled on the page (a cell's key never reaches the app's hotkeys or the camera) and
 sent to the app's grid channel as ``outcome <trial>:<row>.<column> <outcome>`` (``none``
 clears; on an empty cell it adds the attempt) or ``delete <trial>:<row>.<column> ``; a
@@ -74,7 +75,8 @@ def _send(channel: str, message: str) -> str:
 def _keys_js(channel: str, phase: str) -> str:
     """The grid's ``onkeydown``: arrows move; an outcome key the phase records sends it and
     moves on (a key it does not record is sent, for the app to say why, and stays);
-    Delete or Backspace removes the attempt."""
+    Delete or Backspace removes the attempt; any other letter is kept from the app's keys
+    (N would start an outline), except Z and Y, undo and redo."""
     keys = json.dumps({k.lower(): (v or "none") for k, v in OUTCOME_KEYS.items()})
     allowed = json.dumps(["none", *allowed_outcomes(phase)])
     send = _send(channel, "a+' '+g.dataset.cepbGrid+':'+t.dataset.cell+' '+o")
@@ -90,7 +92,8 @@ def _keys_js(channel: str, phase: str) -> str:
         "var a='outcome',o;"
         "if(e.key==='Delete'||e.key==='Backspace'){a='delete';o='';}"
         f"else{{o={keys}[e.key.toLowerCase()];}}"
-        "if(o===undefined)return;e.preventDefault();e.stopPropagation();"
+        "if(o===undefined){if(e.key.length===1&&'zZyY'.indexOf(e.key)<0){e.preventDefault();e.stopPropagation();}"
+        "return;}e.preventDefault();e.stopPropagation();"
         f"if(a==='delete'&&t.dataset.gap)return;{send};"
         f"if(a==='outcome'&&{allowed}.indexOf(o)>=0)go(cells[cells.indexOf(t)+1]||t);}})(event)"
     )
