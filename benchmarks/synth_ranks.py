@@ -1,5 +1,6 @@
 """What the nearest-surface depth ranks cost: the geometry-only path against the rendered
-one, and against ranking by the height of the tops.
+one, against computing every overlap pixel's depth, and against ranking by the height of
+the tops.
 
     python benchmarks/synth_ranks.py [--scenes 40] [--full-scenes 8] [--renders 3]
 
@@ -8,10 +9,14 @@ the z-buffer over the overlaps that gives the ranks (:attr:`SynthScene.visibilit
 occlusion geometry, and a full rendering, and prints, measured in the same run:
 
 * the study's cost per scene now (throw + silhouettes + ranks + occlusion) over its cost
-  when the ranks followed the tops (throw + silhouettes + occlusion);
+  when the ranks followed the tops (throw + silhouettes + occlusion: the study before the
+  ranks came from the z-buffer);
+* the ranks over the same z-buffer with every overlap pixel's depth computed (what the
+  tile bounds save);
 * a rendering over the geometry-only ranks (what the study saves by not rendering).
 
-Both paths give the same ranks (tests/test_synth.py checks it); this only prices them.
+Both paths give the same ranks (tests/test_synth.py checks it, pixel by pixel); this
+only prices them.
 """
 
 from __future__ import annotations
@@ -19,19 +24,51 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.occlusion import occluded_fractions
-from cepb_annotate.synth.generator import generate_scene, scene_outlines
+from cepb_annotate.synth.generator import SynthScene, generate_scene, scene_outlines
 from cepb_annotate.synth.render import render_scene
+from cepb_annotate.synth.visibility import geometry_window, object_depth, raster_mask, ranks_from_counts, top_order
 
 
 def clock() -> float:
     return time.process_time()
 
 
+def every_pixel_ranks(scene: SynthScene) -> tuple[int, ...]:
+    """The ranks with the depth of every object computed at every overlap pixel it covers
+    (no bounds): the reference the tile bounds are priced against."""
+    cam = scene.setup.camera
+    shape = (cam.height, cam.width)
+    windows = [geometry_window(g, shape) for g in scene.silhouettes]
+    masks = [raster_mask(g, shape, w) for g, w in zip(scene.silhouettes, windows)]
+    cover = np.zeros(shape, np.uint8)
+    for (r0, r1, c0, c1), m in zip(windows, masks):
+        cover[r0:r1, c0:c1] += m
+    best = np.full(shape, np.inf)
+    label = np.full(shape, -1)
+    pixels = []
+    for i, ((r0, r1, c0, c1), m) in enumerate(zip(windows, masks)):
+        rr, cc = np.nonzero(m & (cover[r0:r1, c0:c1] >= 2))
+        rr, cc = rr + r0, cc + c0
+        pixels.append((rr, cc))
+        d = object_depth(cam, scene.objects[i], cc, rr)
+        win = d <= best[rr, cc]
+        best[rr[win], cc[win]] = d[win]
+        label[rr[win], cc[win]] = i
+    n = len(masks)
+    counts = np.zeros((n, n), np.int64)
+    for i, (rr, cc) in enumerate(pixels):
+        seen = label[rr, cc]
+        counts[:, i] += np.bincount(seen[seen != i], minlength=n)
+    return ranks_from_counts(counts, top_order(scene.objects))[0]
+
+
 def measure(subset, scenes: int, renders: int) -> dict[str, float]:
     catalog = load_catalog()
-    parts = {"throw": 0.0, "silhouettes": 0.0, "ranks": 0.0, "occlusion": 0.0}
+    parts = {"throw": 0.0, "silhouettes": 0.0, "ranks": 0.0, "occlusion": 0.0, "every_pixel": 0.0}
     render_s = 0.0
     ranks_rendered = 0.0
     for i in range(scenes):
@@ -44,12 +81,16 @@ def measure(subset, scenes: int, renders: int) -> dict[str, float]:
         t3 = clock()
         occluded_fractions(scene_outlines(scene))
         t4 = clock()
-        for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+        reference = every_pixel_ranks(scene)
+        t5 = clock()
+        if reference != scene.ranks:
+            raise SystemExit(f"scene {i} of subset {subset}: the ranks differ from every pixel's z-buffer")
+        for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
             parts[key] += dt
         if i < renders:
-            t5 = clock()
+            t6 = clock()
             render_scene(scene)
-            render_s += clock() - t5
+            render_s += clock() - t6
             ranks_rendered += t3 - t2
     out = {k: v / scenes * 1000 for k, v in parts.items()}
     out["render"] = render_s / max(renders, 1) * 1000
@@ -73,6 +114,8 @@ def main() -> None:
               f"ranks {m['ranks']:.1f} ms, occlusion {m['occlusion']:.1f} ms per scene")
         print(f"  study scene {now:.1f} ms against {before:.1f} ms with ranks by the tops: "
               f"{now / before:.2f}x the time")
+        print(f"  ranks {m['ranks']:.1f} ms against {m['every_pixel']:.1f} ms with every overlap pixel's depth: "
+              f"{m['every_pixel'] / max(m['ranks'], 1e-9):.1f}x faster (the same ranks)")
         print(f"  a rendering {m['render']:.0f} ms: {m['render'] / max(m['ranks_of_rendered'], 1e-9):.0f}x "
               f"the geometry-only ranks of the same scenes")
 

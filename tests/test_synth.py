@@ -231,16 +231,66 @@ def test_geometry_only_ranks_are_the_rendered_photos_on_other_subsets(subset, se
     assert geometry.ranks == ranks_from_counts(_pair_counts(pictures), top_order(scene.objects))[0]
 
 
-@pytest.mark.parametrize("subset, seed, index", [(4, 6, 0), (4, 1, 2), (3, 5, 1), (2, 0, 3)],
-                         ids=["glove-on-book", "subset-4", "subset-3", "subset-2"])
-def test_skipping_pairs_one_wholly_above_the_other_changes_no_pixel(monkeypatch, subset, seed, index):
-    """The geometry-only path computes depths only for pairs whose depth ranges overlap;
-    the answer is the full z-buffer's (subset 4, seed 6: a glove lies exactly on a book)."""
-    fast = generate_scene(subset, seed, index, catalog=CATALOG).visibility
-    monkeypatch.setattr(visibility, "_ordered", lambda *args: False)
-    full = generate_scene(subset, seed, index, catalog=CATALOG).visibility
-    assert np.array_equal(fast.counts, full.counts)
-    assert (fast.ranks, fast.conflicts, fast.overlap_px) == (full.ranks, full.conflicts, full.overlap_px)
+def _full_z_buffer(scene) -> tuple[np.ndarray, np.ndarray]:
+    """Every silhouette pixel's depth computed (no bounds, no shortcuts), nearest wins,
+    a later drop winning a tie: (label image, pair counts over the overlaps)."""
+    cam = scene.setup.camera
+    shape = (cam.height, cam.width)
+    masks = [visibility.raster_mask(g, shape) for g in scene.silhouettes]
+    best = np.full(shape, np.inf)
+    label = np.full(shape, -1)
+    for i, (obj, mask) in enumerate(zip(scene.objects, masks)):
+        rows, cols = np.nonzero(mask)
+        d = visibility.object_depth(cam, obj, cols, rows)
+        win = d <= best[rows, cols]
+        best[rows[win], cols[win]] = d[win]
+        label[rows[win], cols[win]] = i
+    n = len(masks)
+    overlap = np.sum(masks, axis=0) >= 2
+    counts = np.zeros((n, n), np.int64)
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                counts[i, j] = int((masks[i] & masks[j] & (label == i)).sum())
+    return np.where(overlap, label, -1), counts
+
+
+@pytest.mark.parametrize("subset, seed, index", [(4, 6, 0), (4, 1, 2), (3, 5, 1), (2, 0, 3), (1, 8901, 0), (2, 4, 1)],
+                         ids=["glove-on-book", "subset-4", "subset-3", "subset-2", "mustard-and-can", "subset-2-b"])
+def test_tile_bounds_change_no_pixel_of_the_full_z_buffer(subset, seed, index):
+    """The geometry-only path computes depths only where the tile bounds leave more than
+    one object; who shows is the full z-buffer's at every overlap pixel (subset 4, seed
+    6: a glove lies exactly on a book, a tie the bounds must leave to the depths)."""
+    scene = generate_scene(subset, seed, index, catalog=CATALOG)
+    vis = scene.visibility
+    label, counts = _full_z_buffer(scene)
+    assert np.array_equal(vis.counts, counts)
+    assert vis.overlap_px == int((label >= 0).sum())
+    seen = vis.seen
+    photo = np.full(label.shape, -1)
+    h, w = seen.label.shape
+    photo[seen.top:seen.top + h, seen.left:seen.left + w] = seen.label[:label.shape[0] - seen.top, :label.shape[1] - seen.left]
+    assert np.array_equal(photo, label)
+
+
+@pytest.mark.parametrize("subset, seed", [(2, 3), (3, 1), (4, 2), ("full", 0)], ids=["subset-2", "subset-3", "subset-4", "full"])
+def test_every_depth_lies_within_its_tiles_bounds(subset, seed):
+    """Bounds from the faces' values at a tile's corners hold at every pixel of every
+    tile (cups and bowls open side up included)."""
+    scene = generate_scene(subset, seed, 0, catalog=CATALOG)
+    cam = scene.setup.camera
+    shape = (cam.height, cam.width)
+    tile = visibility.TILE_PX
+    narrow = []
+    for obj, geom in zip(scene.objects, scene.silhouettes):
+        rows, cols = np.nonzero(visibility.raster_mask(geom, shape))
+        surface = visibility.object_surface(cam, obj)
+        depth = surface.depth(cols, rows)
+        lo, hi = surface.tile_bounds(cols // tile * tile, rows // tile * tile)
+        assert np.all(lo <= depth) and np.all(depth <= hi), obj.catalog_id
+        narrow.append(hi - lo < 0.25 * (surface.far - surface.near))
+    # and they say something: at most pixels far narrower than the object's depth range
+    assert np.mean(np.concatenate(narrow)) > 0.6
 
 
 def test_every_overlap_shows_the_label_the_ranks_say_except_reported_pixels(rendered):

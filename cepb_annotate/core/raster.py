@@ -56,7 +56,8 @@ def geometry_mask(geom: BaseGeometry, shape: tuple[int, int], window: Window | N
     r1, c1 = r0 + wh, c0 + ww
     # Computed in photo coordinates and clipped to the window: a window's mask is the
     # whole photo's mask there, bit for bit.
-    diff = np.zeros((max(r1 - r0, 0), max(c1 - c0, 0) + 1), np.int32)
+    starts: list[tuple[np.ndarray, np.ndarray]] = []
+    ends: list[tuple[np.ndarray, np.ndarray]] = []
     for poly in getattr(geom, "geoms", [geom]):
         if poly.is_empty or poly.geom_type != "Polygon":
             continue
@@ -84,6 +85,15 @@ def geometry_mask(geom: BaseGeometry, shape: tuple[int, int], window: Window | N
         rows, xs = rows[order], xs[order]
         cols = np.clip(np.ceil(xs - 0.5), c0, c1).astype(int) - c0
         # Consecutive crossings on a row pair up (even-odd): fill [start, end).
-        np.add.at(diff, (rows[0::2] - r0, cols[0::2]), 1)
-        np.add.at(diff, (rows[1::2] - r0, cols[1::2]), -1)
-    return np.cumsum(diff, axis=1)[:, : max(c1 - c0, 0)] > 0
+        starts.append((rows[0::2] - r0, cols[0::2]))
+        ends.append((rows[1::2] - r0, cols[1::2]))
+    # A running count along each row of the spans open there; every span ends on its own
+    # row (in the extra last column at the latest), so one running sum over the rows laid
+    # end to end restarts at 0 on each row. At most one span per crossing pair is open,
+    # so a small integer type holds the count when there are few.
+    spans = sum(len(r) for r, _ in starts)
+    diff = np.zeros((max(r1 - r0, 0), max(c1 - c0, 0) + 1), np.int8 if spans < 127 else np.int32)
+    for (rs, cs), (re, ce) in zip(starts, ends):
+        np.add.at(diff, (rs, cs), 1)
+        np.add.at(diff, (re, ce), -1)
+    return np.cumsum(diff.ravel(), dtype=diff.dtype).reshape(diff.shape)[:, : max(c1 - c0, 0)] > 0

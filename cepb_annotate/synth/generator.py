@@ -182,7 +182,21 @@ class PlacedObject:
         return self.base + self.pose.height
 
     def part_points(self, part: Part) -> np.ndarray:
-        """The part's layer polygons in world mm, shape (layers, vertices, 3)."""
+        """The part's layer polygons in world mm, shape (layers, vertices, 3), read-only
+        (computed once per part of the pose: the silhouette and the z-buffer both read them)."""
+        for known, pts in zip(self.pose.parts, self._pose_points):
+            if known is part:
+                return pts
+        return self._part_points(part)
+
+    @cached_property
+    def _pose_points(self) -> tuple[np.ndarray, ...]:
+        out = tuple(self._part_points(part) for part in self.pose.parts)
+        for pts in out:
+            pts.setflags(write=False)
+        return out
+
+    def _part_points(self, part: Part) -> np.ndarray:
         fp = np.asarray(part.footprint, dtype=float)
         centre = fp.mean(axis=0)
         c, s = math.cos(self.yaw), math.sin(self.yaw)

@@ -5,8 +5,12 @@ One rule in one place, used by both paths: the renderer (:mod:`cepb_annotate.syn
 paints the photo, the depth image and the label image from :func:`object_depth`, and the
 geometry-only path (:attr:`cepb_annotate.synth.generator.SynthScene.ranks`, the difficulty
 study) computes the same z-buffer on the pixels where silhouettes overlap only. Both
-rasterise the silhouettes with :func:`raster_mask` and evaluate the same per-pixel depths,
-so they give the same ranks, pixel for pixel.
+rasterise the silhouettes with :func:`raster_mask` and read the same per-pixel depths, so
+they give the same ranks, pixel for pixel. The geometry-only path computes a depth only
+where bounds cannot tell who shows: on a tile of 8 x 8 pixels an object's depth lies
+within bounds that follow from its faces' values at the tile's corners
+(:meth:`ObjectSurface.tile_bounds`), and a tile (or a pixel) where one object is nearer
+than every other's bound is that object's without a depth computed.
 
 **Surfaces.** A part of an object (:class:`~cepb_annotate.core.shape_table.Part`) is the
 convex hull of its layers. Its half-space form follows from the layers: for every edge
@@ -35,8 +39,8 @@ from __future__ import annotations
 import heapq
 from itertools import pairwise
 import math
-from dataclasses import dataclass
-from functools import cache
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
@@ -109,9 +113,22 @@ def _upper_envelope(z: np.ndarray, h: np.ndarray) -> list[tuple[int, int]]:
     return list(pairwise(hull))
 
 
-@cache
+_HALF_SPACES: dict[int, tuple[Part, HalfSpaces]] = {}
+
+
 def part_half_spaces(part: Part) -> HalfSpaces:
-    """The half-space form of a part (cached: parts are the shape table's)."""
+    """The half-space form of a part, computed once per part (parts are the shape
+    table's, which lives as long as the process; looked up by identity, as comparing
+    two parts field by field costs more than a z-buffer tile)."""
+    known = _HALF_SPACES.get(id(part))
+    if known is not None and known[0] is part:
+        return known[1]
+    hs = _half_spaces(part)
+    _HALF_SPACES[id(part)] = (part, hs)
+    return hs
+
+
+def _half_spaces(part: Part) -> HalfSpaces:
     pts = part.solid_points  # (layers, vertices, 3)
     zs = pts[:, 0, 2]
     normals = []
@@ -153,8 +170,8 @@ _CHUNK = 4096
 """Pixels per step of :func:`_part_depth` (its temporaries then stay in the cache)."""
 
 
-def _part_depth(camera: Camera, obj: PlacedObject, part: Part, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Distance along the optical axis where each pixel's ray enters the part (inf: misses).
+def _part_rows(camera: Camera, obj: PlacedObject, part: Part) -> PartRows:
+    """A part's half-spaces as bounds on ``q = 1 / d`` along each pixel's ray.
 
     The ray of pixel ``(u, v) = ((x - cx) / fx, (y - cy) / fy)`` at depth ``d`` is the
     point ``(u d, v d)`` at height ``camera - d``; a half-space then reads ``a d <= b`` with
@@ -168,29 +185,55 @@ def _part_depth(camera: Camera, obj: PlacedObject, part: Part, u: np.ndarray, v:
     b = hs.alpha + wx * obj.x + wy * obj.y + hs.beta * (top - obj.base)
     near, far = top - obj.base - hs.z_hi, top - obj.base - hs.z_lo
     pos, neg, zero = b > 0, b < 0, b == 0
+    return PartRows(1.0 / near if near > 0 else np.inf, 1.0 / far if far > 0 else np.inf,
+                    (-wx[neg] / b[neg], -wy[neg] / b[neg], -hs.beta[neg] / b[neg]),
+                    (wx[pos] / b[pos], wy[pos] / b[pos], hs.beta[pos] / b[pos]),
+                    (wx[zero], wy[zero], hs.beta[zero]))
+
+
+Affine = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""Affine functions ``a u + b v + c`` of a pixel's ray, one per entry."""
+
+
+@dataclass(frozen=True)
+class PartRows:
+    """``q <= min(cap_hi, -max(front))`` and ``q >= max(cap_lo, max(back))``; a ray hits
+    when the bounds do not cross and it is on the inner side of every ``through`` face
+    (faces through the camera, ``max(through) <= 0``)."""
+
+    cap_hi: float
+    cap_lo: float
+    front: Affine
+    back: Affine
+    through: Affine
+
+
+def _part_depth(rows: PartRows, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Distance along the optical axis where each pixel's ray enters the part (inf: misses),
+    by its :func:`_part_rows`."""
     out = np.empty(len(u))
     for k in range(0, len(u), _CHUNK):
         uc, vc = u[k:k + _CHUNK], v[k:k + _CHUNK]
-        q_hi = np.full(len(uc), 1.0 / near if near > 0 else np.inf)
-        q_lo = np.full(len(uc), 1.0 / far if far > 0 else np.inf)
-        if neg.any():
-            q_hi = np.minimum(q_hi, _affine_max(uc, vc, -wx[neg] / b[neg], -wy[neg] / b[neg], -hs.beta[neg] / b[neg], -1))
-        if pos.any():
-            q_lo = np.maximum(q_lo, _affine_max(uc, vc, wx[pos] / b[pos], wy[pos] / b[pos], hs.beta[pos] / b[pos], 1))
+        q_hi = np.full(len(uc), rows.cap_hi)
+        q_lo = np.full(len(uc), rows.cap_lo)
+        if len(rows.front[0]):
+            q_hi = np.minimum(q_hi, -_affine_max(uc, vc, *rows.front))
+        if len(rows.back[0]):
+            q_lo = np.maximum(q_lo, _affine_max(uc, vc, *rows.back))
         hit = q_hi >= q_lo
-        if zero.any():  # a face through the camera: the ray must be on its inner side
-            hit &= _affine_max(uc, vc, wx[zero], wy[zero], hs.beta[zero], 1) <= 0
+        if len(rows.through[0]):  # a face through the camera: the ray must be on its inner side
+            hit &= _affine_max(uc, vc, *rows.through) <= 0
         out[k:k + _CHUNK] = np.where(hit, 1.0 / q_hi, np.inf)
     return out
 
 
-def _affine_max(u: np.ndarray, v: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, sign: int) -> np.ndarray:
-    """``sign * max_k sign * (a_k u + b_k v + c_k)`` per pixel (elementwise, so every pixel's
-    value is the same whichever other pixels it is computed with)."""
+def _affine_max(u: np.ndarray, v: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``max_k (a_k u + b_k v + c_k)`` per pixel (elementwise, so every pixel's value is the
+    same whichever other pixels it is computed with)."""
     vals = np.multiply.outer(u, a)
     vals += np.multiply.outer(v, b)
     vals += c
-    return vals.max(axis=1) if sign > 0 else -vals.max(axis=1)
+    return vals.max(axis=1)
 
 
 def _inside_convex(poly: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -200,6 +243,27 @@ def _inside_convex(poly: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray
     return np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)
 
 
+def _convex_tile_sides(poly: np.ndarray, x0: np.ndarray, x1: np.ndarray, y0: np.ndarray,
+                       y1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whether every pixel centre of each tile (the rectangle ``x0..x1, y0..y1``) is
+    certainly inside a convex polygon, and whether every one is certainly outside (as
+    :func:`_inside_convex` reads them; by a margin far beyond rounding)."""
+    a, b = poly, np.roll(poly, -1, axis=0)
+    area2 = float(np.sum(a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]))
+    sign = 1.0 if area2 >= 0 else -1.0
+    ex, ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    margin = 1e-6 * (float(np.abs(poly).max()) + 1.0) * float(np.hypot(ex, ey).max())
+    inside = np.ones(len(x0), bool)
+    outside = np.zeros(len(x0), bool)
+    for k in range(len(poly)):
+        cross = [sign * (ex[k] * (y - a[k, 1]) - ey[k] * (x - a[k, 0])) for x in (x0, x1) for y in (y0, y1)]
+        least = np.minimum(np.minimum(cross[0], cross[1]), np.minimum(cross[2], cross[3]))
+        most = np.maximum(np.maximum(cross[0], cross[1]), np.maximum(cross[2], cross[3]))
+        inside &= least > margin
+        outside |= most < -margin
+    return inside, outside
+
+
 def open_top_inside(camera: Camera, obj: PlacedObject, part: Part) -> np.ndarray:
     """The photo polygon through which an open container's inside shows."""
     rim = camera.project(obj.part_points(part)[-1])
@@ -207,27 +271,135 @@ def open_top_inside(camera: Camera, obj: PlacedObject, part: Part) -> np.ndarray
     return (rim - centre) * OPEN_TOP_INSIDE + centre
 
 
+TILE_PX = 8
+"""Side of the square pixel tiles on which :meth:`ObjectSurface.tile_bounds` bounds an object's depth."""
+_SLACK = 1e-9
+"""Relative slack of those bounds: far beyond the rounding of the per-pixel arithmetic, far
+below anything geometric, so a bound never cuts off a depth :meth:`ObjectSurface.depth` computes."""
+
+
+@dataclass(frozen=True)
+class PartSurface:
+    """One part of a placed object as the camera sees it."""
+
+    rows: PartRows
+    box: tuple[float, float, float, float]
+    """``(x0, y0, x1, y1)``: the photo box of the part's layers; only pixel centres in it can see it."""
+    inside: np.ndarray | None
+    """An open container's: the photo polygon through which its inside shows, at ``inside_depth``."""
+    inside_depth: float
+    tile_rows: Affine
+    """The front rows then the back rows (for :meth:`ObjectSurface.tile_bounds`)."""
+    margin: float
+    """Far beyond the rounding of the rows' values, far below anything geometric."""
+
+
+@dataclass(frozen=True)
+class ObjectSurface:
+    """The nearest surface of one placed object, per pixel."""
+
+    camera: Camera
+    near: float
+    far: float
+    """The depths of its top and its base (:func:`depth_range`)."""
+    parts: tuple[PartSurface, ...]
+
+    def depth(self, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The depth (mm along the optical axis) of the object's nearest surface at pixel
+        centres ``(cols + 0.5, rows + 0.5)`` of its silhouette."""
+        camera = self.camera
+        px, py = cols + 0.5, rows + 0.5
+        u, v = (px - camera.cx) / camera.fx, (py - camera.cy) / camera.fy
+        depth = np.full(len(px), np.inf)
+        for part in self.parts:
+            x0, y0, x1, y1 = part.box
+            sel = np.nonzero((px >= x0) & (px <= x1) & (py >= y0) & (py <= y1))[0]
+            if not len(sel):
+                continue
+            d = _part_depth(part.rows, u[sel], v[sel])
+            if part.inside is not None:
+                inside = _inside_convex(part.inside, px[sel], py[sel])
+                d = np.where(inside & np.isfinite(d), part.inside_depth, d)
+            depth[sel] = np.minimum(depth[sel], d)
+        # Within the object's own depth range (what the tile bounds start from).
+        return np.clip(np.where(np.isfinite(depth), depth, self.far), self.near, self.far)
+
+    def tile_bounds(self, tx: np.ndarray, ty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``(lo, hi)`` on every depth :meth:`depth` gives at the pixels of the tiles
+        whose first pixel is ``(tx, ty)`` (:data:`TILE_PX` pixels a side).
+
+        Each of a part's q bounds is the extreme of affine functions of the ray (see
+        :func:`_part_rows`), and an affine function's range on a tile is that of the
+        tile's corners: so the range of the entry point on the tile, and whether every
+        ray of the tile certainly hits (or misses) the part, follow from four evaluations
+        per face."""
+        camera = self.camera
+        n = len(tx)
+        lo = np.full(n, np.inf)
+        hi = np.full(n, np.inf)
+        x0, x1 = tx + 0.5, tx + (TILE_PX - 0.5)
+        y0, y1 = ty + 0.5, ty + (TILE_PX - 0.5)
+        ua, ub = (x0 - camera.cx) / camera.fx, (x1 - camera.cx) / camera.fx
+        va, vb = (y0 - camera.cy) / camera.fy, (y1 - camera.cy) / camera.fy
+        u = np.concatenate((ua, ub, ua, ub))
+        v = np.concatenate((va, va, vb, vb))
+        for part in self.parts:
+            bx0, by0, bx1, by1 = part.box
+            touch = (x1 >= bx0) & (x0 <= bx1) & (y1 >= by0) & (y0 <= by1)
+            rows = part.rows
+            if len(rows.through[0]) or not (math.isfinite(rows.cap_hi) and math.isfinite(rows.cap_lo)):
+                lo = np.where(touch, 0.0, lo)  # not bounded here: anything from the top
+                continue
+            within = (x0 >= bx0) & (x1 <= bx1) & (y0 >= by0) & (y1 <= by1)
+            a, b, c = part.tile_rows
+            vals = (np.multiply.outer(u, a) + np.multiply.outer(v, b) + c).reshape(4, n, len(a))
+            least, most = vals.min(axis=0), vals.max(axis=0)
+            k = len(rows.front[0])
+            # q_hi = min(cap_hi, -max(front)) and q_lo = max(cap_lo, max(back)) on the tile
+            qhi_lo = np.minimum(rows.cap_hi, -most[:, :k].max(axis=1)) if k else np.full(n, rows.cap_hi)
+            qhi_hi = np.minimum(rows.cap_hi, -least[:, :k].max(axis=1)) if k else qhi_lo
+            qlo_lo = np.maximum(rows.cap_lo, least[:, k:].max(axis=1)) if len(a) > k else np.full(n, rows.cap_lo)
+            qlo_hi = np.maximum(rows.cap_lo, most[:, k:].max(axis=1)) if len(a) > k else qlo_lo
+            hit = within & (qhi_lo > qlo_hi + part.margin)
+            miss = qhi_hi < qlo_lo - part.margin
+            with np.errstate(divide="ignore"):
+                d_lo = np.where(qhi_hi > 0, 1.0 / qhi_hi, 0.0) * (1 - _SLACK)
+                d_hi = np.where(qhi_lo > 0, 1.0 / qhi_lo, np.inf) * (1 + _SLACK)
+            if part.inside is not None:
+                # The inside shows where the ray hits and the pixel is within the rim's polygon.
+                rim_in, rim_out = _convex_tile_sides(part.inside, x0, x1, y0, y1)
+                d_lo = np.where(rim_in, part.inside_depth, np.where(rim_out, d_lo, np.minimum(d_lo, part.inside_depth)))
+                d_hi = np.where(rim_in, part.inside_depth, np.where(rim_out, d_hi, np.maximum(d_hi, part.inside_depth)))
+            lo = np.where(touch & ~miss, np.minimum(lo, d_lo), lo)
+            hi = np.where(hit, np.minimum(hi, d_hi), hi)
+        # A ray that meets no part reads the base; every depth is clipped to the object's range.
+        lo = np.clip(np.where(np.isfinite(lo), lo, self.far), self.near, self.far)
+        hi = np.clip(np.where(np.isfinite(hi), hi, self.far), self.near, self.far)
+        return lo, hi
+
+
+def object_surface(camera: Camera, obj: PlacedObject) -> ObjectSurface:
+    """What :func:`object_depth` reads, computed once for an object."""
+    parts = []
+    for part in obj.pose.parts:
+        rows = _part_rows(camera, obj, part)
+        proj = camera.project(obj.part_points(part).reshape(-1, 3))
+        (x0, y0), (x1, y1) = proj.min(axis=0), proj.max(axis=0)
+        tile_rows = tuple(np.concatenate((f, k)) for f, k in zip(rows.front, rows.back))
+        size = sum(float(np.abs(x).max(initial=0.0)) for x in tile_rows) + rows.cap_hi + rows.cap_lo
+        parts.append(PartSurface(
+            rows, (float(x0), float(y0), float(x1), float(y1)),
+            open_top_inside(camera, obj, part) if part.open_top else None,
+            camera.above_floor_mm - obj.base - OPEN_TOP_FLOOR_MM,
+            (tile_rows[0], tile_rows[1], tile_rows[2]), _SLACK * size))
+    near, far = depth_range(camera, obj)
+    return ObjectSurface(camera, near, far, tuple(parts))
+
+
 def object_depth(camera: Camera, obj: PlacedObject, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """The depth (mm along the optical axis) of an object's nearest surface at pixel
     centres ``(cols + 0.5, rows + 0.5)`` of its silhouette."""
-    px, py = cols + 0.5, rows + 0.5
-    u, v = (px - camera.cx) / camera.fx, (py - camera.cy) / camera.fy
-    depth = np.full(len(px), np.inf)
-    for part in obj.pose.parts:
-        # Only the pixels in the part's photo box can see it.
-        proj = camera.project(obj.part_points(part).reshape(-1, 3))
-        (x0, y0), (x1, y1) = proj.min(axis=0), proj.max(axis=0)
-        sel = np.nonzero((px >= x0) & (px <= x1) & (py >= y0) & (py <= y1))[0]
-        if not len(sel):
-            continue
-        d = _part_depth(camera, obj, part, u[sel], v[sel])
-        if part.open_top:
-            inside = _inside_convex(open_top_inside(camera, obj, part), px[sel], py[sel])
-            d = np.where(inside & np.isfinite(d), camera.above_floor_mm - obj.base - OPEN_TOP_FLOOR_MM, d)
-        depth[sel] = np.minimum(depth[sel], d)
-    # Within the object's own depth range, by the very numbers dominates() compares.
-    near, far = depth_range(camera, obj)
-    return np.clip(np.where(np.isfinite(depth), depth, far), near, far)
+    return object_surface(camera, obj).depth(cols, rows)
 
 
 def depth_range(camera: Camera, obj: PlacedObject) -> tuple[float, float]:
@@ -236,6 +408,18 @@ def depth_range(camera: Camera, obj: PlacedObject) -> tuple[float, float]:
 
 
 # --- ranks -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SeenImage:
+    """Who is seen at each overlap pixel: ``label`` (-1 off the overlaps) over the photo
+    rows ``top ..`` and columns ``left ..``, with the silhouettes' masks and windows."""
+
+    top: int
+    left: int
+    label: np.ndarray
+    masks: tuple[np.ndarray, ...]
+    windows: tuple[Window, ...]
 
 
 @dataclass(frozen=True)
@@ -252,9 +436,28 @@ class Visibility:
     """Edges ``(front, behind)`` removed to break cycles, in the order they were removed."""
     overlap_px: int
     """Pixels covered by two silhouettes or more."""
-    conflicts: tuple[tuple[int, int, int], ...]
-    """``(seen, ranked_front, pixels)``: overlap pixels where the object seen is not the
-    front-most one by rank, per pair (most pixels first)."""
+    seen: SeenImage | None = field(default=None, repr=False, compare=False)
+
+    @cached_property
+    def conflicts(self) -> tuple[tuple[int, int, int], ...]:
+        """``(seen, ranked_front, pixels)``: overlap pixels where the object seen is not the
+        front-most one by rank, per pair (most pixels first). Counted when asked for (the
+        study needs the ranks only)."""
+        if self.seen is None:
+            return ()
+        n = len(self.ranks)
+        seen = self.seen
+        predicted = np.full(seen.label.shape, -1, np.int64)
+        for i in sorted(range(n), key=lambda k: -self.ranks[k]):  # back to front: the front-most is written last
+            r0, r1, c0, c1 = seen.windows[i]
+            view = predicted[r0 - seen.top:r1 - seen.top, c0 - seen.left:c1 - seen.left]
+            view[seen.masks[i]] = i
+        on = seen.label >= 0
+        wrong = on & (predicted != seen.label)
+        conflict = np.bincount(seen.label[wrong] * n + predicted[wrong], minlength=n * n).reshape(n, n)
+        pairs = sorted(((int(conflict[a, b]), a, b) for a in range(n) for b in range(n) if conflict[a, b]),
+                       key=lambda t: (-t[0], t[1], t[2]))
+        return tuple((a, b, p) for p, a, b in pairs)
 
     @property
     def wrong_px(self) -> int:
@@ -348,73 +551,149 @@ def top_order(objects: Sequence[PlacedObject]) -> list[tuple[float, int]]:
     return [(-o.top, -i) for i, o in enumerate(objects)]
 
 
-def dominates(camera: Camera, a: PlacedObject, b: PlacedObject) -> bool:
-    """Whether ``a`` is nearer the camera than ``b`` wherever both could show: the depth
-    of its base is less than the depth of b's top (or equal, and ``a`` was dropped later,
-    which wins a tie in the z-buffer). Every depth :func:`object_depth` gives lies in its
-    object's :func:`depth_range`, so reading a by its base and b by any depth of b's gives
-    the z-buffer's answer: :func:`scene_visibility` skips such pairs."""
-    a_far, b_near = depth_range(camera, a)[1], depth_range(camera, b)[0]
-    return a_far < b_near or (a_far == b_near and a.drop_index > b.drop_index)
+def _whole_tiles(held: np.ndarray, lo: np.ndarray, hi: np.ndarray, on_tile: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tiles (columns) on which one object is the one seen at every overlap pixel: it
+    covers them all (``held``, its overlap pixels per tile; ``on_tile``, the tile's) and
+    its largest depth is less than every other object's least (absent objects: inf).
+    Returns (whether, the object)."""
+    at = np.arange(held.shape[1])
+    front = np.argmin(hi, axis=0)
+    others_lo = lo.copy()
+    others_lo[front, at] = np.inf
+    return (held[front, at] == on_tile) & (hi[front, at] < others_lo.min(axis=0)), front
 
 
-def _ordered(camera: Camera, objects: Sequence[PlacedObject], i: int, j: int) -> bool:
-    return dominates(camera, objects[i], objects[j]) or dominates(camera, objects[j], objects[i])
+def _tile_sums(img: np.ndarray) -> np.ndarray:
+    """The true pixels of a bool image per :data:`TILE_PX` tile (its sides are whole tiles)."""
+    h, w = img.shape
+    x = img.view(np.uint8).reshape(h, w // TILE_PX, TILE_PX)
+    across = x[:, :, 0].copy()
+    for k in range(1, TILE_PX):
+        across += x[:, :, k]
+    y = across.reshape(h // TILE_PX, TILE_PX, w // TILE_PX)
+    out = y[:, 0].astype(np.int32)
+    for k in range(1, TILE_PX):
+        out += y[:, k]
+    return out
 
 
 def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Sequence[BaseGeometry]) -> Visibility:
-    """The z-buffer over the overlaps of the silhouettes, and the ranks it gives."""
+    """The z-buffer over the overlaps of the silhouettes, and the ranks it gives.
+
+    Who shows at an overlap pixel is decided from bounds where they suffice. On each
+    :data:`TILE_PX` tile an object's depth lies within :meth:`ObjectSurface.tile_bounds`:
+    where one object covers every overlap pixel of a tile and its largest depth there is
+    less than every other object's least, it is the one seen on the whole tile. On the
+    other tiles, at each pixel, an object whose least depth is beyond the largest of
+    another object there cannot be the one seen; where one is left it is, elsewhere the
+    depths of those left are computed (:meth:`ObjectSurface.depth`) and the nearest wins,
+    a later drop winning a tie, as in the rendered photo."""
     n = len(objects)
     shape = (camera.height, camera.width)
-    windows = [geometry_window(g, shape) for g in silhouettes]
-    masks = [raster_mask(g, shape, win) for g, win in zip(silhouettes, windows)]
+    windows = tuple(geometry_window(g, shape) for g in silhouettes)
+    masks = tuple(raster_mask(g, shape, win) for g, win in zip(silhouettes, windows))
     used = [w for w in windows if w[0] < w[1] and w[2] < w[3]]
     if not used:
-        return Visibility(np.zeros((n, n), np.int64), ranks_from_counts(np.zeros((n, n)), top_order(objects))[0], (), 0, ())
+        return Visibility(np.zeros((n, n), np.int64), ranks_from_counts(np.zeros((n, n)), top_order(objects))[0], (), 0)
     top, left = min(w[0] for w in used), min(w[2] for w in used)
-    rows, cols = max(w[1] for w in used) - top, max(w[3] for w in used) - left
+    # The scene's window, grown to whole tiles.
+    ty_n = -(-(max(w[1] for w in used) - top) // TILE_PX)
+    tx_n = -(-(max(w[3] for w in used) - left) // TILE_PX)
+    rows, cols = ty_n * TILE_PX, tx_n * TILE_PX
     cover = np.zeros((rows, cols), np.uint8)
     for (r0, r1, c0, c1), m in zip(windows, masks):
         cover[r0 - top:r1 - top, c0 - left:c1 - left] += m
     overlap = cover >= 2
-    # The overlap pixels are numbered; each object's are looked up by position.
-    slot = np.full((rows, cols), -1, np.int64)
-    overlap_px = int(overlap.sum())
-    slot[overlap] = np.arange(overlap_px)
-    # Where one object lies wholly above another, it shows wherever both could: their
-    # depths need not be computed there. Elsewhere an object stands for itself by its
-    # base, the farthest it can be; that never changes who wins (see dominates).
-    best_depth = np.full(overlap_px, np.inf)
-    best = np.full(overlap_px, -1, np.int64)
-    slots: list[np.ndarray] = []
+    overlap_px = int(np.count_nonzero(overlap))
+    surfaces = [object_surface(camera, o) for o in objects]
+
+    # Per object and tile: its overlap pixels there, and bounds on its depth.
+    on_tile = _tile_sums(overlap).ravel()
+    held = np.zeros((n, ty_n * tx_n), np.int32)
+    lo = np.full((n, ty_n * tx_n), np.inf)
+    hi = np.full((n, ty_n * tx_n), np.inf)
+    mine: list[tuple[int, int, np.ndarray]] = []  # per object: its overlap pixels on whole tiles, and where
     for i, ((r0, r1, c0, c1), m) in enumerate(zip(windows, masks)):
-        mine = m & overlap[r0 - top:r1 - top, c0 - left:c1 - left]
-        exact = np.zeros_like(mine)
-        for j, ((q0, q1, d0, d1), mj) in enumerate(zip(windows, masks)):
-            if j == i or _ordered(camera, objects, i, j):
-                continue
-            a0, a1, b0, b1 = max(r0, q0), min(r1, q1), max(c0, d0), min(c1, d1)
-            if a0 < a1 and b0 < b1:
-                exact[a0 - r0:a1 - r0, b0 - c0:b1 - c0] |= mj[a0 - q0:a1 - q0, b0 - d0:b1 - d0]
-        rr, cc = np.nonzero(mine)
-        here = slot[rr + (r0 - top), cc + (c0 - left)]
-        slots.append(here)
-        d = np.full(len(rr), depth_range(camera, objects[i])[1])
-        need = exact[rr, cc]
-        d[need] = object_depth(camera, objects[i], cc[need] + c0, rr[need] + r0)
-        win = d <= best_depth[here]  # drop order: a later object wins a tie
-        best_depth[here[win]] = d[win]
-        best[here[win]] = i
+        if r0 >= r1 or c0 >= c1:  # outside the photo
+            mine.append((0, 0, np.zeros((0, 0), bool)))
+            continue
+        a0, b0 = (r0 - top) // TILE_PX * TILE_PX, (c0 - left) // TILE_PX * TILE_PX
+        a1, b1 = -(-(r1 - top) // TILE_PX) * TILE_PX, -(-(c1 - left) // TILE_PX) * TILE_PX
+        grown = np.zeros((a1 - a0, b1 - b0), bool)
+        grown[r0 - top - a0:r1 - top - a0, c0 - left - b0:c1 - left - b0] = m
+        grown &= overlap[a0:a1, b0:b1]
+        mine.append((a0, b0, grown))
+        counts_here = _tile_sums(grown)
+        tr, tc = np.nonzero(counts_here)
+        ids = (tr + a0 // TILE_PX) * tx_n + (tc + b0 // TILE_PX)
+        held[i, ids] = counts_here[tr, tc]
+        lo[i, ids], hi[i, ids] = surfaces[i].near, surfaces[i].far
+    tiles = np.nonzero(on_tile)[0]
+    whole, front = _whole_tiles(held[:, tiles], lo[:, tiles], hi[:, tiles], on_tile[tiles])
+    # The depth ranges decide some tiles; the others need each object's bounds there.
+    open_tiles = np.zeros(ty_n * tx_n, bool)
+    open_tiles[tiles[~whole]] = True
+    for i in range(n):
+        ids = np.nonzero(open_tiles & (held[i] > 0))[0]
+        if len(ids):
+            lo[i, ids], hi[i, ids] = surfaces[i].tile_bounds(left + (ids % tx_n) * TILE_PX, top + (ids // tx_n) * TILE_PX)
+    whole, front = _whole_tiles(held[:, tiles], lo[:, tiles], hi[:, tiles], on_tile[tiles])
+    t_held = held[:, tiles]
     counts = np.zeros((n, n), np.int64)
-    for i, here in enumerate(slots):
-        seen = best[here]
-        counts[:, i] += np.bincount(seen[seen != i], minlength=n)
+    for b in range(n):
+        counts[:, b] += np.bincount(front[whole], weights=t_held[b, whole], minlength=n).astype(np.int64)
+    label_tiles = np.full(ty_n * tx_n, -1, np.int64)
+    label_tiles[tiles[whole]] = front[whole]
+    label = np.repeat(np.repeat(label_tiles.reshape(ty_n, tx_n), TILE_PX, axis=0), TILE_PX, axis=1)
+    label[~overlap] = -1
+    # The other tiles, pixel by pixel.
+    hard_tiles = np.zeros(ty_n * tx_n, bool)
+    hard_tiles[tiles[~whole]] = True
+    hard = overlap & np.repeat(np.repeat(hard_tiles.reshape(ty_n, tx_n), TILE_PX, axis=0), TILE_PX, axis=1)
+    hard_px = int(np.count_nonzero(hard))
+    if hard_px:
+        slot = np.full((rows, cols), -1, np.int64)
+        slot[hard] = np.arange(hard_px)
+        pixels: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per object: rows, cols (photo), slots
+        first = np.full(hard_px, np.inf)  # the least upper bound at each pixel...
+        second = np.full(hard_px, np.inf)  # ...and the next least
+        for i, (a0, b0, grown) in enumerate(mine):
+            rr, cc = np.nonzero(grown & hard[a0:a0 + grown.shape[0], b0:b0 + grown.shape[1]])
+            rr, cc = rr + a0, cc + b0
+            here = slot[rr, cc]
+            tile = (rr // TILE_PX) * tx_n + cc // TILE_PX
+            pixels.append((rr, cc, tile))
+            h = hi[i, tile]
+            second[here] = np.minimum(second[here], np.maximum(first[here], h))
+            first[here] = np.minimum(first[here], h)
+        # An object can be the one seen only where its least depth is within the others' least bound.
+        maybe: list[np.ndarray] = []
+        many = np.zeros(hard_px, np.int64)
+        for i, (rr, cc, tile) in enumerate(pixels):
+            here = slot[rr, cc]
+            f = first[here]
+            others = np.where(hi[i, tile] == f, second[here], f)
+            ok = lo[i, tile] <= others
+            maybe.append(ok)
+            many += np.bincount(here[ok], minlength=hard_px)
+        best = np.full(hard_px, -1, np.int64)
+        best_depth = np.full(hard_px, np.inf)
+        for i, ((rr, cc, _), ok) in enumerate(zip(pixels, maybe)):
+            here = slot[rr, cc]
+            sure = ok & (many[here] == 1)
+            best[here[sure]] = i
+            need = np.nonzero(ok & (many[here] > 1))[0]
+            if not len(need):
+                continue
+            d = surfaces[i].depth(cc[need] + left, rr[need] + top)
+            at_px = here[need]
+            win = d <= best_depth[at_px]  # drop order: a later object wins a tie
+            best_depth[at_px[win]] = d[win]
+            best[at_px[win]] = i
+        label[hard] = best
+        for i, (rr, cc, _) in enumerate(pixels):
+            seen = best[slot[rr, cc]]
+            counts[:, i] += np.bincount(seen[seen != i], minlength=n)
+    np.fill_diagonal(counts, 0)
     ranks, broken = ranks_from_counts(counts, top_order(objects))
-    predicted = np.full(overlap_px, -1, np.int64)
-    for i in sorted(range(n), key=lambda k: -ranks[k]):  # back to front: the front-most is written last
-        predicted[slots[i]] = i
-    wrong = predicted != best
-    conflict = np.bincount(best[wrong] * n + predicted[wrong], minlength=n * n).reshape(n, n)
-    pairs = sorted(((int(conflict[a, b]), a, b) for a in range(n) for b in range(n) if conflict[a, b]),
-                   key=lambda t: (-t[0], t[1], t[2]))
-    return Visibility(counts, ranks, broken, overlap_px, tuple((a, b, p) for p, a, b in pairs))
+    return Visibility(counts, ranks, broken, overlap_px, SeenImage(top, left, label, masks, windows))
