@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import shapely
 
-from assist_scenes import CAMERA, FLOOR_MM, HEIGHT, WIDTH, Placed, deepest, degrade, iou, render
+from assist_scenes import CAMERA, FLOOR_MM, HEIGHT, WIDTH, Placed, deepest, degrade, fill, iou, render
 from cepb_annotate.assist.camera import default_intrinsics, parse_intrinsics
 from cepb_annotate.assist.propose import propose, scale_from_accepted, with_candidate
 from cepb_annotate.core.errors import CepbError
@@ -252,3 +252,29 @@ def test_without_depth_an_object_seen_on_both_sides_of_one_across_it_is_fitted_w
     p = propose(photo, shape=TABLE.shape(1), clicks=[deepest(max(pieces, key=lambda q: q.area))],
                 in_front=[across.outline], camera=CAMERA, floor=plane)
     assert p.pose == "flat" and iou(outline_to_geometry(p.outline), BOX.geometry) >= 0.9
+
+
+def test_with_depth_a_table_seen_obliquely_tilts_the_silhouettes() -> None:
+    from cepb_annotate.assist.floor import table_plane
+
+    rotation, centre = _tilted(35.0), np.array([0.0, 0.0, 650.0])
+    tilt = tuple(float(v) for v in rotation.ravel())
+    at = (150.0, 130.0)
+    bar = Placed(4, "flat", at, 20, _ray_to_plane(*at, rotation, centre), (40, 160, 60), tilt=tilt)
+    photo, _ = render([bar])
+    # The depth a camera measures: the table, and the bar's top 17 mm above it (its height).
+    height = TABLE.shape(4).pose("flat").height
+    ys, xs = np.mgrid[0:HEIGHT, 0:WIDTH] + 0.5
+    rays = np.stack([(xs - CAMERA.cx) / CAMERA.fx, (ys - CAMERA.cy) / CAMERA.fy, np.ones_like(xs)], axis=-1)
+    n = rotation[:, 2]
+    on_bar = np.zeros((HEIGHT, WIDTH), np.uint8)
+    fill(on_bar, bar.geometry, 1)
+    up = np.where(on_bar.astype(bool), height, 0.0)
+    depth = np.round((up + n @ centre) / (rays @ n)).astype(np.uint16)
+    plane = table_plane(depth, CAMERA)
+    assert plane is not None and plane.tilt_degrees == pytest.approx(35.0, abs=1.0)
+    p = propose(photo, shape=TABLE.shape(4), clicks=[deepest(bar.geometry)], depth=depth, camera=CAMERA)
+    assert iou(outline_to_geometry(p.outline), bar.geometry) >= 0.9
+    # A top view's floor does not tilt anything.
+    flat = np.full((HEIGHT, WIDTH), FLOOR_MM, np.uint16)
+    assert table_plane(flat, CAMERA).tilt_degrees < 0.5  # type: ignore[union-attr]

@@ -15,6 +15,9 @@ homography). From the plane:
 
 Which of the quadrilateral's sides is the floor's length is not asked: both ways are
 tried and the one the camera can see (the smaller reprojection error) is taken.
+
+:func:`table_plane` finds the same kind of plane in a depth image (the surface most
+readings lie on), for its tilt: a table seen obliquely.
 """
 
 from __future__ import annotations
@@ -130,6 +133,11 @@ def floor_plane(corners: Sequence[tuple[float, float]], box: ClearBox, camera: I
     if err > MISFIT_SHARE * size_px:
         raise CepbError(f"the floor corners do not fit a {length:g} x {width:g} mm floor seen by this camera "
                         f"(they are off by {err:.0f} px): check the corners, the box and the intrinsics")
+    return _plane(centre, normal, err, box.wall_mm)
+
+
+def _plane(centre: np.ndarray, normal: np.ndarray, misfit: float, wall_mm: float) -> FloorPlane:
+    """The plane through ``centre`` with this upward normal, its axes and tilt."""
     # The photo's x direction laid onto the floor (for turns measured as in the photo).
     ex = np.array([1.0, 0.0, 0.0])
     x_axis = ex - (ex @ normal) * normal
@@ -138,7 +146,57 @@ def floor_plane(corners: Sequence[tuple[float, float]], box: ClearBox, camera: I
     x_axis /= np.linalg.norm(x_axis)
     tilt = math.degrees(math.acos(min(1.0, abs(float(normal[2])))))
     return FloorPlane(tuple(float(v) for v in centre), tuple(float(v) for v in normal),  # type: ignore[arg-type]
-                      tuple(float(v) for v in x_axis), tilt, err, box.wall_mm)  # type: ignore[arg-type]
+                      tuple(float(v) for v in x_axis), tilt, misfit, wall_mm)  # type: ignore[arg-type]
+
+
+TABLE_SHARE = 0.3
+"""A plane found in the depth image is the table (or the box's floor) only when at least
+this share of the readings lie on it."""
+TABLE_TRIALS = 200
+TABLE_POINTS = 4000
+
+
+def table_plane(depth_mm: np.ndarray, camera: Intrinsics, *, seed: int = 0) -> FloorPlane | None:
+    """The surface the objects rest on, from the depth image: the plane most readings lie
+    on (RANSAC on a sample of the readings, then a least-squares fit to its inliers);
+    None when no plane holds :data:`TABLE_SHARE` of them. Its tilt is what matters (a
+    table seen obliquely); ``wall_mm`` is 0 (no box is known)."""
+    h, w = depth_mm.shape
+    step = max(1, int(math.sqrt(h * w / (4 * TABLE_POINTS))))
+    ys, xs = np.mgrid[0:h:step, 0:w:step]
+    z = depth_mm[ys, xs].astype(np.float64)
+    ok = z > 0
+    if ok.sum() < 50:
+        return None
+    z, xs, ys = z[ok], xs[ok] + 0.5, ys[ok] + 0.5
+    pts = np.column_stack(((xs - camera.cx) * z / camera.fx, (ys - camera.cy) * z / camera.fy, z))
+    rng = np.random.default_rng(seed)
+    if len(pts) > TABLE_POINTS:
+        pts = pts[rng.choice(len(pts), TABLE_POINTS, replace=False)]
+    tol = 4.0 + 0.006 * np.median(pts[:, 2])
+    best: np.ndarray | None = None
+    best_count = 0
+    for _ in range(TABLE_TRIALS):
+        a, b, c = pts[rng.choice(len(pts), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        norm = np.linalg.norm(n)
+        if norm < 1e-9:
+            continue
+        n /= norm
+        inliers = np.abs((pts - a) @ n) < tol
+        count = int(inliers.sum())
+        if count > best_count:
+            best, best_count = inliers, count
+    if best is None or best_count < TABLE_SHARE * len(pts):
+        return None
+    on = pts[best]
+    centre = on.mean(axis=0)
+    _, _, vt = np.linalg.svd(on - centre, full_matrices=False)
+    normal = vt[2]
+    if normal @ centre > 0:
+        normal = -normal
+    residual = float(np.sqrt(np.mean(((on - centre) @ normal) ** 2)))
+    return _plane(centre, normal, residual, 0.0)
 
 
 def parse_floor(text: str) -> list[tuple[float, float]]:

@@ -38,7 +38,7 @@ from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.assist.camera import Intrinsics, Placement, default_intrinsics, part_pixels, silhouette
 from cepb_annotate.assist.fit import KEEP, Fit, Search, turns
-from cepb_annotate.assist.floor import FloorPlane
+from cepb_annotate.assist.floor import FloorPlane, table_plane
 from cepb_annotate.assist.segment import Expected, Segmentation, visible_region
 from cepb_annotate.assist.window import Window, fill_work
 from cepb_annotate.core.errors import CepbError
@@ -64,6 +64,9 @@ MOSTLY_HIDDEN = 0.35
 OPEN_FLOOR_MM = 8.0
 """The inside floor of an open container above its base (the wall's thickness)."""
 FREE_SIZE_MM = 300.0
+TABLE_TILT_MIN = 5.0
+"""A table found in the depth image tilts the silhouettes only when it is tilted at least
+this much (degrees; less is within the fitted plane's noise on a top view)."""
 """A label outside the catalog: the window is sized for an object up to this long."""
 
 
@@ -156,7 +159,13 @@ def propose(
     if depth is not None and at_click is None:
         warnings.append("the depth image has no reading at the click: the scale is estimated instead")
     dists, source = _distances(shape, at_click, cam, scale, floor, (cx, cy))
-    tilt = floor.tilt if floor is not None else None
+    surface = floor
+    if surface is None and depth is not None and at_click is not None:
+        # The table from the depth image: only its tilt is used (a table seen obliquely).
+        surface = table_plane(depth, cam)
+        if surface is not None and surface.tilt_degrees < TABLE_TILT_MIN:
+            surface = None  # facing the camera, as the projection assumes (a top view)
+    tilt = surface.tilt if surface is not None else None
     # The window: large enough for the largest pose at the nearest distance.
     size_mm = max(shape.size_mm) if shape is not None else FREE_SIZE_MM
     longest_px = size_mm * cam.fx / min(d for d in dists)
