@@ -454,3 +454,77 @@ def test_a_bad_predictions_upload_says_where_in_the_tab_and_changes_nothing(
     assert a.fake.notes[-1][0] == "Not possible" and a.fake.notes[-1][1].startswith(message)
     assert "was not loaded" in a.panels.vision.messages.content and message.split(":")[-1].strip() in a.panels.vision.messages.content
     assert a.session.scene_file is before
+
+
+# --- a Vision trial made in the app -----------------------------------------------------------
+
+
+def test_an_empty_vision_trial_gets_photos_outlines_and_configuration_names_in_the_app() -> None:
+    """The Phases tab adds an empty Vision trial; the Vision tab adds a photo, which is then
+    outlined and its configuration named; the table and the score follow, and Z takes the
+    steps back one by one."""
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+    from cepb_annotate.app.vision_panel import NOT_NAMED
+    from cepb_annotate.formats.images import encode_png
+
+    session = Session(SceneFile(runs=(Run(Image(1, "clutter.jpg", W, H), subset=1),)), catalog=CATALOG)
+    server = start_server("127.0.0.1", 0)
+    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
+                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
+    try:
+        a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+        event = Click((0, 0, 1), (0, 0, -1), a.fake)
+        with a.lock:
+            index = session.phases.add_trial("vision", 1)
+            a.refresh()
+        assert "This Vision trial has no photo" in a.panels.vision.table.content
+        photo = encode_png(np.full((H, W, 3), 90, np.uint8))
+        a.guard(lambda e: a.vision.add_photo(e, Upload("mug_upright.png", photo)), locked=False)(event)
+        assert session.vision_photo is not None and session.run.image.file_name == "mug_upright.png"
+        assert session.photo(session.vision_photo) == photo and session.run.image.width == W
+        assert _row(a, 1)[1:] == ["(not labelled)", "—", "—", "", "not labelled"]
+        assert a.panels.vision.configuration.disabled  # nothing to name before the object is outlined
+        # the same file name again is numbered, as a trial's photo is
+        a.guard(lambda e: a.vision.add_photo(e, Upload("mug_upright.png", photo)), locked=False)(event)
+        assert session.run.image.file_name == "mug_upright-2.png"
+        with a.lock:
+            a.vision.step(-1)
+            a._choose(next(label for label, i in a._choices.items() if i == MUG.id))
+        for x, y in [(100, 100), (200, 100), (200, 200), (100, 200), (100, 100)]:
+            cam = np.asarray(a.fake.camera.position)
+            target = a.drawer.frame.to_world([(x, y)])[0]
+            a.guard(a.pointer.on_click)(Click(tuple(cam), tuple(target - cam), a.fake))
+        assert _row(a, 1)[1:3] == ["Mug", "—"] and not a.panels.vision.configuration.disabled
+        with a.lock:
+            a.vision.name_configuration("  upright ")
+            a.refresh()
+        assert session.scene_file.configurations.names[MUG.id] == ("upright",)
+        assert _row(a, 1)[1:3] == ["Mug", "upright"] and a.panels.vision.configuration.value == "upright"
+        with a.lock:
+            session.phases.set_configurations(MUG.id, ("upright", "lying"))
+            a.vision.set_configuration("lying")
+            a.refresh()
+        assert _row(a, 1)[2] == "lying" and a.panels.vision.configuration.options == (NOT_NAMED, "upright", "lying")
+        with pytest.raises(EditError, match="not a configuration of Mug"):
+            session.phases.set_view_configuration(index, session.vision_photo, "sideways")
+        with a.lock:
+            a._undo(a.fake)  # the photo's configuration back to "upright"
+            a.refresh()
+        assert _row(a, 1)[2] == "upright"
+        report = score_phase_trial(session.scene_file.phase_trials[index], CATALOG)
+        assert len(report.attempts) == 2 and report.attempts[0].cause == "no_prediction"
+    finally:
+        a.close()
+        server.stop()
+
+
+def test_undoing_an_added_photo_takes_it_out_of_the_trial() -> None:
+    s = Session(SceneFile(), catalog=CATALOG)
+    index = s.phases.add_trial("vision", 1)
+    image_id = s.add_vision_photo(index, Image(1, "a.jpg", W, H), b"photo")
+    assert s.vision_photo == image_id and [v.image.file_name for v in s.scene_file.phase_trials[index].views] == ["a.jpg"]
+    with pytest.raises(EditError, match="named 'a.jpg' already"):
+        s.phases.add_photo(index, VisionView(Image(99, "a.jpg", W, H)))
+    assert s.undo() and s.scene_file.phase_trials[index].views == ()
+    assert s.vision_photo is None
+    assert s.redo() and s.scene_file.phase_trials[index].views[0].image.id == image_id

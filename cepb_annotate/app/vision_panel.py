@@ -22,10 +22,10 @@ from typing import Any, Protocol
 
 import viser
 
-from cepb_annotate.app.files import check_upload
+from cepb_annotate.app.files import check_upload, looks_like_photo, photo_image
 from cepb_annotate.app.host import AppHost
 from cepb_annotate.core.catalog import Catalog
-from cepb_annotate.core.errors import CepbError
+from cepb_annotate.core.errors import CepbError, FormatError
 from cepb_annotate.core.model import Convention, Configurations, Prediction, VisionTrial
 from cepb_annotate.core.phases import PhaseTrialReport, score_phase_trial
 from cepb_annotate.core.vision_photos import photo_ids, vision_trial_of
@@ -44,6 +44,9 @@ INTRO = (
     "prediction is drawn dashed in pink. Detected when the IoU is **greater than 0.75** and the class matches."
 )
 
+
+NOT_NAMED = "(not named)"
+"""The configuration dropdown's entry for a photo whose configuration is not named."""
 
 PREDICTIONS_HELP = (
     "<small>A COCO results file (a JSON list of `{image_id, category_id, bbox | segmentation, score}`) "
@@ -132,7 +135,15 @@ class VisionWidgets:
         self.score = gui.add_markdown("")
         self.nav = gui.add_button_group("Configuration", ("Previous (K)", "Next (J)"))
         self.shown = gui.add_markdown("")
+        self.configuration = gui.add_dropdown("Its configuration", (NOT_NAMED,),
+                                              hint="The pose this photo shows: a name of its object's list")
+        self.new_name = gui.add_text("New configuration", "", hint="A name for the object's list (Fig. 2: "
+                                     "upright, lying, flat...), then Name it")
+        self.name_it = gui.add_button("Name it: this photo's configuration", color="gray")
         self.table = gui.add_html("")
+        self.add_photo = gui.add_upload_button("Add a photo (one more configuration)", color="gray",
+                                               mime_type="image/*",
+                                               hint="A photo of one object alone in the box, in one configuration")
         with gui.add_folder("Predictions"):
             gui.add_markdown(PREDICTIONS_HELP)
             self.min_score = gui.add_text("Leave out scores below", "",
@@ -175,6 +186,9 @@ class VisionMode:
         w.rows.on_click(app.guard(lambda e: self._row(w.rows.value)))
         # the file is read outside the lock
         w.upload.on_upload(app.guard(lambda e: self.upload(e, w.upload.value), locked=False))
+        w.add_photo.on_upload(app.guard(lambda e: self.add_photo(e, w.add_photo.value), locked=False))
+        w.configuration.on_update(app.guard(by_user(lambda e: self.set_configuration(w.configuration.value))))
+        w.name_it.on_click(app.guard(lambda e: self.name_configuration(w.new_name.value)))
         gui = app.server.gui
         for label, key, delta in (("Next Vision configuration", "J", 1), ("Previous Vision configuration", "K", -1)):
             command = gui.add_command(label, hotkey=key)  # type: ignore[arg-type]
@@ -215,6 +229,50 @@ class VisionMode:
         app.notify(event.client, f"Predictions from {name}",
                    f"{loaded.matched} of {len(loaded.trial.views)} configurations have a prediction of their "
                    "object; Z undoes it.", color="green", seconds=6)
+
+    def add_photo(self, event: viser.GuiEvent[Any], uploaded: Uploaded) -> None:
+        """A photo upload: one more configuration of the Vision trial the tab shows, shown at
+        once to be outlined (one undo step of the phases)."""
+        check_upload(uploaded.name, uploaded.content)
+        if not looks_like_photo(uploaded.content):
+            raise FormatError(uploaded.name, "", "not a photo (JPEG, PNG, TIFF, BMP or WebP)")
+        with self.app.lock:
+            trial, index = self._shown_trial()
+        image = photo_image(uploaded.name, uploaded.content, 1, taken={v.image.file_name for v in trial.views})
+        with self.app.lock:
+            trial, index = self._shown_trial()
+            self.app.session.add_vision_photo(index, image, uploaded.content)
+            self.app.refresh()
+        self.app.notify(event.client, "Photo added", f"{image.file_name} ({image.width} x {image.height} px): "
+                        "choose its object and outline it, then name its configuration", seconds=6)
+
+    def _shown_view(self) -> tuple[int, int]:
+        """(index among the phase trials, image id) of the Vision photo shown (lock held)."""
+        s = self.app.session
+        if s.vision_photo is None:
+            raise CepbError("show a Vision photo first: click its row")
+        _, index = self._shown_trial()
+        return index, s.vision_photo
+
+    def set_configuration(self, option: str) -> None:
+        index, image_id = self._shown_view()
+        self.app.session.phases.set_view_configuration(index, image_id, None if option == NOT_NAMED else option)
+
+    def name_configuration(self, typed: str) -> None:
+        """A new name on the shown photo's object's list, and the photo's configuration (two undo steps)."""
+        name = " ".join(typed.split())
+        if not name:
+            raise CepbError("type the configuration's name first (Fig. 2: upright, lying, flat...)")
+        index, image_id = self._shown_view()
+        s = self.app.session
+        inst = s.run.instances[0] if s.run.instances else None
+        if inst is None or inst.catalog_id is None:
+            raise CepbError("outline the photo's object first: a configuration is one of its object's")
+        names = s.scene_file.configurations.names.get(inst.catalog_id, ())
+        if name not in names:
+            s.phases.set_configurations(inst.catalog_id, (*names, name))
+        s.phases.set_view_configuration(index, image_id, name)
+        _set(self.widgets.new_name, "")
 
     def _shown_trial(self) -> tuple[VisionTrial, int]:
         """The Vision trial the tab shows and its index among the phase trials (lock held)."""
@@ -322,11 +380,27 @@ class VisionMode:
         shown = s.vision_photo
         w.table.content = view.table_html(report, shown, w.rows_channel)
         w.score.content = view.score_markdown(report)
+        self._show_configuration(trials[k], shown)
         if shown is None:
             w.shown.content = "_No photo shown: click a row, or press **J**._"
         else:
             name = s.run.image.file_name
             w.shown.content = f"**{esc(name)}**: {esc(view.photo_line(report, shown))}"
+
+    def _show_configuration(self, trial: VisionTrial, shown: int | None) -> None:
+        """The shown photo's configuration and the names its object's list offers."""
+        w, s = self.widgets, self.app.session
+        view = next((v for v in trial.views if v.image.id == shown), None)
+        inst = view.instance if view is not None else None
+        names = s.scene_file.configurations.names.get(inst.catalog_id, ()) if inst and inst.catalog_id else ()
+        current = view.configuration if view is not None else None
+        options = (NOT_NAMED, *names, *((current,) if current and current not in names else ()))
+        if tuple(w.configuration.options) != options:
+            w.configuration.options = options
+        value = current if current else NOT_NAMED
+        if w.configuration.value != value:
+            _set(w.configuration, value)
+        w.configuration.disabled = w.name_it.disabled = w.new_name.disabled = inst is None
 
     # --- the overlay ----------------------------------------------------------------------
 

@@ -24,7 +24,6 @@ subset, no outcomes); :func:`with_photo_run` puts an edited run back:
 from __future__ import annotations
 
 import dataclasses
-import itertools
 
 from cepb_annotate.core.editing import EditError
 from cepb_annotate.core.model import PhaseTrial, Run, SceneFile, VisionTrial
@@ -86,16 +85,19 @@ def with_photo_run(trial: VisionTrial, run: Run) -> VisionTrial:
 
 
 def with_trial_fields(now: VisionTrial, then: VisionTrial) -> VisionTrial:
-    """``now``'s photos and labelled instances with ``then``'s subset and time and, photo by
-    photo, its configurations, predictions and times: what undoing or redoing an edit of the
-    trial's own fields puts back (the outlines have their own photos' undo)."""
-    views = tuple(
-        dataclasses.replace(v, configuration=old.configuration, prediction=old.prediction, time_s=old.time_s)
-        if old is not None and old.image.id == v.image.id else v
-        for v, old in itertools.zip_longest(now.views, then.views[:len(now.views)])
-        if v is not None
-    )
-    return dataclasses.replace(now, views=views, subset=then.subset, elapsed_s=then.elapsed_s)
+    """What undoing or redoing an edit of a Vision trial's own fields puts back: ``then``'s
+    subset, time and photos (a photo added or taken away comes or goes), each photo with
+    ``then``'s configuration, prediction and time, and ``now``'s labelled instance (the
+    outlines have their photos' own undo)."""
+    views = []
+    for k, old in enumerate(then.views):
+        cur = now.views[k] if k < len(now.views) else None
+        if cur is not None and cur.image.id == old.image.id:
+            views.append(dataclasses.replace(cur, configuration=old.configuration, prediction=old.prediction,
+                                             time_s=old.time_s))
+        else:
+            views.append(old)
+    return dataclasses.replace(now, views=tuple(views), subset=then.subset, elapsed_s=then.elapsed_s)
 
 
 def replaced_trial(trials: tuple[PhaseTrial, ...], index: int, trial: PhaseTrial) -> tuple[PhaseTrial, ...]:

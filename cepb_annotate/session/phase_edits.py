@@ -33,6 +33,7 @@ from cepb_annotate.core.model import (
     PickingPhase,
     PickingTrial,
     VisionTrial,
+    VisionView,
     read_subset,
     seconds,
 )
@@ -137,6 +138,39 @@ class PhaseEdits:
         if [v.image.id for v in trial.views] != [v.image.id for v in now.views]:
             raise EditError("the predictions were matched to other photos than the trial's: load them again")
         self._replace(f"predictions from {source}", index, trial)
+
+    def add_photo(self, index: int, view: VisionView) -> None:
+        """One more configuration of a Vision trial: its photo (unlabelled until outlined)."""
+        trial = self.vision(index)
+        if any(v.image.id == view.image.id for v in trial.views):
+            raise EditError(f"the trial has a photo with image id {view.image.id} already")
+        if any(v.image.file_name == view.image.file_name for v in trial.views):
+            raise EditError(f"the trial has a photo named {view.image.file_name!r} already")
+        self._replace(f"add the photo {view.image.file_name}", index,
+                      dataclasses.replace(trial, views=(*trial.views, view)))
+
+    def set_view_configuration(self, index: int, image_id: int, name: str | None) -> None:
+        """The configuration a Vision photo shows (a name of its object's list; None: not named)."""
+        trial = self.vision(index)
+        views = list(trial.views)
+        k = next((n for n, v in enumerate(views) if v.image.id == image_id), None)
+        if k is None:
+            raise EditError(f"the trial has no photo with image id {image_id!r}")
+        view = views[k]
+        if name is not None:
+            name = " ".join(name.split())
+            inst = view.instance
+            names = self.configurations.names.get(inst.catalog_id, ()) if inst and inst.catalog_id is not None else ()
+            if inst is None or inst.catalog_id is None:
+                raise EditError("outline the photo's object first: a configuration is one of its object's")
+            if name not in names:
+                obj = self._catalog.get(inst.catalog_id)
+                listed = ", ".join(names) if names else "none named yet"
+                raise EditError(f"{name!r} is not a configuration of {obj.name} ({listed}): name it first")
+        if view.configuration == name:
+            return
+        views[k] = dataclasses.replace(view, configuration=name)
+        self._replace(f"configuration of {view.image.file_name}", index, dataclasses.replace(trial, views=tuple(views)))
 
     def remove_trial(self, index: int) -> None:
         """Remove a phase trial (Z brings it back)."""

@@ -78,6 +78,7 @@ from cepb_annotate.core.model import (
     Stage,
     SubmissionDetails,
     VisionTrial,
+    VisionView,
     filed_photos,
     read_subset,
     seconds,
@@ -639,6 +640,18 @@ class Session:
         s.vision = image_id
         s.draft = None
         s.bump()
+
+    def add_vision_photo(self, index: int, image: Image, photo: bytes) -> int:
+        """A photo for the Vision trial ``index`` (of the phase trials): one more configuration,
+        unlabelled, shown at once; one undo step of the phases. Returns its image id (the
+        image's, or the next free one when the session has used it)."""
+        self.phases.vision(index)
+        s = self._state
+        image = dataclasses.replace(image, id=s.new_image_id(image.id))
+        self.phases.add_photo(index, VisionView(image))
+        self._photos.put(image.id, photo)
+        self.show_vision(image.id)
+        return image.id
 
     def leave_vision(self) -> None:
         """Show the current trial again instead of a Vision photo. Not an undo step."""
