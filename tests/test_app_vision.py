@@ -523,7 +523,7 @@ def test_undoing_an_added_photo_takes_it_out_of_the_trial() -> None:
     index = s.phases.add_trial("vision", 1)
     image_id = s.add_vision_photo(index, Image(1, "a.jpg", W, H), b"photo")
     assert s.vision_photo == image_id and [v.image.file_name for v in s.scene_file.phase_trials[index].views] == ["a.jpg"]
-    with pytest.raises(EditError, match="named 'a.jpg' already"):
+    with pytest.raises(EditError, match=r"named 'a\.jpg' already"):
         s.phases.add_photo(index, VisionView(Image(99, "a.jpg", W, H)))
     assert s.undo() and s.scene_file.phase_trials[index].views == ()
     assert s.vision_photo is None
