@@ -79,3 +79,37 @@ def test_a_picking_grid_is_filled_from_the_keyboard_and_undone(start: Any) -> No
     assert focused(page) == "2.3"
     with env.lock:
         assert env.session.draft is None
+
+
+def test_stage_3_sequence_typed_and_an_override_kept_from_the_run_tab(tmp_path: Any, offline: Any) -> None:
+    from pathlib import Path
+
+    from cepb_annotate.formats.scene_file import read_scene_file
+
+    samples = Path(__file__).resolve().parent.parent / "samples"
+    scene = read_scene_file((samples / "sequential_subset1.json").read_bytes())
+    env = base.Env(tmp_path, scene=scene, photos={scene.runs[0].image.id: (samples / "subset1_scene.jpg").read_bytes()})
+    try:
+        page = env.open(offline.context)
+        # Select the soup can (placed before the banana, which comes first in the sequence) by its row.
+        page.get_by_role("tab", name="Annotate").click()
+        page.locator("tr[data-uid='8'] td").nth(1).click()
+        env.wait(lambda: env.session.selected == "8")
+        page.get_by_role("tab", name="Run").click()
+        page.get_by_text("Stage 3: pick sequence").click()
+        bh.wait_for_text(page, "counts as sequence not respected")
+        box = bh.gui_input(page, "Override for the selected object")
+        box.fill("the banana had rolled under the box")
+        env.wait(lambda: env.session.run.sequence_overrides.get("8") == "the banana had rolled under the box")
+        bh.wait_for_text(page, "kept: the banana had rolled under the box")
+        # The sequence typed anew: the soup can first, so it is in order, its override now needless.
+        seq = bh.gui_input(page, "Pick sequence")
+        seq.fill("Tomato Soup can, Foam Brick, Cheez-it Cracker box, banana")
+        env.wait(lambda: env.session.run.sequence is not None and env.session.run.sequence[0] == 3)
+        bh.wait_for_text(page, "in order (its override changes nothing)")
+        env.shot(page, "31_sequence_override")
+        page.evaluate("() => document.activeElement && document.activeElement.blur()")
+        page.keyboard.press("z")  # one undo step: the sequence as it was
+        env.wait(lambda: env.session.run.sequence == scene.runs[0].sequence)
+    finally:
+        env.stop()

@@ -63,6 +63,9 @@ def test_placed_out_of_order_is_sequence_not_respected_unless_overridden_with_it
     assert by_uid["3"].outcome == "placed" and by_uid["3"].override == "the mustard was out of reach"
     assert "kept: the mustard was out of reach" in sequence_html(s.run, s.report)
     assert s.report.score == score_run(s.run, CATALOG).score  # the numbers score prints
+    s.sequence.set_sequence([1, 3, 2])  # now the soup can was in order: its override changes nothing
+    assert "in order (its override changes nothing)" in sequence_html(s.run, s.report)
+    s.undo()
     s.sequence.set_override("3", "")
     assert s.run.sequence_overrides == {}
     s.undo()

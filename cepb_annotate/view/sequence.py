@@ -13,6 +13,7 @@ from __future__ import annotations
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.model import Run
 from cepb_annotate.core.scoring import ObjectReport, RunReport
+from cepb_annotate.core.sequence import check_sequence
 from cepb_annotate.view.scene import OUTCOME_SHORT, esc
 
 
@@ -23,10 +24,12 @@ def sequence_text(run: Run, catalog: Catalog) -> str:
     return ", ".join(obj.name if (obj := catalog.match(i)) is not None else str(i) for i in run.sequence)
 
 
-def _status(o: ObjectReport) -> str:
+def _status(o: ObjectReport, overridden: frozenset[str]) -> str:
     recorded = o.recorded_outcome or o.outcome
-    if o.override:
+    if o.override and o.uid in overridden:
         return f"placed out of order, kept: {esc(o.override)}"
+    if o.override and recorded == "placed":
+        return "in order (its override changes nothing)"
     if o.outcome == "sequence_not_respected" and recorded != o.outcome:
         return "<b>out of order</b>: counts as sequence not respected"
     if recorded == "placed" and o.placed_at is None:
@@ -46,12 +49,14 @@ def sequence_html(run: Run, report: RunReport | None) -> str:
                 "benchmark's list file.</small></p>")
     if report is None:
         return ""
+    check = check_sequence(run)
+    overridden = frozenset(check.overridden if check is not None else ())
     objects = sorted(report.objects, key=lambda o: (o.sequence_position is None, o.sequence_position or 0,
                                                      o.depth_rank, o.uid))
     rows = "".join(
         f"<tr data-uid='{esc(o.uid)}'><td>{o.sequence_position if o.sequence_position is not None else '—'}</td>"
         f"<td>#{o.depth_rank} {esc(o.name or o.label)}</td>"
-        f"<td>{o.placed_at if o.placed_at is not None else ''}</td><td>{_status(o)}</td></tr>"
+        f"<td>{o.placed_at if o.placed_at is not None else ''}</td><td>{_status(o, overridden)}</td></tr>"
         for o in objects
     )
     return ("<table style='width:100%;font-size:0.85em'><tr><th>in sequence</th><th>object</th>"
