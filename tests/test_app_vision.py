@@ -358,7 +358,7 @@ def test_a_minimum_score_leaves_the_weaker_predictions_out() -> None:
         read_min_score("high")
 
 
-def test_a_vision_outline_edit_survives_a_restart_with_its_undo(tmp_path: Path) -> None:
+def test_a_vision_outline_edit_survives_a_restart_with_its_photo_shown_and_its_undo(tmp_path: Path) -> None:
     path = tmp_path / "session.json"
     s = Session(_scene(), catalog=CATALOG, path=path)
     s.show_vision(11)
@@ -366,7 +366,7 @@ def test_a_vision_outline_edit_survives_a_restart_with_its_undo(tmp_path: Path) 
     s.save()
     back = Session.restore(path, catalog=CATALOG)
     assert back.scene_file.vision_trials[0].views[0].instance.outline[0][0][3] == (150.0, 190.0)
-    back.show_vision(11)
+    assert back.vision_photo == 11 and back.run.image.file_name == "mug_upright.jpg"  # shown again
     assert back.history_labels["undo"] == "move a point of Mug"
     assert back.undo() and back.scene_file.vision_trials[0].views[0].instance.outline == SQUARE
 

@@ -4,7 +4,8 @@ Layout (``"cepb_session": 1``)::
 
     {"cepb_session": 1,
      "state": {"current", "selected", "draft", "draft_object", "uid_floor", "image_floor",
-               "photos": {"<image id>": "<file in the photos folder>"}, "notes": {...}},
+               "photos": {"<image id>": "<file in the photos folder>"}, "notes": {...},
+               "vision": <image id of the Vision photo shown> | null},
      "scene": {"runs": [run index...], "convention": {...}, "details": {...}, "extra": {...},
                "phases": phases index},           # only when the scene has phase trials or configurations
      "runs": [...], "instances": [...],          # pools: each frozen value written once
@@ -80,6 +81,8 @@ class SessionState:
     notes: Mapping[int, tuple[str, ...]] = field(default_factory=dict)
     histories: Mapping[int, tuple[tuple[Step, ...], tuple[Step, ...]]] = field(default_factory=dict)
     """Image id -> (undo steps oldest first, redo steps)."""
+    vision: int | None = None
+    """The image id of the Vision photo shown instead of the current trial (None: none was)."""
 
 
 class _Pools:
@@ -224,6 +227,7 @@ def encode(state: SessionState) -> dict[str, Any]:
             "image_floor": state.image_floor,
             "photos": {str(k): v for k, v in state.photo_files.items()},
             "notes": {str(k): list(v) for k, v in state.notes.items()},
+            "vision": state.vision,
         },
         "scene": scene_block,
         "history": {
@@ -389,12 +393,21 @@ class _Decoder:
                 draft_object=st["draft_object"], uid_floor=int(st["uid_floor"]), image_floor=int(st["image_floor"]),
                 photo_files={int(k): str(v) for k, v in st["photos"].items()},
                 notes={int(k): tuple(str(t) for t in v) for k, v in st["notes"].items()},
-                histories=histories,
+                histories=histories, vision=_image_id(st.get("vision")),
             )  # fmt: skip
         except FormatError:
             raise
         except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
             raise self.fail("", f"not a complete session file ({type(e).__name__}: {e})") from None
+
+
+def _image_id(value: Any) -> int | None:
+    """The shown Vision photo's image id (files written before it was kept have none)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"state.vision is an image id, got {value!r}")
+    return value
 
 
 def _points(value: Any) -> tuple[Point, ...] | None:

@@ -791,7 +791,7 @@ class Session:
         return SessionState(
             scene_file=s.scene_file, current=s.current, selected=s.selected, draft=s.draft,
             draft_object=s.draft_object, uid_floor=s.uid_floor, image_floor=s.image_floor,
-            notes=dict(self._photos.notes),
+            notes=dict(self._photos.notes), vision=self.vision_photo,
             histories={k: (h.undo_steps, h.redo_steps) for k, h in s.histories.items()},
         )  # fmt: skip
 
@@ -814,6 +814,8 @@ class Session:
         s.histories = {k: History(undo, redo) for k, (undo, redo) in state.histories.items()}
         s.uid_floor = max(s.uid_floor, state.uid_floor)
         s.image_floor = max(s.image_floor, state.image_floor)
+        if state.vision is not None and vision_trial_of(state.scene_file, state.vision) is not None:
+            s.vision = state.vision  # the Vision photo shown when the file was written
         s.selected, s.draft, s.draft_object = state.selected, state.draft, state.draft_object
         if s.selected is not None and (not s.has_run or s.find(s.selected) is None):
             s.selected = None
