@@ -158,7 +158,8 @@ TABLE_POINTS = 4000
 
 def table_plane(depth_mm: np.ndarray, camera: Intrinsics, *, seed: int = 0) -> FloorPlane | None:
     """The surface the objects rest on, from the depth image: the plane most readings lie
-    on (RANSAC on a sample of the readings, then a least-squares fit to its inliers);
+    on (RANSAC on a sample of the readings, every trial at once, then twice a
+    least-squares fit to the inliers);
     None when no plane holds :data:`TABLE_SHARE` of them. Its tilt is what matters (a
     table seen obliquely); ``wall_mm`` is 0 (no box is known)."""
     h, w = depth_mm.shape
@@ -174,25 +175,27 @@ def table_plane(depth_mm: np.ndarray, camera: Intrinsics, *, seed: int = 0) -> F
     if len(pts) > TABLE_POINTS:
         pts = pts[rng.choice(len(pts), TABLE_POINTS, replace=False)]
     tol = 4.0 + 0.006 * np.median(pts[:, 2])
-    best: np.ndarray | None = None
-    best_count = 0
-    for _ in range(TABLE_TRIALS):
-        a, b, c = pts[rng.choice(len(pts), 3, replace=False)]
-        n = np.cross(b - a, c - a)
-        norm = np.linalg.norm(n)
-        if norm < 1e-9:
-            continue
-        n /= norm
-        inliers = np.abs((pts - a) @ n) < tol
-        count = int(inliers.sum())
-        if count > best_count:
-            best, best_count = inliers, count
-    if best is None or best_count < TABLE_SHARE * len(pts):
+    # Every trial at once: three readings each, the plane through them, its inliers.
+    tri = pts[rng.integers(0, len(pts), (TABLE_TRIALS, 3))]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norms = np.linalg.norm(normals, axis=1)
+    good = norms > 1e-9
+    if not good.any():
         return None
-    on = pts[best]
-    centre = on.mean(axis=0)
-    _, _, vt = np.linalg.svd(on - centre, full_matrices=False)
-    normal = vt[2]
+    normals = normals[good] / norms[good, None]
+    offsets = np.einsum("ij,ij->i", normals, tri[good, 0])
+    counts = (np.abs(pts @ normals.T - offsets) < tol).sum(axis=0)
+    k = int(np.argmax(counts))
+    best_count = int(counts[k])
+    best = np.abs(pts @ normals[k] - offsets[k]) < tol
+    if best_count < TABLE_SHARE * len(pts):
+        return None
+    for _ in range(2):  # least squares on the inliers, then on the refitted plane's inliers
+        on = pts[best]
+        centre = on.mean(axis=0)
+        _, _, vt = np.linalg.svd(on - centre, full_matrices=False)
+        normal = vt[2]
+        best = np.abs((pts - centre) @ normal) < tol
     if normal @ centre > 0:
         normal = -normal
     residual = float(np.sqrt(np.mean(((on - centre) @ normal) ** 2)))
