@@ -41,11 +41,15 @@ more than a second before the kill that are missing. The next run restarts on th
 same input and session file. ``--unfair-lock`` serves with ``threading.RLock`` (the lock
 before :class:`~cepb_annotate.session.fairlock.FairRLock`) to compare.
 
-**tabs**: one server, two headless-Chromium pages; ``--edits`` (1,000) edits made
-through the pages as a user makes them (type an object id, click the corners; drag a
-vertex handle; select a row and press PageUp/PageDown, Delete; press Z), each by a page
-chosen at random; at the end both pages' objects tables and scene nodes are compared,
-with the session's objects and with the session file read back.
+**tabs**: one server, two headless-Chromium pages (a window each); ``--edits`` (1,000)
+edits made through the pages as a user makes them (type an object id, click the
+corners; click inside an outline and drag a vertex handle; press PageUp/PageDown,
+Delete; press Z), interleaved: each step is one action of a page chosen at random, so
+one page draws its outline point by point while the other edits. Each page has its own
+chosen object, outline and selection: an outline of an object the other page chose
+counts as a failure. At the end both pages' objects tables and shared scene nodes are
+compared, each page's own nodes (handles, outline being drawn) with its tab's state,
+the pages with the session's objects and the session file read back with the server.
 
 Sections register in :data:`SECTIONS` (a subcommand, a function of the parsed
 arguments returning the exit code).
@@ -853,11 +857,16 @@ def run_kill(ns: argparse.Namespace) -> int:
 # --- two tabs ---------------------------------------------------------------------------------------
 
 
+PER_TAB_NODES = ("/tab/", "/handles", "/draft/")
+"""Scene nodes a tab draws for itself (its selection, its handles, its outline being drawn)."""
+
+
 def run_tabs(ns: argparse.Namespace) -> int:
     import numpy as np
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     import browser_harness as bh
+    from playwright.sync_api import Error as PageError
 
     from cepb_annotate.app.files import DetailsMemory
     from cepb_annotate.app.shell import AnnotateApp, start_server
@@ -869,8 +878,10 @@ def run_tabs(ns: argparse.Namespace) -> int:
     from cepb_annotate.session.session import Session
 
     edits = ns.edits if ns.edits is not None else (200 if ns.quick else 1000)
-    print(f"tabs: two browser pages (headless Chromium) on one server, {edits:,} edits made through the pages "
-          "(add an outline, drag a vertex, re-rank, delete, undo), each by a page chosen at random")
+    print(f"tabs: two browser pages (headless Chromium, a window each) on one server, {edits:,} edits made through "
+          "the pages (add an outline, drag a vertex, re-rank, delete, undo), interleaved: each step is one action "
+          "(a click of an outline's point, a drag, a key) of a page chosen at random, so one page's outline is "
+          "drawn while the other edits")
     w, h = 1600, 1200
     pixels = np.full((h, w, 3), 185, np.uint8)
     pixels[::50, :] = 120
@@ -889,9 +900,9 @@ def run_tabs(ns: argparse.Namespace) -> int:
         app = AnnotateApp(server, session, catalog=catalog, lock=lock, details=DetailsMemory(Path(tmp) / "d.json"))
         url = f"http://127.0.0.1:{server.get_port()}/"
         with bh.chromium() as browser:
-            ctx = bh.OfflineContext(browser)
+            contexts = [bh.OfflineContext(browser) for _ in range(2)]  # a window each: both render
             pages, clients = [], []
-            for _ in range(2):
+            for ctx in contexts:
                 before = set(server.get_clients())
                 pages.append(bh.open_app(ctx.context, url))
                 while not set(server.get_clients()) - before:
@@ -900,114 +911,144 @@ def run_tabs(ns: argparse.Namespace) -> int:
             time.sleep(1.0)
             for page in pages:
                 bh.close_notices(page)
-            cameras: dict[int, Any] = {}
+                page.get_by_role("tab", name="Annotate").click()
+            with lock:
+                tabs = [app.tabs[c] for c in clients]
+            cameras = [bh.settled_camera(server, c) for c in clients]
+            boxes = [page.locator("canvas").first.bounding_box() for page in pages]
 
             def screen(n: int, x: float, y: float) -> tuple[float, float]:
-                if n not in cameras:
-                    cameras[n] = bh.settled_camera(server, clients[n])
-                box = pages[n].locator("canvas").first.bounding_box()
-                return bh.pixel_to_screen(cameras[n], app.drawer.frame.to_world([(x, y)])[0], box)
+                return bh.pixel_to_screen(cameras[n], app.drawer.frame.to_world([(x, y)])[0], boxes[n])
 
-            def changed(version: int, timeout: float = 10.0) -> bool:
+            def changed(version: int, timeout: float = 20.0) -> bool:
                 deadline = time.monotonic() + timeout
                 while time.monotonic() < deadline:
-                    with lock:
-                        if session.version != version:
-                            return True
-                    time.sleep(0.02)
+                    if session.version != version:  # a read: the lock is not needed to see a change
+                        return True
+                    time.sleep(0.01)
                 return False
 
-            def act(n: int, fn: Callable[[], object], what: str) -> bool:
-                with lock:
-                    version = session.version
+            def act(fn: Callable[[], object], what: str) -> bool:
+                version = session.version
                 fn()
                 if changed(version):
                     return True
                 tally[f"{what}: no change seen"] += 1
                 return False
 
+            def click(n: int, x: float, y: float, what: str) -> bool:
+                return act(functools.partial(pages[n].mouse.click, *screen(n, x, y)), what)
+
             def press(n: int, key: str, what: str) -> bool:
-                return act(n, functools.partial(pages[n].keyboard.press, key), what)
-
-            def drag(page: Any, start: tuple[float, float], end: tuple[float, float]) -> None:
-                page.mouse.move(*start)
-                page.mouse.down()
-                page.mouse.move(*end, steps=5)
-                page.mouse.up()
-
-            def blur(n: int) -> None:
                 pages[n].evaluate("() => document.activeElement && document.activeElement.blur()")
+                return act(functools.partial(pages[n].keyboard.press, key), what)
 
-            def select(n: int, uid: str) -> bool:
-                with lock:
-                    if session.selected == uid:
-                        return True
-                row = pages[n].locator(f"tr[data-uid='{uid}'] td").nth(1)
-                return act(n, functools.partial(row.click, timeout=15_000), "select")
+            def painted(n: int) -> None:
+                """The page has drawn what the server sent it (two frames after the messages)."""
+                pages[n].evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
 
-            def one_edit(k: int) -> None:
+            def drag(n: int, start: tuple[float, float], end: tuple[float, float]) -> None:
+                mouse = pages[n].mouse
+                mouse.move(*start)
+                mouse.down()
+                mouse.move(*end, steps=4)
+                mouse.up()
+
+            def select(n: int, uid: str, ring: tuple[tuple[float, float], ...]) -> str | None:
+                """Click inside an outline; returns what the tab then has selected."""
+                if tabs[n].cursor.selected != uid:
+                    cx, cy = (sum(p[i] for p in ring) / len(ring) for i in (0, 1))
+                    click(n, cx, cy, "select")
+                return tabs[n].cursor.selected
+
+            adding: list[list[tuple[float, float]] | None] = [None, None]
+            """Per page: the points of the outline it is drawing still to click (None: none)."""
+            chosen: list[int] = [0, 0]
+            done = 0
+            step = 0
+            while done < edits:
+                step += 1
                 n = rng.randrange(2)
-                page = pages[n]
-                with lock:
-                    draft = session.draft
-                    drawn = [(i.uid, i.depth, i.outline[0][0]) for i in session.run.instances if i.outline]
-                if draft is not None:
-                    blur(n)
-                    press(n, "Escape", "cancel")
-                    tally["cancel"] += 1
-                    return
-                op = rng.choice(("add", "add", "drag", "drag", "rank", "delete", "undo")) if len(drawn) > 1 else "add"
-                if op == "add":
-                    x, y, size = rng.uniform(50, w - 350), rng.uniform(50, h - 350), rng.uniform(120, 300)
-                    corners = [(x, y), (x + size, y), (x + size, y + size), (x, y + size), (x, y)]
-                    box = bh.gui_input(page, "Find object")
-                    box.fill(str(rng.randint(1, 10)))
-                    deadline = time.monotonic() + 10
-                    while session.draft != () and time.monotonic() < deadline:
-                        time.sleep(0.02)
-                    blur(n)
-                    for cx, cy in corners:
-                        act(n, functools.partial(pages[n].mouse.click, *screen(n, cx, cy)), "add point")
-                elif op == "drag":
-                    uid, _, ring = rng.choice(drawn)
-                    select(n, uid)
-                    vx, vy = ring[0]
-                    sx, sy = screen(n, vx, vy)
-                    tx, ty = screen(n, vx + rng.uniform(-40, 40), vy + rng.uniform(-40, 40))
-                    act(n, functools.partial(drag, pages[n], (sx, sy), (tx, ty)), "drag")
-                elif op == "rank":
-                    uid, depth, _ = rng.choice(drawn)
-                    select(n, uid)
-                    blur(n)
-                    press(n, "PageUp" if depth > 1 else "PageDown", "rank")
-                elif op == "delete":
-                    uid, _, _ = rng.choice(drawn)
-                    select(n, uid)
-                    blur(n)
-                    press(n, "Delete", "delete")
-                else:
-                    blur(n)
-                    press(n, "z", "undo")
-                tally[op] += 1
-                if getattr(ns, "verbose", False):
-                    print(f"  {k}: page {'AB'[n]} {op} ({time.perf_counter() - started:.1f} s)", flush=True)
-
-            from playwright.sync_api import Error as PageError
-
-            for page in pages:
-                page.get_by_role("tab", name="Annotate").click()
-            for k in range(edits):
+                cur = tabs[n].cursor
                 try:
-                    one_edit(k)
+                    if adding[n] is not None:
+                        todo = adding[n]
+                        assert todo is not None
+                        if cur.draft is None:  # another page's undo or a closed outline: start again
+                            adding[n] = None
+                            tally["outlines given up"] += 1
+                            continue
+                        x, y = todo.pop(0)
+                        before = {i.uid for i in session.run.instances}
+                        click(n, x, y, "add point")
+                        if not todo:
+                            adding[n] = None
+                            with lock:
+                                new = [i for i in session.run.instances if i.uid not in before]
+                            if new:
+                                done += 1
+                                tally["add"] += 1
+                                if new[0].catalog_id != chosen[n]:
+                                    tally["outlines of an object another page chose"] += 1
+                            else:
+                                tally["outlines not closed"] += 1
+                        continue
+                    if cur.draft is not None:  # a draft this page did not start (an undo reopened one)
+                        press(n, "Escape", "cancel")
+                        tally["cancel"] += 1
+                        continue
+                    with lock:
+                        drawn = [(i.uid, i.depth, i.outline[0][0]) for i in session.run.instances if i.outline]
+                    op = rng.choice(("add", "add", "drag", "drag", "rank", "delete", "undo")) if len(drawn) > 2 else "add"
+                    if op == "add":
+                        x, y, size = rng.uniform(50, w - 350), rng.uniform(50, h - 350), rng.uniform(120, 300)
+                        chosen[n] = rng.randint(1, 10)
+                        box = bh.gui_input(pages[n], "Find object")
+                        box.fill(str(chosen[n]))
+                        deadline = time.monotonic() + 20
+                        while (cur.draft != () or cur.draft_object != chosen[n]) and time.monotonic() < deadline:
+                            time.sleep(0.01)
+                        if cur.draft != () or cur.draft_object != chosen[n]:
+                            tally["add: no outline started"] += 1
+                            continue
+                        adding[n] = [(x, y), (x + size, y), (x + size, y + size), (x, y + size), (x + 1, y + 1)]
+                        continue
+                    uid, depth, ring = rng.choice(drawn)
+                    if op == "undo":
+                        ok = press(n, "z", "undo")
+                    elif op == "drag":
+                        uid = select(n, uid, ring) or ""
+                        ring = next((r for u, _, r in drawn if u == uid), ())
+                        deadline = time.monotonic() + 20
+                        while tabs[n].drawer.handle_owner != uid and time.monotonic() < deadline:
+                            time.sleep(0.01)
+                        painted(n)
+                        if not ring:
+                            tally["drag: nothing selected"] += 1
+                            continue
+                        vx, vy = ring[0]
+                        target = (vx + rng.uniform(-40, 40), vy + rng.uniform(-40, 40))
+                        ok = act(functools.partial(drag, n, screen(n, vx, vy), screen(n, *target)), "drag")
+                    elif op == "rank":
+                        uid = select(n, uid, ring) or ""
+                        depth = next((d for u, d, _ in drawn if u == uid), 1)
+                        ok = bool(uid) and press(n, "PageUp" if depth > 1 else "PageDown", "rank")
+                    else:
+                        ok = bool(select(n, uid, ring)) and press(n, "Delete", "delete")
+                    if ok:
+                        done += 1
+                        tally[op] += 1
                 except PageError as e:  # the page did not let the user do it in time: counted, not fatal
                     tally["page actions that failed"] += 1
-                    print(f"  edit {k}: {str(e).splitlines()[0]}", flush=True)
-                if (k + 1) % 100 == 0:
-                    print(f"  {k + 1:,} edits ({time.perf_counter() - started:.0f} s)", flush=True)
+                    print(f"  step {step}: {str(e).splitlines()[0]}", flush=True)
+                    continue
+                if getattr(ns, "verbose", False):
+                    print(f"  {done}: page {'AB'[n]} {op} ({time.perf_counter() - started:.1f} s)", flush=True)
+                if done % 100 == 0 and done:
+                    print(f"  {done:,} edits, {step:,} steps ({time.perf_counter() - started:.0f} s)", flush=True)
             time.sleep(2.0)  # the last scene update reaches both pages
-            for page in pages:
-                page.bring_to_front()  # a background page may hold back its updates
-                time.sleep(1.0)
+            for n in range(2):
+                painted(n)
             saver.flush()
 
             def shown(page: Any) -> Any:
@@ -1017,7 +1058,14 @@ def run_tabs(ns: argparse.Namespace) -> int:
                                nodes: Object.keys(window.__viserMutable.nodeRefFromName).sort()})""")
 
             a, b = shown(pages[0]), shown(pages[1])
-            ctx.close()
+            with lock:
+                own = []
+                for tab in tabs:
+                    with session.viewing(tab.cursor) as s:
+                        inst = s.selected_instance
+                        own.append({"handles": inst is not None and bool(inst.outline), "draft": bool(s.draft)})
+            for ctx in contexts:
+                ctx.close()
         app.close()
         server.stop()
         saver.stop()
@@ -1025,24 +1073,38 @@ def run_tabs(ns: argparse.Namespace) -> int:
         with lock:
             live = session.scene_file
             uids = [i.uid for i in session.run.instances]
-    print("  edits: " + ", ".join(f"{tally[op]} {op}" for op in ("add", "drag", "rank", "delete", "undo", "cancel")))
-    misses = {k: v for k, v in tally.items() if "no change" in k}
-    missed = ", ".join(f"{key.split(':')[0]} {v}" for key, v in sorted(misses.items())) or "none"
-    print(f"  actions the server did not see change anything: {sum(misses.values())} ({missed}); page actions "
-          f"that failed (a timeout): {tally['page actions that failed']}")
+    took = time.perf_counter() - started
+    print("  edits: " + ", ".join(f"{tally[op]} {op}" for op in ("add", "drag", "rank", "delete", "undo")) +
+          f"; also {tally['cancel']} cancelled outlines an undo reopened, {tally['outlines given up']} outlines "
+          f"given up (another page's undo took their points), {step:,} steps in all")
+    misses = {k: v for k, v in tally.items()
+              if k.endswith(("no change seen", "nothing selected", "no outline started")) or k == "outlines not closed"}
+    missed = ", ".join(f"{key} {v}" for key, v in sorted(misses.items())) or "none"
+    print(f"  actions that changed nothing: {sum(misses.values())} ({missed}); page actions that failed (a timeout): "
+          f"{tally['page actions that failed']}")
+    wrong = tally["outlines of an object another page chose"]
+    print(f"  outlines of an object another page had chosen: {wrong}")
+
+    def shared(nodes: list[str]) -> list[str]:
+        return [x for x in nodes if not x.startswith(PER_TAB_NODES)]
+
     same_rows = a["rows"] == b["rows"]
-    same_nodes = a["nodes"] == b["nodes"]
+    same_nodes = shared(a["nodes"]) == shared(b["nodes"])
+    own_nodes = all(("/handles" in page["nodes"]) == o["handles"] and ("/draft/points" in page["nodes"]) == o["draft"]
+                    for page, o in zip((a, b), own))
     file_same = restored.scene_file == live
     rows_match_session = sorted(r[0] for r in a["rows"]) == sorted(uids)
     print(f"  objects at the end: {len(uids)}; both pages' objects tables identical: {same_rows}; both pages' "
-          f"scene nodes identical: {same_nodes} ({len(a['nodes'])} nodes)")
+          f"shared scene nodes identical: {same_nodes} ({len(shared(a['nodes']))} nodes); each page's own nodes "
+          f"(handles, outline being drawn) are its tab's: {own_nodes}")
     if not same_nodes:
         print(f"  scene nodes only on page A: {sorted(set(a['nodes']) - set(b['nodes']))}; only on page B: "
               f"{sorted(set(b['nodes']) - set(a['nodes']))}")
     print(f"  the pages' rows are the session's objects: {rows_match_session}; the session file equals the "
           f"server's state: {file_same}")
-    print(f"  ({time.perf_counter() - started:.0f} s)")
-    return 0 if same_rows and same_nodes and file_same and rows_match_session else 1
+    print(f"  ({took:.0f} s, {took / max(done, 1):.2f} s per edit)")
+    ok = same_rows and same_nodes and own_nodes and file_same and rows_match_session and not wrong
+    return 0 if ok else 1
 
 
 # --- the command line ---------------------------------------------------------------------------

@@ -288,11 +288,19 @@ def test_the_fill_picture_of_a_large_photo_is_capped() -> None:
 
 @dataclass
 class FakeClient:
-    """Stands in for a viser ClientHandle: a camera straight above the photo, notifications kept."""
+    """Stands in for a viser ClientHandle: a camera straight above the photo, notifications
+    kept; its own widgets and scene nodes go on the server's (see :meth:`of`)."""
 
     camera: Any
     client_id: int = 999
     notes: list[tuple[str, str]] = field(default_factory=list)
+    gui: Any = None
+    scene: Any = None
+
+    @classmethod
+    def of(cls, app: Any, camera: Any, client_id: int = 999) -> FakeClient:
+        """A tab of ``app``'s server (its widgets and nodes are real, on ``server.gui`` / ``server.scene``)."""
+        return cls(camera, client_id, gui=app.server.gui, scene=app.server.scene)
 
     def add_notification(self, title: str, body: str, **_: Any) -> Any:
         self.notes.append((title, body))
@@ -319,20 +327,29 @@ def app() -> Any:
                     details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
     frame = a.drawer.frame
     camera = Camera(1.6, position=(0.0, 0.0, frame.fit_distance(1.6)), fov=float(np.deg2rad(20)))
-    a.fake = FakeClient(camera)
+    a.fake = FakeClient.of(a, camera)
     yield a
     a.close()
     server.stop()
 
 
-def click(app: Any, x: float, y: float, handler: str = "on_click") -> None:
-    cam = np.asarray(app.fake.camera.position)
+def click(app: Any, x: float, y: float, handler: str = "on_click", client: Any = None) -> None:
+    client = client if client is not None else app.fake
+    cam = np.asarray(client.camera.position)
     target = app.drawer.frame.to_world([(x, y)])[0]
-    app.guard(getattr(app.pointer, handler))(Click(tuple(cam), tuple(target - cam), app.fake))
+    app.guard(getattr(app.pointer, handler))(Click(tuple(cam), tuple(target - cam), client))
+
+
+def tab(app: Any, client: Any = None) -> Any:
+    """The app's tab of a fake client (default: ``app.fake``), its calls the session's next."""
+    with app.lock:
+        t = app.tab_of(client if client is not None else app.fake)
+        app.session.use(t.cursor)
+        return t
 
 
 def test_clicks_draw_an_outline_and_closing_on_the_first_point_makes_the_object(app: Any) -> None:
-    app._choose(app_text.choice_label(app._choices, 3))
+    tab(app).choose(app_text.choice_label(app._choices, 3))
     for x, y in [(50, 50), (200, 50), (200, 150), (50, 150), (51, 51)]:
         click(app, x, y)
     (inst,) = app.session.run.instances
@@ -344,7 +361,7 @@ def test_clicks_draw_an_outline_and_closing_on_the_first_point_makes_the_object(
 
 def test_shift_click_inserts_and_alt_click_deletes_a_vertex(app: Any) -> None:
     app.session.add_hidden(3)  # unrelated object: hit tests must skip it
-    app._choose(app_text.choice_label(app._choices, 8))
+    tab(app).choose(app_text.choice_label(app._choices, 8))
     for x, y in [(50, 50), (200, 50), (200, 150), (50, 150), (50, 50)]:
         click(app, x, y)
     uid = app.session.selected
@@ -440,7 +457,7 @@ def test_a_photo_of_another_size_is_shown_with_a_warning(app: Any) -> None:
     with app.lock:
         app.session.set_photo(1, encode_png(np.zeros((30, 40, 3), np.uint8)))
         app.refresh()
-    assert "the photo is 40 x 30 px but the trial records 400 x 300" in app.panels.status.content
+    assert "the photo is 40 x 30 px but the trial records 400 x 300" in tab(app).widgets.status.content
 
 
 def test_switching_trials_decodes_each_photo_once(app: Any, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -469,7 +486,7 @@ def test_a_click_before_choosing_an_object_says_how_to_start(app: Any) -> None:
                          ids=["id-also-inside-other-ids", "hash-id", "name"])
 def test_typing_an_exact_id_or_name_in_find_chooses_that_object(app: Any, typed: str, object_id: Any) -> None:
     expected = object_id if object_id is not None else CATALOG.match(typed).id
-    app._filter_objects(typed, choose=True)
+    tab(app).filter_objects(typed, choose=True)
     assert app.session.draft == () and app.session.draft_object == expected
 
 
@@ -528,3 +545,101 @@ def test_an_upload_under_the_limit_still_arrives(app: Any) -> None:
     for k in range(2):
         _deliver(app, _messages.FileTransferPart(button, "t2", k, b"y" * 400))
     assert app.panels.upload.value.name == "small.json" and app.upload_limit.dropped == 0
+
+
+# --- two tabs: one scene, each its own selection, chosen object and outline -------------------------
+
+
+def _second_tab(app: Any) -> Any:
+    return FakeClient.of(app, Camera(1.6, position=app.fake.camera.position, fov=app.fake.camera.fov), client_id=998)
+
+
+def _in(app: Any, client: Any, fn: Any) -> None:
+    """Run ``fn`` as an event of ``client``'s tab (as the widgets' callbacks do)."""
+    app.guard(lambda e: fn())(Click((0, 0, 1), (0, 0, -1), client))
+
+
+def test_each_tab_has_its_own_chosen_object_and_adds_that_object(app: Any) -> None:
+    other = _second_tab(app)
+    a, b = tab(app), tab(app, other)
+    _in(app, app.fake, lambda: a.filter_objects("tomato", choose=True))
+    _in(app, other, lambda: b.filter_objects("mug", choose=True))
+    assert "Outlining **Tomato Soup can**" in a.widgets.status.content
+    assert "Outlining **Mug**" in b.widgets.status.content
+    _in(app, app.fake, a.add_hidden)
+    _in(app, other, b.add_hidden)
+    _in(app, app.fake, lambda: (a.choose(app_text.choice_label(app._choices, 3)), a.add_hidden()))
+    assert [i.label for i in app.session.run.instances] == ["Tomato Soup can", "Mug", "Tomato Soup can"]
+    # One scene: both tabs' tables list every object; each tab marks its own selection.
+    table = app.panels.objects_table.content
+    assert all(f"<tr data-uid='{uid}'" in table for uid in "123") and "font-weight:bold" not in table
+    with app.lock:
+        with app.session.viewing(a.cursor) as s:
+            assert s.selected_instance is not None and s.selected_instance.uid == "3"
+        with app.session.viewing(b.cursor) as s:
+            assert s.selected_instance is not None and s.selected_instance.label == "Mug"
+    assert "tr[data-uid='3']" in a.widgets.marker.content and "tr[data-uid='2']" in b.widgets.marker.content
+
+
+def test_the_selection_marker_escapes_the_uid() -> None:
+    from cepb_annotate.view.scene import selection_style
+
+    css = selection_style("x'],*{display:none}</style><script>")
+    assert "<" not in css.removeprefix("<style>").removesuffix("</style>")
+    assert css.count(r"[data-uid='x\27 \5d \2c \2a \7b display\3a none\7d ") == 2
+
+
+def test_an_outline_drawn_in_one_tab_is_not_the_other_tabs(app: Any) -> None:
+    other = _second_tab(app)
+    a, b = tab(app), tab(app, other)
+    _in(app, app.fake, lambda: a.choose(app_text.choice_label(app._choices, 3)))
+    for x, y in [(50, 50), (200, 50), (200, 150)]:
+        click(app, x, y)
+    _in(app, other, lambda: b.choose(app_text.choice_label(app._choices, 8)))
+    click(app, 300, 200, client=other)  # B's first point: B's outline, not a fourth point of A's
+    with app.lock:
+        with app.session.viewing(a.cursor) as s:
+            assert s.draft is not None and len(s.draft) == 3 and s.draft_object == 3
+        with app.session.viewing(b.cursor) as s:
+            assert s.draft == ((300.0, 200.0),) and s.draft_object == 8
+    assert "3 points" in a.widgets.status.content and "1 point;" in b.widgets.status.content
+    click(app, 50, 150)
+    click(app, 50.5, 50.5)  # A closes its outline on its first point
+    (inst,) = app.session.run.instances
+    assert inst.label == "Tomato Soup can" and inst.outline[0][0][0] == (50.0, 50.0)
+    with app.lock, app.session.viewing(b.cursor) as s:
+        assert s.draft == ((300.0, 200.0),) and s.selected is None  # B's state is untouched
+    # A click in B (drawing its outline) adds to B's outline; A's selection stays A's.
+    click(app, 350, 200, client=other)
+    with app.lock, app.session.viewing(a.cursor) as s:
+        assert s.selected == inst.uid and s.draft is None
+
+
+def test_an_object_another_tab_deleted_is_no_longer_selected(app: Any) -> None:
+    other = _second_tab(app)
+    a, b = tab(app), tab(app, other)
+    _in(app, app.fake, lambda: (a.choose(app_text.choice_label(app._choices, 3)), a.add_hidden()))
+    uid = app.session.run.instances[0].uid
+    _in(app, other, lambda: app.session.select(uid))
+    _in(app, app.fake, a.delete_selected)
+    assert app.session.run.instances == ()
+    assert "Nothing selected" in b.widgets.selected.content and b.widgets.marker.content == ""
+    _in(app, other, lambda: None)
+    with app.lock, app.session.viewing(b.cursor) as s:
+        assert s.selected is None
+
+
+def test_an_outline_left_on_a_trial_another_tab_switched_from_comes_back_by_undo(app: Any) -> None:
+    other = _second_tab(app)
+    b = tab(app, other)
+    _in(app, other, lambda: b.choose(app_text.choice_label(app._choices, 8)))
+    click(app, 20, 20, client=other)
+    click(app, 80, 20, client=other)
+    app_files.open_example(app, Click((0, 0, 1), (0, 0, -1), app.fake))  # A: a new trial, shown to every tab
+    assert app.session.current == 1
+    with app.lock, app.session.viewing(b.cursor) as s:
+        assert s.draft is None  # B's outline was on trial 1
+    _in(app, other, lambda: app.session.switch_run(0))
+    _in(app, other, lambda: app.session.undo())
+    with app.lock, app.session.viewing(b.cursor) as s:
+        assert s.draft == ((20.0, 20.0), (80.0, 20.0)) and s.draft_object == 8

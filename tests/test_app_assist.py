@@ -17,7 +17,7 @@ from cepb_annotate.core.model import Image, Run, SceneFile
 from cepb_annotate.core.outlines import outline_to_geometry
 from cepb_annotate.formats.images import encode_png
 from cepb_annotate.view import text as app_text
-from test_app import Camera, Click, FakeClient
+from test_app import Camera, Click, FakeClient, tab
 
 CATALOG = load_catalog()
 BOX = Placed(1, "flat", (150, 120), 20, FLOOR_MM, (200, 40, 40))
@@ -35,7 +35,7 @@ def app() -> Any:
     server = start_server("127.0.0.1", 0)
     a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
                     details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
     yield a
     a.close()
     server.stop()
@@ -49,16 +49,17 @@ def click(app: Any, x: float, y: float, handler: str = "on_click") -> None:
 
 def key(app: Any, name: str) -> None:
     """Press a key: run the command registered for it, as the browser's hotkey does."""
-    fn = {"Enter": app._enter, "Escape": app._escape, "A": app.assist.switch, "P": app.assist.next_pose,
-          "T": app.assist.turn, "B": app.assist.mark_floor}[name]
-    app.guard(lambda e: fn())(Click((0, 0, 1), (0, 0, -1), app.fake))
+    fn = {"Enter": app._enter, "Escape": lambda e: app._escape(), "A": lambda e: app.assist.switch(),
+          "P": lambda e: app.assist.next_pose(), "T": lambda e: app.assist.turn(),
+          "B": lambda e: app.assist.mark_floor()}[name]
+    app.guard(fn)(Click((0, 0, 1), (0, 0, -1), app.fake))
 
 
 def test_one_click_proposes_enter_accepts_as_one_undo_step(app: Any) -> None:
     s = app.session
     key(app, "A")
     assert app.panels.assist.value is True
-    app._choose(app_text.choice_label(app._choices, 1))
+    tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, *deepest(BOX.geometry))
     (inst,) = s.run.instances
     assert inst.catalog_id == 1 and iou(outline_to_geometry(inst.outline), BOX.geometry) >= 0.9
@@ -84,13 +85,13 @@ def test_one_click_proposes_enter_accepts_as_one_undo_step(app: Any) -> None:
 def test_escape_discards_and_plain_clicks_still_draw_without_the_mode(app: Any) -> None:
     s = app.session
     key(app, "A")
-    app._choose(app_text.choice_label(app._choices, 1))
+    tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, *deepest(BOX.geometry))
     assert len(s.run.instances) == 1
     key(app, "Escape")
     assert s.run.instances == () and app.assist.pending is None
     key(app, "A")  # off: a click adds an outline point again
-    app._choose(app_text.choice_label(app._choices, 1))
+    tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, 30, 30)
     assert s.draft == ((30.0, 30.0),) or np.allclose(s.draft, [(30, 30)], atol=1e-6)
 
@@ -98,7 +99,7 @@ def test_escape_discards_and_plain_clicks_still_draw_without_the_mode(app: Any) 
 def test_a_second_click_refines_and_a_click_off_the_photo_object_says_why(app: Any) -> None:
     s = app.session
     key(app, "A")
-    app._choose(app_text.choice_label(app._choices, 1))
+    tab(app).choose(app_text.choice_label(app._choices, 1))
     x, y = deepest(BOX.geometry)
     click(app, x, y)
     click(app, x - 25, y + 10)  # a second point on the object refines the same proposal
@@ -112,7 +113,7 @@ def test_the_trials_depth_image_is_used_when_the_app_has_one(app: Any) -> None:
     _, depth = render([BOX])
     app.order.depths[1] = depth  # as found beside the input, or uploaded in the Depth tab
     key(app, "A")
-    app._choose(app_text.choice_label(app._choices, 1))
+    tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, *deepest(BOX.geometry))
     proposal = app.assist.pending.proposal
     assert not any("no depth image" in w for w in proposal.warnings)

@@ -336,3 +336,53 @@ def test_a_failing_autosave_is_shown_in_the_page_and_cleared_when_it_works_again
         page.wait_for_function("() => !document.body.innerText.includes('Your work is NOT being saved')")
     finally:
         saver.stop()
+
+
+def test_two_tabs_each_keep_their_own_object_outline_and_selection(start: Any, offline: Any) -> None:
+    env, page = start((SOUP, FIRST, 2), (BANANA, SECOND, 1))
+    other = env.open(offline.context)
+    a, b = (env.app.tabs[env.clients[id(p)]] for p in (page, other))
+    mug = env.catalog.resolve("mug").id
+    soup = env.catalog.resolve(SOUP).id
+    bh.gui_input(page, "Find object").fill("tomato")
+    env.wait(lambda: a.cursor.draft_object == soup)
+    bh.gui_input(other, "Find object").fill("mug")
+    env.wait(lambda: b.cursor.draft_object == mug)
+    bh.wait_for_text(page, f"Outlining {SOUP}")
+    bh.wait_for_text(other, "Outlining Mug")
+    assert "Outlining Mug" not in page.inner_text("body")
+    assert bh.gui_input(page, "Find object").input_value() == "tomato"  # each tab keeps what it typed
+    page.get_by_role("button", name="Add hidden object").click()
+    env.wait(lambda: len(env.session.run.instances) == 3)
+    assert env.session.run.instances[-1].label == SOUP and env.session.run.instances[-1].hidden
+    # The edit in the first tab shows in the second at once: its objects table lists the new soup can.
+    other.wait_for_function("n => [...document.querySelectorAll('tr')].filter(r => r.innerText.includes(n)).length === 2",
+                            arg=SOUP)
+    # The first tab draws an outline: its points are on its page only, and the second's outline stays its own.
+    bh.gui_input(page, "Find object").fill("banana")
+    env.wait(lambda: a.cursor.draft == () and a.cursor.draft_object == env.catalog.resolve(BANANA).id)
+    for x, y in [(1200, 150), (1500, 150)]:
+        env.click(page, x, y)
+    env.wait(lambda: a.cursor.draft is not None and len(a.cursor.draft) == 2)
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/draft/points'] != null")
+    assert b.cursor.draft == () and b.cursor.draft_object == mug
+    assert other.evaluate("() => window.__viserMutable.nodeRefFromName['/draft/points'] == null")
+    env.shot(page, "10_first_tab_draws")
+    env.shot(other, "10_second_tab_sees_no_draft")
+    # The second tab stops its (empty) Mug outline and selects the banana (a click inside it
+    # only): the first tab's outline and empty selection stay as they are.
+    other.evaluate("() => document.activeElement && document.activeElement.blur()")
+    other.keyboard.press("Escape")
+    env.wait(lambda: b.cursor.draft is None)
+    env.click(other, 1000, 850)
+    env.wait(lambda: b.cursor.selected == "2")
+    assert a.cursor.selected is None and a.cursor.draft is not None and len(a.cursor.draft) == 2
+    other.wait_for_function("() => window.__viserMutable.nodeRefFromName['/handles'] != null")
+    assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/handles'] == null")
+    bh.wait_for_text(page, "Nothing selected")
+    assert "Nothing selected" not in other.inner_text("body")
+    # Its row in the objects table is marked in the second tab only.
+    other.wait_for_function("() => getComputedStyle(document.querySelector(\"tr[data-uid='2']\")).fontWeight === '700'")
+    assert page.evaluate("() => getComputedStyle(document.querySelector(\"tr[data-uid='2']\")).fontWeight") != "700"
+    env.shot(other, "10_second_tab_selects")
+    other.close()

@@ -204,7 +204,7 @@ def test_a_cvat_import_into_the_starting_trial_takes_its_place_with_its_photo_an
     bh.wait_for_text(page, "the empty starting trial was replaced")
     page.get_by_role("tab", name="Run").click()
     page.wait_for_function("() => !document.body.innerText.includes('(not set)')")
-    assert "missing" not in env.app.panels.status.content
+    assert "missing" not in env.app.tabs[env.clients[id(page)]].widgets.status.content
     env.shot(page, "15_cvat_into_default", keep_notices=True)
 
 

@@ -48,7 +48,7 @@ def app(tmp_path: Path) -> Iterator[Any]:
     server = start_server("127.0.0.1", 0)
     a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
                     details=app_files.DetailsMemory(tmp_path / "details.json"))
-    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
     yield a
     a.close()
     server.stop()

@@ -148,6 +148,39 @@ def test_the_autosaver_writes_within_a_second_of_a_change_and_coalesces_bursts(t
     assert not s.dirty
 
 
+def test_a_save_encodes_only_what_changed_and_writes_what_a_fresh_encoding_writes(tmp_path, monkeypatch):
+    from cepb_annotate.session import file as session_file
+
+    s = busy_session(tmp_path / "x.session.json")
+    cache = session_file.EncodeCache()
+    session_file.encode(s.snapshot(), cache)
+    s.move_vertex("3", 0, 0, 1, 120, 0)  # one instance changes
+    made = []
+    real = session_file._json
+    monkeypatch.setattr(session_file, "_json", lambda value: made.append(value) or real(value))
+    warm = session_file.encode(s.snapshot(), cache)
+    assert [v["uid"] for v in made if isinstance(v, dict) and "outline" in v] == ["3"]  # only the moved one
+    monkeypatch.setattr(session_file, "_json", real)
+    assert warm == session_file.encode(s.snapshot())  # byte for byte a cold encoding
+    restored = Session.from_state(session_file.decode(warm, source="x"), catalog=CATALOG)
+    same_state(restored, s)
+
+
+def test_the_autosaver_saves_an_edit_without_waiting_for_its_retry_interval(tmp_path):
+    path = tmp_path / "x.session.json"
+    s = busy_session(path)
+    lock = threading.Lock()
+    saver = Autosaver(s, lock, interval=3600).start()  # retries hourly: a save must not wait for that
+    try:
+        assert _wait(lambda: saver.saves == 1)
+        with lock:
+            s.set_detail("team", "Lab Y")
+        assert _wait(lambda: saver.saves == 2)
+        assert Session.restore(path, catalog=CATALOG).scene_file.details.get("team") == "Lab Y"
+    finally:
+        saver.stop()
+
+
 # --- restoring -------------------------------------------------------------------------------
 
 

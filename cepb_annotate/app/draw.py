@@ -1,6 +1,10 @@
 """Scene nodes of the browser app: the photo, object fills/outlines/labels, handles, the draft.
 
-:class:`SceneDrawer` keeps one set of viser nodes per object and, on every redraw,
+:class:`SceneDrawer` draws what every tab shares on ``server.scene`` (the photo, the
+fills, the outlines, the labels); :class:`TabDrawer` draws what is one tab's own on its
+``client.scene`` (its selected outline, white and wider, over the shared one; its
+vertex handles; the outline it is drawing; the selected object's label when the shared
+layout left it out). :class:`SceneDrawer` keeps one set of viser nodes per object and, on every redraw,
 updates only the properties that changed (a vertex drag changes the dragged outline and
 the colours and labels of the objects it overlaps, nothing else). The numbers and
 arrays come from :func:`cepb_annotate.view.scene.scene_drawing`; this module only places them
@@ -30,6 +34,7 @@ from cepb_annotate.view.scene import (
     HANDLE_SELECTED,
     LINE_WIDTH,
     SELECTED_LINE_WIDTH,
+    SELECTED_OUTLINE,
     DraftDrawing,
     InstanceDrawing,
     VertexHandles,
@@ -55,12 +60,11 @@ PHOTO_CACHE = 4
 class SceneDrawer:
     """Owns every scene node the app draws (all on the shared ``server.scene``)."""
 
-    def __init__(self, server: viser.ViserServer, on_drag: DragHandler) -> None:
+    def __init__(self, server: viser.ViserServer) -> None:
         self.server = server
         self.frame = PhotoFrame(1, 1)
         self.photo_problem: str | None = None
         """Why the photo could not be shown (None when it is shown)."""
-        self._on_drag = on_drag
         self._photo_key: Any = None
         self._photo_cache: dict[int, tuple[Any, ...]] = {}
         """image id -> (the bytes, the recorded size, pixels as shown, problem): the bytes are
@@ -71,15 +75,6 @@ class SceneDrawer:
         self._outline_state: dict[str, Any] = {}
         self._labels: dict[str, Any] = {}
         self._label_state: dict[str, Any] = {}
-        self._handles: Any = None
-        self._handles_key: Any = None
-        self.handle_owner: str | None = None
-        self.handle_map: tuple[tuple[int, int, int], ...] = ()
-        """(part, ring, index) of each vertex handle (a dragged handle's ``instance_index``)."""
-        self._draft: dict[str, Any] = {}
-        disk = disk_mesh(HANDLE_RADIUS)
-        self._disk = disk
-        self._small_disk = disk_mesh(HANDLE_RADIUS * 0.7)
 
     def _forget_objects(self) -> None:
         """Remove every object node (a new photo: the world size may have changed)."""
@@ -109,7 +104,6 @@ class SceneDrawer:
             "/photo", pixels, render_width=f.width / f.scale, render_height=f.height / f.scale,
             format="jpeg", jpeg_quality=88, wxyz=PHOTO_WXYZ, cast_shadow=False, receive_shadow=False)
         self._forget_objects()
-        self._clear_handles()
         return self.frame != before
 
     def _decoded(self, image: Image, data: bytes | None) -> tuple[np.ndarray, str | None]:
@@ -151,13 +145,13 @@ class SceneDrawer:
         software WebGL down to a frame or two per second. Outlines are one line node
         (the selected one a second, wider node); labels sit on what shows of each object,
         left out where they would overlap one in front (:mod:`cepb_annotate.view.labels`).
-        While a vertex is dragged only the selected outline follows: redrawing the fills,
-        the labels and the other outlines at every step kept a software-rendered browser
-        too busy to show the numbers; they catch up when the drag ends.
+        While a vertex is dragged only the outlines follow: redrawing the fills and the
+        labels at every step kept a software-rendered browser too busy to show the
+        numbers; they catch up when the drag ends.
         """
         instances = tuple(instances)
         if dragging:
-            self._draw_outlines(instances, only="selected")
+            self._draw_outlines(instances)
             return
         fills_key = tuple((d.uid, outlines.get(d.uid), d.color, d.opacity) for d in instances)
         if fills_key != self._fills_key:
@@ -182,6 +176,11 @@ class SceneDrawer:
             else:
                 label.text, label.position, label.visible = placed.text, at, placed.shown
             self._label_state[placed.uid] = state
+
+    def label_of(self, uid: str) -> tuple[str, tuple[float, float], bool] | None:
+        """(text, photo pixel, shown) of an object's shared label as last placed."""
+        state = self._label_state.get(uid)
+        return state if isinstance(state, tuple) else None
 
     def _draw_fills(self, instances: Sequence[InstanceDrawing], outlines: Mapping[str, Outline]) -> None:
         f = self.frame
@@ -224,6 +223,65 @@ class SceneDrawer:
                     f"/outlines/{key}", points, colors=colors, thickness=width, thickness_units="screen",
                     position=(0.0, 0.0, z))
 
+
+class TabDrawer:
+    """The scene nodes of one tab (on its ``client.scene``; see the module docstring)."""
+
+    def __init__(self, scene: viser.SceneApi, shared: SceneDrawer, on_drag: DragHandler) -> None:
+        self.scene = scene
+        self.shared = shared
+        self._on_drag = on_drag
+        self._selected: Any = None
+        self._selected_key: Any = None
+        self._label: Any = None
+        self._label_key: Any = None
+        self._handles: Any = None
+        self._handles_key: Any = None
+        self.handle_owner: str | None = None
+        self.handle_map: tuple[tuple[int, int, int], ...] = ()
+        """(part, ring, index) of each vertex handle (a dragged handle's ``instance_index``)."""
+        self._draft: dict[str, Any] = {}
+        self._draft_key: Any = None
+        self._disk = disk_mesh(HANDLE_RADIUS)
+        self._small_disk = disk_mesh(HANDLE_RADIUS * 0.7)
+
+    # --- the selected object --------------------------------------------------------------
+
+    def selected(self, d: InstanceDrawing | None) -> None:
+        """The tab's selected outline, white and wider, over the shared outlines."""
+        f = self.shared.frame
+        key = None if d is None or not len(d.segments) else (d.uid, d.segments.tobytes(), f)
+        if key == self._selected_key:
+            return
+        self._selected_key = key
+        if self._selected is not None:
+            self._selected.remove()
+            self._selected = None
+        if d is None or key is None:
+            return
+        points = f.to_world(np.asarray(d.segments).reshape(-1, 2)).reshape(-1, 2, 3)
+        colors = np.tile(np.array(SELECTED_OUTLINE, np.uint8), (len(points), 2, 1))
+        self._selected = self.scene.add_line_segments(
+            "/tab/selected", points, colors=colors, thickness=SELECTED_LINE_WIDTH, thickness_units="screen",
+            position=(0.0, 0.0, Z_FILL + 2 * Z_STEP))
+
+    def label(self, uid: str | None) -> None:
+        """The selected object's label always shows: where the shared layout left it out,
+        this tab shows it at its spot (a tab's node of the same name hides the shared one)."""
+        state = self.shared.label_of(uid) if uid is not None else None
+        key = (uid, state, self.shared.frame) if state is not None and not state[2] else None
+        if key == self._label_key:
+            return
+        self._label_key = key
+        if self._label is not None:
+            self._label.remove()
+            self._label = None
+        if key is None or state is None or uid is None:
+            return
+        at = tuple(self.shared.frame.to_world([state[1]], Z_TOP)[0])
+        self._label = self.scene.add_label(f"/labels/{uid}", state[0], position=at, anchor="center-center",
+                                           font_screen_scale=0.85)
+
     # --- vertex handles of the selected object --------------------------------------------
 
     def _clear_handles(self) -> None:
@@ -237,11 +295,11 @@ class SceneDrawer:
         if handles is None or not handles.points:
             self._clear_handles()
             return
-        key = (handles, active)
-        if self._handles_key is not None and self._handles_key[0] == handles and self._handles_key[1] == active:
+        key = (handles, active, self.shared.frame)
+        if self._handles_key == key:
             return
         keys = tuple(handles.where)
-        positions = self.frame.to_world(handles.points, Z_TOP)
+        positions = self.shared.frame.to_world(handles.points, Z_TOP)
         colors = np.array([HANDLE_SELECTED if k == active else HANDLE_COLOR for k in keys], np.uint8)
         if self._handles is not None and self.handle_owner == handles.uid and self.handle_map == keys:
             self._handles.batched_positions = positions
@@ -250,7 +308,7 @@ class SceneDrawer:
             if self._handles is not None:
                 self._handles.remove()
             vertices, faces = self._disk
-            self._handles = self.server.scene.add_batched_meshes_simple(
+            self._handles = self.scene.add_batched_meshes_simple(
                 "/handles", vertices, faces, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(keys), 1)),
                 batched_positions=positions, batched_colors=colors, lod="off", material="toon3",
                 cast_shadow=False, receive_shadow=False)
@@ -261,12 +319,16 @@ class SceneDrawer:
 
     def draft(self, draft: DraftDrawing | None) -> None:
         """The open polyline in magenta, the edge closing would add dimmer, the points as dots."""
+        key = None if draft is None else (np.asarray(draft.points).tobytes(), draft.color, self.shared.frame)
+        if key == self._draft_key:
+            return
+        self._draft_key = key
         for handle in self._draft.values():
             handle.remove()
         self._draft = {}
         if draft is None or len(draft.points) == 0:
             return
-        scene, f = self.server.scene, self.frame
+        scene, f = self.scene, self.shared.frame
         if len(draft.segments):
             seg = f.to_world(np.asarray(draft.segments).reshape(-1, 2), Z_TOP).reshape(-1, 2, 3)
             self._draft["line"] = scene.add_line_segments("/draft/line", seg, colors=draft.color, thickness=3.0,

@@ -129,8 +129,7 @@ def add_trial_photo(app: AppHost, event: Event, uploaded: viser.UploadedFile) ->
         raise FormatError(uploaded.name, "", "not a photo (JPEG, PNG, TIFF, BMP or WebP); "
                                              "use 'Open photo, scene file or CVAT export' for annotation files")
     width, height = photo_size(uploaded.content, name=uploaded.name)
-    with app.lock:
-        s = app.session
+    with app.editing(event.client) as s:
         waiting = _waiting_for(s, uploaded.name, width, height)
         if waiting is not None:
             s.set_photo(waiting.image.id, uploaded.content)
@@ -158,8 +157,7 @@ def open_upload(app: AppHost, event: Event, uploaded: viser.UploadedFile) -> Non
     note = _tab(event).add_notification("Reading " + name, "", loading=True, with_close_button=False)
     try:
         result = inputs.read_input(data, name=name, catalog=app.catalog, unmatched="keep")
-        with app.lock:
-            s = app.session
+        with app.editing(event.client) as s:
             placeholder = untouched_placeholder(s)
             fallback = s.scene_file.runs[placeholder].subset if placeholder is not None else None
             result, subsets = with_subsets(result, app.catalog, fallback)
@@ -230,7 +228,7 @@ def open_example(app: AppHost, event: Event) -> None:
         raise FormatError(str(scene), "", "the bundled example is missing from the installation")
     photos = {EXAMPLE_PHOTO: photo.read_bytes()} if photo.exists() else {}
     result = inputs.read_input(scene.read_bytes(), name=EXAMPLE_SCENE, catalog=app.catalog, unmatched="keep")
-    with app.lock:
+    with app.editing(event.client):
         first = app.session.import_result(result, photos)
         app.refresh()
         run = app.session.scene_file.runs[first]

@@ -1,5 +1,6 @@
 """What the app's parts need of the shell: the interface :class:`~cepb_annotate.app.shell.AnnotateApp`
-gives the pointer events (:mod:`cepb_annotate.app.pointer`) and the files (:mod:`cepb_annotate.app.files`).
+gives the pointer events (:mod:`cepb_annotate.app.pointer`), the tabs (:mod:`cepb_annotate.app.tab`)
+and the files (:mod:`cepb_annotate.app.files`).
 
 The parts get the shell as an :class:`AppHost` and use nothing else of it, so a reader
 (and the type checker) sees exactly what each part depends on.
@@ -7,7 +8,7 @@ The parts get the shell as an :class:`AppHost` and use nothing else of it, so a 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING, Any, Literal, Protocol, TypeVar
 
@@ -19,6 +20,9 @@ from cepb_annotate.session.session import Session
 
 if TYPE_CHECKING:
     from cepb_annotate.app.assist import AssistMode
+    from cepb_annotate.app.panels import Panels
+    from cepb_annotate.app.pointer import Pointer
+    from cepb_annotate.app.tab import Tab
 
 E = TypeVar("E")
 R = TypeVar("R")
@@ -44,7 +48,28 @@ class AppHost(Protocol):
         """Held around every session call."""
 
     @property
-    def drawer(self) -> SceneDrawer: ...
+    def drawer(self) -> SceneDrawer:
+        """The shared scene nodes."""
+
+    @property
+    def panels(self) -> Panels:
+        """The shared widgets (a tab's own are placed among them)."""
+
+    @property
+    def pointer(self) -> Pointer:
+        """The scene's click and drag events."""
+
+    @property
+    def choices(self) -> Mapping[str, int]:
+        """The Object list's entries (label -> catalog id) for the current trial's subset."""
+
+    def tab_of(self, client: viser.ClientHandle) -> Tab:
+        """The tab of a client (made when first seen; lock held)."""
+        ...
+
+    def editing(self, client: viser.ClientHandle | None) -> AbstractContextManager[Session]:
+        """The lock held, and the session's next calls those of ``client``'s tab."""
+        ...
 
     @property
     def assist(self) -> AssistMode:
@@ -63,9 +88,6 @@ class AppHost(Protocol):
 
     def schedule_scene(self) -> None:
         """Draw the scene soon."""
-
-    def close_draft(self) -> None:
-        """Close the outline being drawn."""
 
     def after_typing(self, field: str, event: viser.GuiEvent[Any], apply: Callable[[], object]) -> None:
         """Run ``apply`` (under the lock, as a guarded callback) once the typing in ``field`` pauses."""

@@ -1,11 +1,14 @@
 """The control panel: its widgets, and showing the session in them.
 
-:class:`Panels` creates every GUI handle of the browser app on a shared ``server.gui``
-(so every open tab sees the same panel) and exposes them as attributes;
-:meth:`Panels.show` puts the session's state and numbers into them (the text comes from
-:mod:`cepb_annotate.view.scene` and :mod:`cepb_annotate.view.text`, escaped there). It holds no
-state and no callbacks: :class:`cepb_annotate.app.shell.AnnotateApp` wires each handle to a
-session operation.
+:class:`Panels` creates the widgets every open tab shares on ``server.gui`` (a value set
+in one tab shows in all) and exposes them as attributes; :class:`TabWidgets` creates,
+for one tab, the widgets that show that tab's own state (the status line, the object
+chooser, the selected object, its rank, the buttons that depend on them) on the tab's
+``client.gui``, placed among the shared ones. :meth:`Panels.show` and
+:meth:`TabWidgets.show` put the session's state and numbers into them (the text comes
+from :mod:`cepb_annotate.view.scene` and :mod:`cepb_annotate.view.text`, escaped
+there). They hold no state and no callbacks: :class:`cepb_annotate.app.shell.AnnotateApp`
+and :class:`cepb_annotate.app.tab.Tab` wire each handle to a session operation.
 """
 
 from __future__ import annotations
@@ -83,13 +86,13 @@ def help_text() -> str:
 class Panels:
     """Every widget of the control panel, laid out in tabs."""
 
-    def __init__(self, gui: viser.GuiApi, *, object_options: tuple[str, ...], subset_options: tuple[str, ...]) -> None:
+    def __init__(self, gui: viser.GuiApi, *, subset_options: tuple[str, ...]) -> None:
         gui.configure_theme(show_share_button=False, control_width="large", brand_color=(32, 110, 180))
         gui.main_panel.dock_right()
         gui.set_panel_label("CEPB annotate")
         self.alerts = gui.add_markdown("")
         """What the user must know whatever they do: a failing autosave, a server open to the network."""
-        self.status = gui.add_markdown("")
+        # (each tab's status line goes here: TabWidgets)
         # The row channel: rows of the objects table and the depth list send it
         # "select <uid> " or "outcome <uid> <key>" (see cepb_annotate.view.scene.send_js).
         self.rows = gui.add_button_group("rows", ("select",), visible=False)
@@ -97,26 +100,15 @@ class Panels:
         """The widget id the rows' messages are addressed to (viser 1.1.1 keeps it in ``_impl``)."""
         tabs = gui.add_tab_group()
 
-        with tabs.add_tab("Annotate", icon=None):
-            self.find = gui.add_text("Find object", "", hint="Type part of a name or an id to filter the list")
-            self.object = gui.add_dropdown("Object", (CHOOSE, *object_options), initial_value=CHOOSE)
-            # The listed objects as small pictures (a click chooses): a fixed height, nothing below moves.
-            self.chooser = gui.add_html("")
-            self.new_outline = gui.add_button("New outline (N)", hint="Start outlining the chosen object")
-            self.close_outline = gui.add_button("Close outline (C)")
-            self.cancel_outline = gui.add_button("Cancel outline (Esc)", color="gray")
-            self.add_hidden = gui.add_button("Add hidden object", color="gray",
-                                             hint="The chosen object is in the box but cannot be seen at all")
+        with tabs.add_tab("Annotate", icon=None) as self.annotate_tab:
+            # (each tab's object chooser and outline buttons go here: TabWidgets)
             self.assist = gui.add_checkbox("Assist (A): a click outlines the chosen object", False,
                                            hint="One click proposes the object's whole outline (see Help)")
             self.floor = gui.add_button_group("Box floor corners", ("Mark (B)", "Clear"))
             """The clear box's inner floor, four clicks: the assist's scale without a depth image."""
             self.assist_status = gui.add_markdown("")
-            with gui.add_folder("Selected object"):
-                self.selected = gui.add_markdown("Nothing selected: click inside an outline.")
-                self.hidden = gui.add_checkbox("Hidden (cannot be seen at all)", False)
-                self.set_object = gui.add_dropdown("Is", (CHOOSE, *object_options), initial_value=CHOOSE,
-                                                   hint="Which catalog object the selected outline is")
+            with gui.add_folder("Selected object") as self.selected_folder:
+                pass  # each tab's own selection: TabWidgets
             self.history = gui.add_button_group("History", ("Undo (Z)", "Redo (Y)"))
             with gui.add_folder("Objects and outcomes"):
                 self.all_placed = gui.add_button(
@@ -143,15 +135,12 @@ class Panels:
                     height=180,
                 )
             self.warnings = gui.add_markdown("")
-            # Destructive, and rarely used: last in the tab, away from the frequent controls (Z undoes it).
-            self.delete = gui.add_button("Delete the selected object (Del)", color="red",
-                                         hint="Removes the object and its outcome; Z undoes it")
+            # (then each tab's Delete button: TabWidgets)
 
-        with tabs.add_tab("Depth", icon=None):
+        with tabs.add_tab("Depth", icon=None) as self.depth_tab:
             gui.add_markdown("Rank 1 is on top of the pile (nearest the camera). Equal ranks occlude each other.")
             self.depth_moves = gui.add_button_group("Move selected", DEPTH_MOVES)
-            self.rank = gui.add_number("Rank", 1, min=1, step=1)
-            self.set_rank = gui.add_button("Set rank of the selected object", color="gray")
+            # (each tab's rank of its selected object: TabWidgets)
             self.depth_list = gui.add_html("")
             self.order = OrderWidgets(gui)
 
@@ -207,9 +196,10 @@ class Panels:
         with tabs.add_tab("Help", icon=None):
             gui.add_markdown(help_text())
 
-    def show(self, session: Session, catalog: Catalog, choices: Mapping[str, int], *, photo_problem: str | None = None,
+    def show(self, session: Session, catalog: Catalog, *,
              typing: Collection[str] = (), bundle_missing: Sequence[tuple[str, str]] | None = None) -> None:
-        """Put the session's state and numbers into the widgets (call with the app's lock held).
+        """Put the session's shared state and numbers into the widgets (call with the app's
+        lock held, the session viewed by no tab: the tables mark no selection).
 
         ``typing`` names the text fields (submission details, ``elapsed``) whose typed text
         is not yet in the session: they are left as typed. ``bundle_missing`` is what the
@@ -217,7 +207,6 @@ class Panels:
         """
         p, s = self, session
         has_run = s.has_trial
-        p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem), STATUS_LINES)
         if s.vision_photo is None:
             set_options(p.trial, text.trial_options(s))
         p.phases.show(s, catalog)
@@ -237,7 +226,6 @@ class Panels:
         if not has_run:
             for h in (p.scene_numbers, p.objects_table, p.depth_list, p.trials_table, p.scores, p.outcomes_text):
                 h.content = ""
-            p.selected.content = fixed_height(text.selected_markdown(s), SELECTED_LINES)
             p.warnings.content = ""
             return
         run = s.run
@@ -256,7 +244,6 @@ class Panels:
             p.scores.content = tables.numbers_html
             p.outcomes_text.content = text.outcomes_markdown(run)
             p.chart.data = tables.chart.data
-        p.selected.content = fixed_height(text.selected_markdown(s), SELECTED_LINES)
         trial = s.scene_file.runs[s.current] if s.scene_file.runs else None
         p.subset.disabled = p.stage.disabled = p.elapsed.disabled = p.remove_trial.disabled = vision
         if vision:
@@ -273,28 +260,7 @@ class Panels:
                 set_value(p.elapsed, "" if trial.elapsed_s is None else f"{trial.elapsed_s:g}")
         else:
             p.trials_table.content = p.scores.content = ""
-        inst = s.selected_instance
-        set_value(p.hidden, bool(inst and inst.hidden))
-        # The list shows the object being outlined, and otherwise asks for one: choosing
-        # the same object again (a second outline) is then still a change.
-        chosen = text.choice_label(choices, s.draft_object) if s.draft is not None else None
-        set_value(p.object, chosen if chosen in p.object.options else p.object.options[0])
-        p.show_chooser(choices, catalog, s.draft_object if s.draft is not None else None)
-        own = text.choice_label(choices, inst.catalog_id) if inst is not None else None
-        set_options(p.set_object, (CHOOSE, *choices))
-        set_value(p.set_object, own if own is not None else CHOOSE)
-        set_value(p.rank, inst.depth if inst is not None else p.rank.value)
         p.all_placed.disabled = vision or not run.instances or all(i.uid in (run.outcomes or {}) for i in run.instances)
-        for widget in (p.set_rank, p.delete, p.set_object, p.hidden):
-            widget.disabled = inst is None
-        p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None
-
-    def show_chooser(self, choices: Mapping[str, int], catalog: Catalog, chosen: int | None) -> None:
-        """The pictures of the objects the Object list shows now (typing in Find narrows both)."""
-        listed = {o: choices[o] for o in self.object.options if o in choices}
-        chooser = thumbnails.chooser_html(listed, catalog, self.rows_channel, chosen)
-        if self.chooser.content != chooser:
-            self.chooser.content = chooser
 
     def _show_bundle_state(self, missing: Sequence[tuple[str, str]], *, timed: bool) -> None:
         """The bundle's state where the user looks before the click: the line above the
@@ -310,6 +276,76 @@ class Panels:
         if self.download_bundle.label != label:
             self.download_bundle.label = label
             self.download_bundle.color = "green" if not missing else "gray"
+
+
+class TabWidgets:
+    """One tab's own widgets (on its ``client.gui``), each placed among the shared widgets
+    of :class:`Panels`: what shows and acts on the tab's selection, chosen object and
+    outline being drawn."""
+
+    def __init__(self, gui: viser.GuiApi, shared: Panels, *, object_options: tuple[str, ...]) -> None:
+        self.rows_channel = shared.rows_channel
+        # Right under the standing warnings, above the tab group.
+        self.status = gui.add_markdown("", order=shared.alerts.order + 0.5)
+        at = shared.assist.order - 1.0  # first in the Annotate tab, before the shared Assist switch
+        with shared.annotate_tab:
+            self.find = gui.add_text("Find object", "", hint="Type part of a name or an id to filter the list",
+                                     order=at + 0.1)
+            self.object = gui.add_dropdown("Object", (CHOOSE, *object_options), initial_value=CHOOSE, order=at + 0.2)
+            # The listed objects as small pictures (a click chooses): a fixed height, nothing below moves.
+            self.chooser = gui.add_html("", order=at + 0.3)
+            self.new_outline = gui.add_button("New outline (N)", hint="Start outlining the chosen object",
+                                              order=at + 0.4)
+            self.close_outline = gui.add_button("Close outline (C)", order=at + 0.5)
+            self.cancel_outline = gui.add_button("Cancel outline (Esc)", color="gray", order=at + 0.6)
+            self.add_hidden = gui.add_button("Add hidden object", color="gray", order=at + 0.7,
+                                             hint="The chosen object is in the box but cannot be seen at all")
+            # Destructive, and rarely used: last in the tab, away from the frequent controls (Z undoes it).
+            self.delete = gui.add_button("Delete the selected object (Del)", color="red",
+                                         hint="Removes the object and its outcome; Z undoes it",
+                                         order=shared.warnings.order + 0.5)
+        with shared.selected_folder:
+            self.selected = gui.add_markdown("Nothing selected: click inside an outline.", order=1.0)
+            self.hidden = gui.add_checkbox("Hidden (cannot be seen at all)", False, order=2.0)
+            self.set_object = gui.add_dropdown("Is", (CHOOSE, *object_options), initial_value=CHOOSE, order=3.0,
+                                               hint="Which catalog object the selected outline is")
+            # The selected object's rows in the shared objects table and depth list, marked for this tab.
+            self.marker = gui.add_html("", order=4.0)
+        with shared.depth_tab:
+            self.rank = gui.add_number("Rank", 1, min=1, step=1, order=shared.depth_moves.order + 0.3)
+            self.set_rank = gui.add_button("Set rank of the selected object", color="gray",
+                                           order=shared.depth_moves.order + 0.6)
+
+    def show(self, session: Session, catalog: Catalog, choices: Mapping[str, int], *,
+             photo_problem: str | None = None) -> None:
+        """Put the tab's own state into its widgets (lock held, the session viewed by this tab)."""
+        p, s = self, session
+        p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem), STATUS_LINES)
+        p.selected.content = fixed_height(text.selected_markdown(s), SELECTED_LINES)
+        inst = s.selected_instance if s.has_trial else None
+        marker = scene.selection_style(inst.uid) if inst is not None else ""
+        if p.marker.content != marker:
+            p.marker.content = marker
+        set_value(p.hidden, bool(inst and inst.hidden))
+        # The list shows the object being outlined, and otherwise asks for one: choosing
+        # the same object again (a second outline) is then still a change.
+        chosen = text.choice_label(choices, s.draft_object) if s.draft is not None else None
+        set_value(p.object, chosen if chosen in p.object.options else p.object.options[0])
+        p.show_chooser(choices, catalog, s.draft_object if s.draft is not None else None)
+        own = text.choice_label(choices, inst.catalog_id) if inst is not None else None
+        set_options(p.set_object, (CHOOSE, *choices))
+        set_value(p.set_object, own if own is not None else CHOOSE)
+        set_value(p.rank, inst.depth if inst is not None else p.rank.value)
+        for widget in (p.set_rank, p.delete, p.set_object, p.hidden):
+            widget.disabled = inst is None
+        p.close_outline.disabled = p.cancel_outline.disabled = s.draft is None
+
+    def show_chooser(self, choices: Mapping[str, int], catalog: Catalog, chosen: int | None) -> None:
+        """The pictures of the objects the Object list shows now (typing in Find narrows both)."""
+        listed = {o: choices[o] for o in self.object.options if o in choices}
+        chooser = thumbnails.chooser_html(listed, catalog, self.rows_channel, chosen)
+        if self.chooser.content != chooser:
+            self.chooser.content = chooser
 
 
 def _same_number(typed: str | None, value: object) -> bool:

@@ -5,7 +5,9 @@ shell only through :class:`~cepb_annotate.app.host.AppHost`. Every click is hit-
 in Python (a click on a node also arrives as a scene click): a plain click adds a draft
 point, closes the draft on its first point, or selects what it hits; shift-click
 inserts a vertex on an edge; alt- or ctrl-click deletes a vertex. A left-drag on the
-photo draws a selection rectangle instead of orbiting the camera.
+photo draws a selection rectangle instead of orbiting the camera. What a click does
+depends on its tab (:class:`~cepb_annotate.app.tab.Tab`): its outline being drawn, its
+selection, the vertex it last touched, its camera.
 """
 
 from __future__ import annotations
@@ -27,9 +29,6 @@ log = logging.getLogger("cepb_annotate.app.shell")
 CLICK_TOLERANCE = 9.0
 """How near (in screen pixels) a click must be to a vertex or an edge to touch it."""
 
-Vertex = tuple[str, int, int, int]
-"""(uid, part, ring, index) of one vertex."""
-
 
 class Pointer:
     """Scene clicks, vertex drags and per-tab camera fitting (see the module docstring)."""
@@ -39,22 +38,6 @@ class Pointer:
 
     def __init__(self, app: AppHost) -> None:
         self.app = app
-        self.vertex: Vertex | None = None
-        """The vertex last clicked or dragged: what Delete removes."""
-        self._drag: tuple[int, str, tuple[int, int, int]] | None = None
-        self._fits: dict[int, np.ndarray] = {}
-        """Per tab: the camera position of the last fit (the user has not moved it since)."""
-        self._last_pick: tuple[int, float, float] | None = None
-        """(tab, x, y) of the last click that selected: a click there again picks the next outline."""
-
-    @property
-    def dragging(self) -> bool:
-        return self._drag is not None
-
-    def active_vertex(self) -> tuple[int, int, int] | None:
-        """(part, ring, index) of the selected object's vertex last touched, for the handles."""
-        v = self.vertex
-        return v[1:] if v is not None and v[0] == self.app.session.selected else None
 
     def wire(self) -> None:
         """Register the scene's click handlers and the tabs' camera handlers."""
@@ -67,10 +50,9 @@ class Pointer:
         # A left-drag on the photo would orbit the camera; with a rectangle-select
         # handler registered the browser draws a rectangle instead. It selects nothing.
         scene.on_rect_select()(lambda event: None)
-        app.server.on_client_connect(self._connected)
-        app.server.on_client_disconnect(self._disconnected)
 
-    def _connected(self, client: viser.ClientHandle) -> None:
+    def connected(self, client: viser.ClientHandle) -> None:
+        """A new tab: fit its view to the photo, and again when its shape settles."""
         self.fit(client)
         client.camera.on_update(lambda camera: self._refit_if_untouched(client))
         # The canvas settles its size a moment after connecting (the panel docks),
@@ -80,20 +62,19 @@ class Pointer:
             timer.daemon = True
             timer.start()
 
-    def _disconnected(self, client: viser.ClientHandle) -> None:
-        self._fits.pop(client.client_id, None)
-
     # --- the camera ---------------------------------------------------------------------
 
     def fit(self, client: viser.ClientHandle) -> None:
         """Show a tab the whole photo."""
         camera = client.camera
         self.app.drawer.frame.fit(camera)
-        self._fits[client.client_id] = np.asarray(camera.position, dtype=float).copy()
+        with self.app.lock:
+            self.app.tab_of(client).fitted = np.asarray(camera.position, dtype=float).copy()
 
     def _refit_if_untouched(self, client: viser.ClientHandle) -> None:
         """Fit again when the view's shape changed, as long as the user has not moved it."""
-        fitted = self._fits.get(client.client_id)
+        with self.app.lock:
+            fitted = self.app.tab_of(client).fitted
         camera = client.camera
         frame = self.app.drawer.frame
         position = np.asarray(camera.position, dtype=float)
@@ -120,7 +101,8 @@ class Pointer:
         p = self._pixel(event)
         if p is None:
             return
-        s, tol = self.app.session, self._tolerance(event.client)
+        tab = self.app.tab_of(event.client)
+        s, tol = tab.session(), self._tolerance(event.client)
         if self.app.assist.wants_floor_click():
             self.app.assist.floor_click(*p)
             return
@@ -129,16 +111,15 @@ class Pointer:
             return
         if s.draft is not None:
             if s.draft_closes_at(*p, tolerance=tol):
-                self.app.close_draft()
+                tab.close_draft()
             else:
                 s.add_draft_point(*p)
             return
-        last = self._last_pick
-        again = (last is not None and last[0] == event.client.client_id
-                 and math.hypot(p[0] - last[1], p[1] - last[2]) <= tol)
+        last = tab.last_pick
+        again = last is not None and math.hypot(p[0] - last[0], p[1] - last[1]) <= tol
         hit = s.select_at(*p, tolerance=tol, again=again)
-        self._last_pick = (event.client.client_id, p[0], p[1])
-        self.vertex = hit.at if hit.kind == "vertex" else None
+        tab.last_pick = p
+        tab.vertex = hit.at if hit.kind == "vertex" else None
         under = editing.objects_at(s.run, *p)
         if hit.kind == "inside" and len(under) > 1 and hit.uid in under:
             inst = s.selected_instance
@@ -153,7 +134,8 @@ class Pointer:
 
     def on_shift_click(self, event: viser.SceneClickEvent) -> None:
         p = self._pixel(event)
-        s = self.app.session
+        tab = self.app.tab_of(event.client)
+        s = tab.session()
         if p is not None and self.app.assist.pending is not None:
             self.app.assist.click(*p, negative=True)  # a point that is not the proposal's object
             return
@@ -164,27 +146,19 @@ class Pointer:
         if hit.kind == "edge" and at is not None and hit.point is not None:
             uid, part, ring, index = at
             s.insert_vertex(uid, part, ring, index, *hit.point)
-            self.vertex = (uid, part, ring, index + 1)
+            tab.vertex = (uid, part, ring, index + 1)
 
     def on_delete_click(self, event: viser.SceneClickEvent) -> None:
         p = self._pixel(event)
-        s = self.app.session
+        tab = self.app.tab_of(event.client)
+        s = tab.session()
         if p is None or s.draft is not None:
             return
         hit = s.hit_test(*p, tolerance=self._tolerance(event.client))
         at = hit.at
         if hit.kind == "vertex" and at is not None:
             s.delete_vertex(*at)
-            self.vertex = None
-
-    def delete_key(self) -> bool:
-        """Delete the selected object's vertex last touched; False when there is none."""
-        v = self.vertex
-        if v is None or v[0] != self.app.session.selected:
-            return False
-        self.vertex = None
-        self.app.session.delete_vertex(*v)
-        return True
+            tab.vertex = None
 
     # --- vertex drags -------------------------------------------------------------------
 
@@ -193,30 +167,32 @@ class Pointer:
         # only for one vertex move and its redraw, well under the 50 ms between updates.
         app = self.app
         with app.lock:
+            tab = app.tab_of(event.client)
             try:
+                s = tab.session()
                 if event.phase == "start":
-                    index, where = event.instance_index, app.drawer.handle_map
-                    owner = app.drawer.handle_owner
+                    index, where = event.instance_index, tab.drawer.handle_map
+                    owner = tab.drawer.handle_owner
                     if index is None or owner is None or not 0 <= index < len(where):
-                        self._drag = None
+                        tab.drag = None
                         return
-                    self._drag = (next(self._drag_ids), owner, where[index])
-                if self._drag is None:
+                    tab.drag = (next(self._drag_ids), owner, where[index])
+                if tab.drag is None:
                     return
-                drag_id, uid, (part, ring, index) = self._drag
+                drag_id, uid, (part, ring, index) = tab.drag
                 p = app.drawer.frame.drag_to_pixel(event.client.camera.position, event.end_position)
                 if p is not None:
-                    app.session.move_vertex(uid, part, ring, index, *p, drag_id=drag_id)
-                    self.vertex = (uid, part, ring, index)
+                    s.move_vertex(uid, part, ring, index, *p, drag_id=drag_id)
+                    tab.vertex = (uid, part, ring, index)
                 if event.phase == "end":
-                    self._drag = None
+                    tab.drag = None
                     app.schedule_scene()  # what a drag leaves out (fills, labels) catches up
                 app.refresh()
             except CepbError as e:
-                self._drag = None
+                tab.drag = None
                 app.schedule_scene()
                 app.notify(event.client, "Not possible", str(e), color="yellow")
             except Exception as e:
-                self._drag = None
+                tab.drag = None
                 log.exception("error while dragging a vertex")
                 app.notify(event.client, "Internal error", f"{type(e).__name__}: {e}", color="red")

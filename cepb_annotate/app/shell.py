@@ -3,9 +3,12 @@
 :class:`AnnotateApp` is deliberately thin. It owns the viser handles, holds one lock
 around every :class:`~cepb_annotate.session.session.Session` call (viser runs plain callbacks on
 a thread pool), and after each call redraws what changed from
-:mod:`cepb_annotate.view.scene`. No editing rule and no formula lives here. Everything is on
-``server.scene`` / ``server.gui``, shared by every open tab, so two tabs show the same
-state; only the camera belongs to each tab.
+:mod:`cepb_annotate.view.scene`. No editing rule and no formula lives here. The scene
+file and its numbers are on ``server.scene`` / ``server.gui``, shared by every open tab
+(an edit in one shows in all); what one person is doing (the selection, the object
+chosen for the next outline, the outline being drawn, the camera) is their tab's own: a
+:class:`~cepb_annotate.app.tab.Tab` per connected client, whose cursor every session
+call of that tab's events is made as.
 
 Mouse (see ``web_assets/help.md``): a plain click adds a draft point, closes the draft
 on its first point, or selects what it hits; shift-click inserts a vertex on an edge,
@@ -19,7 +22,8 @@ import functools
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import viser
@@ -32,15 +36,16 @@ from cepb_annotate.app.order_panel import OrderSuggester
 from cepb_annotate.app.phase_details import PhaseDetails
 from cepb_annotate.app.phase_trials import PhaseTrialEditor
 from cepb_annotate.app.sequence_panel import SequencePanel
-from cepb_annotate.app.panels import CHOOSE, VISION_SHOWN, Panels, set_options, set_value, stage_from_option
+from cepb_annotate.app.panels import VISION_SHOWN, Panels, stage_from_option
 from cepb_annotate.app.pointer import Pointer
+from cepb_annotate.app.tab import Tab, on_change
 from cepb_annotate.app.uploads import UploadLimit
 from cepb_annotate.app.vision_panel import VisionMode
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import SceneFile, Subset
 from cepb_annotate.session.fairlock import FairRLock
-from cepb_annotate.session.session import Session
+from cepb_annotate.session.session import Cursor, Session
 from cepb_annotate.submission import bundle
 from cepb_annotate.view import scene
 from cepb_annotate.view import text
@@ -59,6 +64,9 @@ SCENE_INTERVAL = 0.1
 """Seconds between two scene updates at least (a drag sends ~20 edits a second)."""
 TYPING_PAUSE = 0.6
 """Seconds without a key press after which typed text goes into the session."""
+SPARE_CURSORS = 4
+"""Editing states of closed tabs kept for the next tabs that open (a reloaded tab continues
+the outline it was drawing)."""
 
 
 def start_server(host: str, port: int) -> viser.ViserServer:
@@ -76,9 +84,10 @@ def start_server(host: str, port: int) -> viser.ViserServer:
 class AnnotateApp:
     """The browser UI of one session (see the module docstring).
 
-    Composed of parts: the widgets (:class:`~cepb_annotate.app.panels.Panels`), the scene
-    nodes (:class:`~cepb_annotate.app.draw.SceneDrawer`) and the pointer events
-    (:class:`~cepb_annotate.app.pointer.Pointer`, which sees this shell as an
+    Composed of parts: the shared widgets (:class:`~cepb_annotate.app.panels.Panels`), the
+    shared scene nodes (:class:`~cepb_annotate.app.draw.SceneDrawer`), the pointer events
+    (:class:`~cepb_annotate.app.pointer.Pointer`) and one
+    :class:`~cepb_annotate.app.tab.Tab` per open tab (each sees this shell as an
     :class:`~cepb_annotate.app.host.AppHost`, as do the file functions of
     :mod:`cepb_annotate.app.files`).
     """
@@ -94,11 +103,16 @@ class AnnotateApp:
         self.details = details if details is not None else files.DetailsMemory()
         self._choices_subset: Subset | object | None = object()
         self._choices = text.object_choices(catalog, None)
-        self.panels = Panels(server.gui, object_options=tuple(self._choices), subset_options=text.SUBSET_OPTIONS)
+        self.panels = Panels(server.gui, subset_options=text.SUBSET_OPTIONS)
         self.upload_limit = UploadLimit(server, files.MAX_UPLOAD_BYTES, self._upload_refused).attach()
         """Drops an upload past the size limit as soon as its declared or received size passes it."""
         self.pointer = Pointer(self)
-        self.drawer = SceneDrawer(server, self.pointer.on_drag)
+        self.drawer = SceneDrawer(server)
+        self.tabs: dict[int, Tab] = {}
+        """The open tabs by client id."""
+        self._spare: list[Cursor] = [session.cursor]
+        """Editing states for the next tabs to open: the session's own first (a restored
+        session's outline in progress), then those of closed tabs."""
         self.order = OrderSuggester(self, self.panels.order, self.panels.order_range)
         self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status, depth_of=self.order.depth_of)
         self.vision = VisionMode(self, self.panels.vision)
@@ -106,6 +120,8 @@ class AnnotateApp:
         self.sequence = SequencePanel(self, self.panels.sequence)
         self.phase_details = PhaseDetails(self, self.panels.phases.details)
         self._drawn_version = -1
+        self._shared_instances: tuple[scene.InstanceDrawing, ...] = ()
+        """The shared drawing's objects as last drawn (each tab's selection is drawn over them)."""
         self._scene_timer: threading.Timer | None = None
         self._scene_drawn_at = 0.0
         self._alerts: dict[str, str] = {}
@@ -116,6 +132,8 @@ class AnnotateApp:
         self._typing: dict[str, threading.Timer] = {}
         """Text fields typed into whose text is not in the session yet (see ``_after_typing``)."""
         self.pointer.wire()
+        server.on_client_connect(self._connected)
+        server.on_client_disconnect(self._disconnected)
         self.order.wire()
         self.vision.wire()
         self.phase_trials.wire()
@@ -150,7 +168,7 @@ class AnnotateApp:
                 if not locked:
                     fn(event)
                     return
-                with self.lock:
+                with self.editing(client):
                     fn(event)
                     self.refresh()
             except CepbError as e:
@@ -161,6 +179,47 @@ class AnnotateApp:
             return None
 
         return wrapped
+
+    @contextmanager
+    def editing(self, client: viser.ClientHandle | None) -> Iterator[Session]:
+        """The lock held and the session's calls made as ``client``'s tab (no client: as the
+        last tab that acted)."""
+        with self.lock:
+            if client is not None:
+                self.session.use(self.tab_of(client).cursor)
+            yield self.session
+
+    @property
+    def choices(self) -> Mapping[str, int]:
+        return self._choices
+
+    def tab_of(self, client: viser.ClientHandle) -> Tab:
+        """The tab of a client, made when first seen (call with the lock held)."""
+        tab = self.tabs.get(client.client_id)
+        if tab is None:
+            tab = Tab(self, client, self._spare.pop(0) if self._spare else Cursor())
+            self.tabs[client.client_id] = tab
+            tab.filter_objects(tab.widgets.find.value)
+            tab.show(photo_problem=self.drawer.photo_problem)
+            if self.session.scene_file.runs:
+                tab.draw(self._shared_instances)
+        return tab
+
+    def _connected(self, client: viser.ClientHandle) -> None:
+        with self.lock:
+            self.tab_of(client)
+        self.pointer.connected(client)
+
+    def _disconnected(self, client: viser.ClientHandle) -> None:
+        with self.lock:
+            tab = self.tabs.pop(client.client_id, None)
+            if tab is not None:
+                self._spare = [tab.cursor, *self._spare][:SPARE_CURSORS]
+
+    @property
+    def dragging(self) -> bool:
+        """Whether a vertex is being dragged in some tab."""
+        return any(t.drag is not None for t in self.tabs.values())
 
     def _upload_refused(self, client: viser.ClientHandle | None, name: str, size: int) -> None:
         error = files.upload_too_large(name, size, self.upload_limit.limit)
@@ -197,12 +256,7 @@ class AnnotateApp:
         Event = viser.GuiEvent[Any]  # each handle's events: only ``client`` is read
 
         def changed(handle: viser.GuiInputHandle[Any], fn: Callable[[Event], object], *, locked: bool = True) -> None:
-            def by_user(event: Event) -> object:
-                # Assigning a widget from Python calls its callbacks too (client None): skip.
-                return fn(event) if event.client is not None else None
-
-            by_user.__name__ = getattr(fn, "__name__", "callback")
-            handle.on_update(self.guard(by_user, locked=locked))
+            on_change(self, handle, fn, locked=locked)
 
         def clicked(handle: viser.GuiButtonHandle | viser.GuiButtonGroupHandle, fn: Callable[[Event], object],
                     *, locked: bool = True) -> None:
@@ -214,18 +268,8 @@ class AnnotateApp:
         changed(p.assist, lambda e: self.assist.show_status())
         clicked(p.floor, lambda e: self.assist.mark_floor() if p.floor.value.startswith("Mark")
                 else self.assist.clear_floor())
-        changed(p.find, lambda e: self._filter_objects(p.find.value, choose=True))
-        changed(p.object, lambda e: self._choose(p.object.value))
-        clicked(p.new_outline, lambda e: self.session.begin_outline())
-        clicked(p.close_outline, lambda e: self.close_draft())
-        clicked(p.cancel_outline, lambda e: self.session.cancel_draft())
-        clicked(p.add_hidden, lambda e: self._add_hidden())
-        changed(p.hidden, lambda e: self.session.set_hidden(self._need_selected(), bool(p.hidden.value)))
-        changed(p.set_object, lambda e: self._set_selected_object(p.set_object.value))
-        clicked(p.delete, lambda e: self._delete_selected(e.client))
         clicked(p.history, lambda e: self._undo(e.client) if p.history.value.startswith("Undo") else self._redo(e.client))
         clicked(p.depth_moves, lambda e: self.session.move_depth(self._need_selected(), p.depth_moves.value.lower()))
-        clicked(p.set_rank, lambda e: self.session.set_depth(self._need_selected(), int(p.rank.value)))
         changed(p.trial, lambda e: None if p.trial.value == VISION_SHOWN else self._switch_run(text.trial_index(p.trial.value)))
         changed(p.subset, lambda e: self.session.set_subset(text.subset_from_option(p.subset.value)))
         changed(p.stage, lambda e: self.session.set_stage(stage_from_option(p.stage.value)))
@@ -249,16 +293,16 @@ class AnnotateApp:
         gui = self.server.gui
         table: tuple[tuple[str, HotkeyKey, KeyModifier | None, Callable[[viser.CommandEvent], object]], ...] = (
             ("New outline", "N", None, lambda e: self.session.begin_outline()),
-            ("Close outline", "C", None, lambda e: self.close_draft()),
-            ("Close outline (Enter)", "enter", None, lambda e: self._enter()),
+            ("Close outline", "C", None, lambda e: self._tab(e).close_draft()),
+            ("Close outline (Enter)", "enter", None, lambda e: self._enter(e)),
             ("Cancel outline", "escape", None, lambda e: self._escape()),
             ("Assist on/off", "A", None, lambda e: self.assist.switch(e.client)),
             ("Mark the box's floor corners", "B", None, lambda e: self.assist.mark_floor()),
             # P: the next pose while Assist shows a proposal, else the selected object's outcome "placed".
             ("Next pose of the proposal, or outcome: placed", "P", None, lambda e: self._p_key(e)),
             ("Turn the proposal by 90 degrees", "T", None, lambda e: self.assist.turn()),
-            ("Remove last point", "backspace", None, lambda e: self._backspace()),
-            ("Delete point or object", "delete", None, lambda e: self._delete_key(e.client)),
+            ("Remove last point", "backspace", None, lambda e: self._tab(e).delete_key()),
+            ("Delete point or object", "delete", None, lambda e: self._tab(e).delete_key()),
             ("Undo", "Z", None, lambda e: self._undo(e.client)),
             ("Redo", "Y", None, lambda e: self._redo(e.client)),
             ("Undo (Ctrl+Z)", "Z", "cmd/ctrl", lambda e: self._undo(e.client)),
@@ -288,6 +332,12 @@ class AnnotateApp:
             raise CepbError("select an object first: click inside its outline")
         return self.session.selected
 
+    def _tab(self, event: viser.CommandEvent | viser.GuiEvent[Any]) -> Tab:
+        """The tab an event came from (the events of widgets and keys always name it)."""
+        if event.client is None:
+            raise CepbError("this needs a browser tab")
+        return self.tab_of(event.client)
+
     def _apply_typing(self) -> None:
         """Apply every text field still waiting for its typing pause, now (lock held)."""
         for field in list(self._typing):
@@ -300,84 +350,19 @@ class AnnotateApp:
         self._apply_typing()
         self.session.switch_run(index)
 
-    def close_draft(self) -> None:
-        """Close the outline; the object filter is cleared for picking the next object."""
-        self.session.close_draft()
-        self._clear_find()
-
-    def _clear_find(self) -> None:
-        """The object filter emptied, so the next object can be typed at once."""
-        if self.panels.find.value:
-            set_value(self.panels.find, "")
-            self._filter_objects("")
-
-    def _add_hidden(self) -> None:
-        """The object chosen in the list is in the box but cannot be seen: no outline."""
-        s = self.session
-        if s.draft_object is None or s.draft is None:
-            raise CepbError("choose the hidden object in the Object list first, then press Add hidden object")
-        s.add_hidden(s.draft_object)
-
-    def _set_selected_object(self, option: str) -> None:
-        object_id = self._choices.get(option)
-        if object_id is not None:
-            self.session.set_object(self._need_selected(), object_id)
-
-    def _choose(self, option: str) -> None:
-        object_id = self._choices.get(option)
-        if object_id is None:
-            return
-        if self.session.draft is None:
-            self.session.begin_outline(object_id)
-        else:
-            self.session.choose_object(object_id)
-
-    def _filter_objects(self, typed: str, *, choose: bool = False) -> None:
-        """Narrow the Object list to what was typed; when the user's typing leaves one match, choose it."""
-        options = text.filter_choices(self._choices, typed, self.catalog)
-        set_options(self.panels.object, (CHOOSE, *options) if options else ("(no match)",))
-        s = self.session
-        self.panels.show_chooser(self._choices, self.catalog, s.draft_object if s.draft is not None else None)
-        if not (choose and typed.strip()):
-            return
-        # An exact id, name or alias ("2", "#2", "mug") chooses its object even when the
-        # filter also lists others ("2" is in "#12" and "#20" too); so does a unique word or prefix.
-        label = text.chosen_by_typing(self._choices, typed, self.catalog)
-        if label is not None:
-            self._choose(label)
-
-    def _delete_selected(self, client: viser.ClientHandle | None) -> None:
-        inst = self.session.selected_instance
-        self.session.delete_instance(self._need_selected())
-        self.pointer.vertex = None
-        if inst is not None:
-            self.notify(client, f"Deleted {inst.label}", "Z (undo) brings it back.", color="gray", seconds=5)
-
-    def _enter(self) -> None:
+    def _enter(self, event: viser.CommandEvent) -> None:
         """Enter accepts the assist's proposal, else closes the outline (either way the
         object filter is cleared for the next object)."""
+        tab = self._tab(event)
         if self.assist.accept():
-            self._clear_find()
+            tab.clear_find()
         else:
-            self.close_draft()
+            tab.close_draft()
 
     def _escape(self) -> None:
         """Escape stops marking the floor, else discards the assist's proposal, else cancels the outline."""
         if not self.assist.stop_marking() and not self.assist.discard():
             self.session.cancel_draft()
-
-    def _backspace(self) -> None:
-        if self.session.draft is not None:
-            self.session.remove_last_draft_point()
-        else:
-            self._delete_key(None)
-
-    def _delete_key(self, client: viser.ClientHandle | None) -> None:
-        s = self.session
-        if s.draft is not None:
-            s.remove_last_draft_point()
-        elif not self.pointer.delete_key():
-            self._delete_selected(client)
 
     # --- undo that says what it did -------------------------------------------------------
 
@@ -386,7 +371,8 @@ class AnnotateApp:
         if not self.session.undo():
             self.notify(client, "Nothing to undo", "This trial has no earlier edit.", color="gray", seconds=3)
             return
-        self.pointer.vertex = None
+        if client is not None:
+            self.tab_of(client).vertex = None
         self.notify(client, "Undone", f"{label} (Y redoes it)", color="gray", seconds=4)
 
     def _redo(self, client: viser.ClientHandle | None) -> None:
@@ -405,13 +391,13 @@ class AnnotateApp:
         if action == "choose":  # a picture of the object chooser: uid is the catalog id
             label = text.choice_label(self._choices, int(uid)) if uid.isdigit() else None
             if label is not None and self._has_run():
-                self._choose(label)
+                self._tab(event).choose(label)
             return
         if not self._has_run() or all(i.uid != uid for i in self.session.run.instances):
             return  # a row of a table already redrawn (the object was deleted meanwhile)
         if action == "select":
             self.session.select(uid)
-            self.pointer.vertex = None
+            self._tab(event).vertex = None
         elif action == "outcome":
             self.session.select(uid)
             self.session.set_outcome(uid, None if value == "none" else value)
@@ -544,30 +530,29 @@ class AnnotateApp:
             log.exception("error while drawing the scene")
 
     def draw_scene(self) -> None:
-        """Draw the objects, the handles and the draft of the current state now."""
+        """Draw the objects, and each tab's selection, handles and draft, of the current state now."""
         s = self.session
         with self.server.atomic():
             if self._has_run():
-                drawing = scene.session_drawing(s)
+                with s.viewing(Cursor()):  # the shared drawing marks no tab's selection
+                    drawing = scene.session_drawing(s)
+                self._shared_instances = drawing.instances
                 self.drawer.objects(drawing.instances, {i.uid: i.outline for i in s.run.instances},
-                                    dragging=self.pointer.dragging)
-                self.drawer.handles(drawing.handles, self.pointer.active_vertex())
-                self.drawer.draft(drawing.draft)
+                                    dragging=self.dragging)
                 self.assist.draw()
-                self.order.draw()
-                self.vision.draw()
             else:
+                self._shared_instances = ()
                 self.drawer.objects((), {})
-                self.drawer.handles(None, None)
-                self.drawer.draft(None)
-                self.order.draw()
-                self.vision.draw()
+            self.order.draw()
+            self.vision.draw()
+            for tab in self.tabs.values():
+                tab.draw(self._shared_instances)
 
     def _bundle_missing(self) -> tuple[tuple[str, str], ...] | None:
         """What the submission bundle still needs, as ``(field, description)`` pairs; None
         while a vertex is dragged (it is worked out again when the drag ends). Kept until
         the scene file or its photos change."""
-        if self.pointer.dragging:
+        if self.dragging:
             return None
         s = self.session
         photos = {r.image.file_name: data for r in s.scene_file.runs if (data := s.photo(r.image.id))}
@@ -580,11 +565,13 @@ class AnnotateApp:
         return missing
 
     def _fill_panels(self) -> None:
+        s = self.session
         if self._has_run():
-            self._set_choices(self.session.run.subset)
-        self.panels.show(self.session, self.catalog, self._choices, photo_problem=self.drawer.photo_problem,
-                         bundle_missing=self._bundle_missing(),
-                         typing=set(self._typing))
+            self._set_choices(s.run.subset)
+        with s.viewing(Cursor()):  # the shared tables mark no tab's selection
+            self.panels.show(s, self.catalog, bundle_missing=self._bundle_missing(), typing=set(self._typing))
+        for tab in self.tabs.values():
+            tab.show(photo_problem=self.drawer.photo_problem)
         self.order.show()
         self.vision.show()
         self.phase_trials.show()
@@ -596,5 +583,6 @@ class AnnotateApp:
             return
         self._choices_subset = subset
         self._choices = text.object_choices(self.catalog, subset, self.session.scene_file.convention.weights)
-        self._filter_objects(self.panels.find.value)
+        for tab in self.tabs.values():
+            tab.filter_objects(tab.widgets.find.value)
 

@@ -1,6 +1,6 @@
 """``cepb-annotate serve [INPUT]``: the browser app on one photo, scene file or CVAT export.
 
-The work is kept in a session file (autosaved within half a second of every edit);
+The work is kept in a session file (autosaved as soon as each edit is made);
 serving the same input again continues where it stopped, undo history included.
 Without INPUT the bundled sample photo opens as a fresh subset-1 trial to outline;
 ``--example`` opens the same photo already outlined (the ground truth). The server binds 127.0.0.1 unless

@@ -543,8 +543,11 @@ def _json(value: Any) -> str:
         raise ExportError("scene file: cannot write a number that is not finite (NaN or infinity)") from None
 
 
-def scene_file_to_dict(scene_file: SceneFile) -> dict[str, Any]:
-    """The scene file as a JSON-ready dict in the file's key order."""
+def scene_file_to_dict(scene_file: SceneFile, *, checked: bool = True) -> dict[str, Any]:
+    """The scene file as a JSON-ready dict in the file's key order.
+
+    ``checked=False`` leaves out the check against the schema (a tenth of a second on a
+    small scene): for a copy no reader depends on, such as the session file's."""
     catalog = load_catalog()
     _no_clash("the scene file's extra keys", scene_file.extra, _TOP_KEYS[2:])
     views = [(k + 1, view) for k, trial in enumerate(scene_file.phase_trials) if isinstance(trial, VisionTrial)
@@ -599,6 +602,8 @@ def scene_file_to_dict(scene_file: SceneFile) -> dict[str, Any]:
         if not isinstance(doc[key], kind):
             raise ExportError(f"scene file: COCO {key} must be a {'mapping' if kind is dict else 'list'}, got {doc[key]!r}")
     doc.update(extra)
+    if not checked:
+        return doc
     try:
         # The writer never writes a file its reader refuses (an outcome "picked", a width 0).
         check_against_schema(doc, SCHEMA, source="")

@@ -6,10 +6,12 @@
   never next to the input (a sample inside the installed package, a read-only share),
   and never the input itself (the write refuses that too). The photos are copied once
   into ``<session file without .json>.photos/`` beside it.
-* **When.** :class:`Autosaver` polls the session's version every ``interval`` seconds
-  (0.5 by default) on a daemon thread and writes when it changed, so a burst of edits
-  (a drag at 20 Hz) costs one write per interval and a killed process loses at most
-  the last ``interval`` plus one write's time. Under the app's lock the saver only
+* **When.** :class:`Autosaver` looks at the session's version every :data:`POLL`
+  seconds on a daemon thread (a read, no lock) and writes as soon as it changed: an
+  edit is on disk one write after it was made (a tenth of a second on a long history,
+  see :mod:`cepb_annotate.session.file`), and a burst of edits (a drag at 20 Hz) costs
+  one write after another, never more than one at a time. A failed save is retried
+  every ``interval`` seconds (0.5 by default). Under the app's lock the saver only
   takes the session's frozen values; encoding and writing happen outside it.
 * **How.** Temp file + ``os.replace`` (:func:`cepb_annotate.formats.atomic.atomic_write`): a
   crash mid-write leaves the previous session file intact.
@@ -24,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import logging
+import math
 import os
 import re
 import threading
@@ -47,6 +50,8 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 APP_DIR = "cepb-annotate"
+POLL = 0.02
+"""Seconds between two looks at the session's version (see the module docstring)."""
 OTHER_TRIALS_HISTORY = 50
 """Undo steps written for trials other than the current one (the current trial: all)."""
 
@@ -107,6 +112,7 @@ class SessionWriter:
         """The session version the file on disk holds."""
         self._written: dict[int, bytes] = dict(written or {})  # image id -> the photo bytes already copied
         self._files: dict[int, str] = {k: v for k, v in (photo_files or {}).items() if k in self._written}
+        self._cache = session_file.EncodeCache()  # what the last write encoded (one writer at a time)
 
     def forget_photos(self) -> None:
         """Another scene file was opened: its photos are copied afresh."""
@@ -138,7 +144,7 @@ class SessionWriter:
 
     def write(self, captured: Captured) -> Path:
         """Encode (outside the lock), copy new photos, then write the session file atomically."""
-        data = session_file.to_bytes(session_file.encode(captured.state))
+        data = session_file.encode(captured.state, self._cache)
         folder = photos_dir(self.path)
         for image_id, name, photo in captured.photos:
             atomic_write(folder / name, photo, inputs=self.inputs)
@@ -198,7 +204,7 @@ SaveListener = Callable[[Exception | None], None]
 
 
 class Autosaver:
-    """Writes a session's file within ``interval`` seconds of every change.
+    """Writes a session's file as soon as it changed (see the module docstring).
 
     ``lock`` is the lock the app holds around session calls (None: no locking). The
     thread never dies of an error: a failed save (disk full, a folder made read-only,
@@ -236,12 +242,19 @@ class Autosaver:
         return self._thread is not None and self._thread.is_alive()
 
     def _loop(self) -> None:
-        while not self._stop.wait(self.interval):
+        failed_at = -math.inf
+        while not self._stop.wait(min(POLL, self.interval)):
+            if self.session.writer is None or not self.session.dirty:  # reads only: no lock needed
+                continue
+            if self.last_error is not None and time.monotonic() - failed_at < self.interval:
+                continue  # a failed save is retried every interval, not at every look
             try:
                 self.flush()
             except Exception as e:  # flush() reports its own errors; this is the last guard
                 log.exception("autosave: unexpected error (retrying)")
                 self._failed(e)
+            if self.last_error is not None:
+                failed_at = time.monotonic()
 
     def flush(self) -> Path | None:
         """Write now if anything changed since the last write; returns the path written.

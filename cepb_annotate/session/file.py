@@ -19,7 +19,13 @@ changes one instance), so runs and instances are written once into pools and ref
 to by index. The pools keep outlines exactly as edited (vertex numbers included);
 ``scene_file`` is a copy written with :func:`cepb_annotate.formats.scene_file.scene_file_to_dict`
 for anyone rescuing work by hand (take that block and save it as a scene file); restore
-does not read it.
+does not read it (and it is written without the schema check, which would cost more
+than the rest of a small session's save).
+
+Saving is fast however long the history: :func:`encode` takes an :class:`EncodeCache`,
+which keeps each instance's JSON text from the previous save (by identity: instances
+are frozen); only instances new since then are encoded, and the pool of instances is
+joined from their texts.
 
 The intermediate phases (Vision and Picking trials, the configuration lists) are written
 by the scene file's own codec: each ``phases`` entry is what
@@ -85,12 +91,27 @@ class SessionState:
     """The image id of the Vision photo shown instead of the current trial (None: none was)."""
 
 
+def _json(value: Any) -> str:
+    return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
+class EncodeCache:
+    """The JSON text of each instance written by the last save, by identity (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.instances: dict[int, tuple[Instance, str]] = {}
+
+
 class _Pools:
     """Runs and instances, each written once, by identity."""
 
-    def __init__(self) -> None:
+    def __init__(self, cache: EncodeCache) -> None:
+        self.cache = cache
+        self.used: dict[int, tuple[Instance, str]] = {}
+        """The instances of this save (the cache of the next)."""
         self.runs: list[dict[str, Any]] = []
-        self.instances: list[dict[str, Any]] = []
+        self.instances: list[str] = []
+        """The pool of instances, as JSON texts."""
         self.phases: list[dict[str, Any]] = []
         self._run_index: dict[int, tuple[Run, int]] = {}
         self._inst_index: dict[int, tuple[Instance, int]] = {}
@@ -141,12 +162,18 @@ class _Pools:
         hit = self._inst_index.get(id(inst))
         if hit is not None and hit[0] is inst:
             return hit[1]
-        self.instances.append({
-            "uid": inst.uid, "label": inst.label,
-            "outline": [[[list(p) for p in ring] for ring in part] for part in inst.outline],
-            "depth": inst.depth, "hidden": inst.hidden, "catalog_id": inst.catalog_id,
-            "attributes": thaw(inst.attributes),
-        })  # fmt: skip
+        known = self.cache.instances.get(id(inst))
+        if known is not None and known[0] is inst:
+            text = known[1]
+        else:
+            text = _json({
+                "uid": inst.uid, "label": inst.label,
+                "outline": [[[list(p) for p in ring] for ring in part] for part in inst.outline],
+                "depth": inst.depth, "hidden": inst.hidden, "catalog_id": inst.catalog_id,
+                "attributes": thaw(inst.attributes),
+            })  # fmt: skip
+        self.used[id(inst)] = (inst, text)
+        self.instances.append(text)
         self._inst_index[id(inst)] = (inst, len(self.instances) - 1)
         return len(self.instances) - 1
 
@@ -203,9 +230,10 @@ def _snapshot(s: Snapshot, pools: _Pools) -> dict[str, Any]:
     return out
 
 
-def encode(state: SessionState) -> dict[str, Any]:
-    """The session file's content (pure: it only reads frozen values)."""
-    pools = _Pools()
+def encode(state: SessionState, cache: EncodeCache | None = None) -> bytes:
+    """The session file's bytes (only reads frozen values; ``cache`` is updated for the next save)."""
+    cache = cache if cache is not None else EncodeCache()
+    pools = _Pools(cache)
     scene = state.scene_file
     scene_block: dict[str, Any] = {
         "runs": [pools.run(r) for r in scene.runs],
@@ -235,22 +263,22 @@ def encode(state: SessionState) -> dict[str, Any]:
             for image_id, (undo, redo) in state.histories.items()
         },
     }
-    doc["runs"], doc["instances"], doc["phases"] = pools.runs, pools.instances, pools.phases
+    doc["runs"], doc["phases"] = pools.runs, pools.phases
     if pools.phase_trials:
         doc["phase_trials"], doc["attempts"] = pools.phase_trials, pools.attempts
     try:
-        doc["scene_file"] = scene_file_to_dict(scene)
+        doc["scene_file"] = scene_file_to_dict(scene, checked=False)
     except CepbError:
         doc["scene_file"] = None  # only a convenience copy; the exact state is above
-    return doc
+    cache.instances = pools.used
+    head = _json(doc)  # then the pool of instances, joined from their texts
+    return f'{head[:-1]},"instances":[{",".join(pools.instances)}]}}'.encode()
 
 
 def _step(s: Step, pools: _Pools) -> dict[str, Any]:
     return {"label": s.label, "before": _snapshot(s.before, pools), "after": _snapshot(s.after, pools)}
 
 
-def to_bytes(doc: Mapping[str, Any]) -> bytes:
-    return json.dumps(doc, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode("utf-8")
 
 
 # --- decoding --------------------------------------------------------------------------

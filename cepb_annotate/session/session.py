@@ -9,6 +9,14 @@ Editing model (``docs/editing.md`` says the same for users):
 
 * **Trials.** The session edits one :class:`~cepb_annotate.core.model.SceneFile`; ``current``
   indexes its runs. Every edit applies to the current trial.
+* **Editors.** The selection, the outline being drawn and the object chosen for it belong
+  to one editor, a :class:`~cepb_annotate.session.state.Cursor` (each browser tab has
+  its own): :meth:`Session.use` says whose edits come next, :meth:`Session.viewing`
+  reads the state as one editor sees it. The scene file, the current trial and the undo
+  histories are shared. An undo puts the editing state it recorded into the editor
+  that undoes. A selection and an outline of a trial another editor left are dropped;
+  an outline with points is recorded as cancelled in that trial's history (Z there
+  brings it back).
 * **Outlines.** ``begin_outline(id)`` starts a draft for a catalog object, points are
   added and removed, ``close_draft()`` checks the ring with the validity policy
   (:func:`~cepb_annotate.core.occlusion.clean_outline`), stores the repaired outline and
@@ -55,7 +63,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Hashable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import cast
 
@@ -89,14 +98,14 @@ from cepb_annotate.core.scoring import RunReport, ScoreSummary
 from cepb_annotate.formats.shapes import ImportResult
 from cepb_annotate.session import autosave
 from cepb_annotate.session.file import SessionState
-from cepb_annotate.session.history import History, Snapshot
+from cepb_annotate.session.history import History, Snapshot, Step
 from cepb_annotate.session.numbers import LiveNumbers
 from cepb_annotate.session.photos import TrialPhotos, photos_by_id
 from cepb_annotate.session.phase_edits import PhaseEdits
 from cepb_annotate.session.sequence_edits import SequenceEdits
-from cepb_annotate.session.state import EditState, Focus
+from cepb_annotate.session.state import Cursor, EditState, Focus
 
-__all__ = ["EditError", "Hit", "Session"]
+__all__ = ["Cursor", "EditError", "Hit", "Session"]
 
 
 class Session:
@@ -119,6 +128,37 @@ class Session:
         self._numbers = LiveNumbers(self._state, self._photos, catalog)
         self._phase_edits = PhaseEdits(self._state, catalog)
         self._sequence_edits = SequenceEdits(self._state, catalog)
+
+    # --- whose edits --------------------------------------------------------------------
+
+    @property
+    def cursor(self) -> Cursor:
+        """The editor whose edits come now (the session's own until :meth:`use` names another)."""
+        return self._state.cursor
+
+    def use(self, cursor: Cursor) -> None:
+        """Make the next calls ``cursor``'s (a tab's event): selecting, drawing and undoing
+        act on its state. Brings it up to date with the shared scene first (see the module
+        docstring)."""
+        left = self._state.use(cursor)
+        if left is not None:
+            image_id, before = left
+            name = self.catalog.get(before.draft_object).name if before.draft_object is not None else "new"
+            after = Snapshot(draft_object=before.draft_object)
+            self._state.history(image_id).record(
+                Step(f"cancel the {name} outline ({len(before.draft or ())} points)", before, after))
+            self._state.bump()
+
+    @contextmanager
+    def viewing(self, cursor: Cursor) -> Iterator[Session]:
+        """Read (and draw) the session as ``cursor``'s editor sees it; the editor in use is
+        the same afterwards."""
+        before = self._state.cursor
+        self.use(cursor)
+        try:
+            yield self
+        finally:
+            self._state.cursor = before
 
     # --- read-only state --------------------------------------------------------------
 

@@ -1,8 +1,9 @@
 """The state a session edits, and the one way it changes.
 
-:class:`EditState` holds the scene file, the current trial, the selection, the outline
-being drawn and its object, the undo history of every trial, the uid and image-id
-floors, and a version number that grows with every change. An edit is made by
+:class:`EditState` holds the scene file, the current trial, the undo history of every
+trial, the uid and image-id floors, a version number that grows with every change, and
+the :class:`Cursor` in use: one editor's own selection, outline being drawn and its
+object (each browser tab has its own; the scene file is shared). An edit is made by
 :meth:`EditState.edit` (one undo step; a change to nothing records none) and undone or
 redone by :meth:`EditState.undo` / :meth:`EditState.redo`; changes that are not undo
 steps (selecting, switching or adding trials) set the fields and call
@@ -50,6 +51,21 @@ PHASES_HISTORY: Final = -1
 Focus = Literal["runs", "phases"]
 
 
+@dataclasses.dataclass(eq=False)
+class Cursor:
+    """One editor's own editing state (a browser tab's): what it selected, the outline it
+    is drawing and the object it chose. The scene file is shared; these are not."""
+
+    selected: str | None = None
+    """The uid of the selected object."""
+    draft: tuple[Point, ...] | None = None
+    """The points of the outline being drawn (None: none is)."""
+    draft_object: int | None = None
+    """The catalog id of the object the next outline is of."""
+    trial: tuple[int, int] | None = None
+    """(opening, image id) of the trial the selection and the outline belong to."""
+
+
 class _Keep:
     """The default of :meth:`EditState.edit`'s editing-state arguments: leave as it is."""
 
@@ -63,23 +79,22 @@ class EditState:
     def __init__(self, scene_file: SceneFile) -> None:
         self.version = 0
         """Grows with every change (the app redraws and autosave writes when it changed)."""
+        self.cursor = Cursor()
+        """The editor the edits come from now (see :meth:`use`)."""
+        self.openings = 0
+        """How many scene files were opened (a cursor of an earlier one is out of date)."""
+        self._current = 0
+        self._vision: int | None = None
         self.open(scene_file)
 
     def open(self, scene_file: SceneFile) -> None:
         """Start afresh on a scene file: first trial, nothing selected, no history."""
         self.scene_file = scene_file
+        self.openings += 1
+        self.selected = self.draft = self.draft_object = None
+        self._vision = None
         self.current = 0
-        """The index of the trial every edit applies to (unless a Vision photo is shown)."""
-        self.vision: int | None = None
-        """The image id of the Vision photo shown instead of the current trial (None: none
-        is); while it is set, :attr:`run` is that photo's labelled instances as a run
-        (:func:`~cepb_annotate.core.vision_photos.photo_run`) and every edit goes to it."""
         self._vision_run: tuple[VisionTrial, int, Run] | None = None
-        self.selected: str | None = None
-        self.draft: tuple[Point, ...] | None = None
-        """The points of the outline being drawn (None: none is)."""
-        self.draft_object: int | None = None
-        """The catalog id of the object the next outline is of."""
         self.histories: dict[int, History] = {}
         """The undo history of each trial, by image id; the intermediate phases' under :data:`PHASES_HISTORY`."""
         self.focus: Focus = "runs"
@@ -89,6 +104,77 @@ class EditState:
         self.image_floor = max((r.image.id for r in filed_photos(scene_file)), default=0)
         """The largest image id the session has used: a new trial never takes the id of a
         removed one (whose removal may still be undone)."""
+
+    # --- the current trial and the cursor in use ---------------------------------------------
+
+    @property
+    def current(self) -> int:
+        """The index of the trial every edit applies to (shared by every cursor)."""
+        return self._current
+
+    @current.setter
+    def current(self, index: int) -> None:
+        self._current = index
+        self.cursor.trial = self.here()
+
+    @property
+    def vision(self) -> int | None:
+        """The image id of the Vision photo shown instead of the current trial (None: none
+        is; shared by every cursor); while it is set, :attr:`run` is that photo's labelled
+        instances as a run (:func:`~cepb_annotate.core.vision_photos.photo_run`) and every
+        edit goes to it."""
+        return self._vision
+
+    @vision.setter
+    def vision(self, image_id: int | None) -> None:
+        self._vision = image_id
+        self.cursor.trial = self.here()
+
+    def here(self) -> tuple[int, int] | None:
+        """(opening, image id) of the trial (or Vision photo) shown (None: there is none)."""
+        return (self.openings, self.run.image.id) if self.has_run else None
+
+    @property
+    def selected(self) -> str | None:
+        return self.cursor.selected
+
+    @selected.setter
+    def selected(self, uid: str | None) -> None:
+        self.cursor.selected = uid
+
+    @property
+    def draft(self) -> tuple[Point, ...] | None:
+        return self.cursor.draft
+
+    @draft.setter
+    def draft(self, points: tuple[Point, ...] | None) -> None:
+        self.cursor.draft = points
+
+    @property
+    def draft_object(self) -> int | None:
+        return self.cursor.draft_object
+
+    @draft_object.setter
+    def draft_object(self, object_id: int | None) -> None:
+        self.cursor.draft_object = object_id
+
+    def use(self, cursor: Cursor) -> tuple[int, Snapshot] | None:
+        """Edit as ``cursor`` from now on, bringing it up to date with the shared scene: a
+        selected object that is gone is unselected; a selection and outline of a trial
+        that is no longer the current one are dropped. Returns the image id of that trial
+        and the editing state that was dropped when it held an outline with points (the
+        caller records its cancelling there, so that an undo on that trial brings it back)."""
+        self.cursor = cursor
+        here = self.here()
+        left = None
+        if cursor.trial != here:
+            old = cursor.trial
+            if cursor.draft and old is not None and old[0] == self.openings:
+                left = (old[1], Snapshot(selected=cursor.selected, draft=cursor.draft, draft_object=cursor.draft_object))
+            cursor.selected, cursor.draft, cursor.trial = None, None, here
+        elif cursor.selected is not None and (here is None or self.find(cursor.selected) is None):
+            cursor.selected = None
+        return left
 
     # --- reading ------------------------------------------------------------------------
 

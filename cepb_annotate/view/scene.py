@@ -322,6 +322,19 @@ def _outcome_select(uid: str, outcome: str | None, channel: str) -> str:
             f"{options}</select>")
 
 
+SELECTED_ROW_STYLE = "font-weight:bold;background:rgba(32,110,180,0.18)"
+"""How the selected object's row (objects table) and entry (depth list) are marked."""
+
+
+def selection_style(uid: str) -> str:
+    """A style sheet marking one object's row in the objects table and its entry in the depth
+    list (each tab marks its own selection in the tables every tab shares). The uid is
+    escaped as CSS (every character but letters and digits as a hex escape)."""
+    quoted = "".join(c if c.isascii() and c.isalnum() else f"\\{ord(c):x} " for c in uid)
+    rule = " !important;".join(SELECTED_ROW_STYLE.split(";")) + " !important"
+    return f"<style>tr[data-uid='{quoted}'],span[data-uid='{quoted}']{{{rule}}}</style>"
+
+
 def objects_table_html(report: RunReport, selected: str | None = None, channel: str | None = None,
                        recorded: Mapping[str, str] | None = None) -> str:
     """The objects table: rank, name, difficulty, occluded %, g, outcome (front to back).
