@@ -126,16 +126,17 @@ def test_enter_on_a_proposal_clears_the_object_filter_for_the_next_object(app: A
 
     s = app.session
     key(app, "A")
-    set_value(app.panels.find, "cracker")  # typed in Find object: one match, chosen
-    app._filter_objects("cracker", choose=True)
-    assert s.draft_object == 1 and len(app.panels.object.options) == 2
+    own = tab(app)
+    set_value(own.widgets.find, "cracker")  # typed in Find object: one match, chosen
+    own.filter_objects("cracker", choose=True)
+    assert s.draft_object == 1 and len(own.widgets.object.options) == 2
     click(app, *deepest(BOX.geometry))
     key(app, "Enter")
     assert len(s.run.instances) == 1 and app.assist.pending is None
     # The filter is empty and the list whole again: the next object can be typed at once.
-    assert app.panels.find.value == ""
-    assert len(app.panels.object.options) > 10
-    app._filter_objects("#4", choose=True)
+    assert own.widgets.find.value == ""
+    assert len(own.widgets.object.options) > 10
+    own.filter_objects("#4", choose=True)
     assert s.draft_object == 4
 
 
@@ -163,7 +164,7 @@ def test_the_floor_corners_are_marked_kept_drawn_undone_and_give_the_scale(app: 
         assert app.assist._floor_drawn is not None
     # A proposal without depth takes its scale from the floor.
     key(app, "A")
-    app._choose(app_text.choice_label(app._choices, 1))
+    tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, *deepest(BOX.geometry))
     proposal = app.assist.pending.proposal
     assert proposal.scale_source == "floor" and not any("estimated" in w for w in proposal.warnings)

@@ -38,7 +38,7 @@ def app() -> Any:
     server = start_server("127.0.0.1", 0)
     a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
                     details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, 5.0), fov=float(np.deg2rad(20))))
+    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, 5.0), fov=float(np.deg2rad(20))))
     yield a
     a.close()
     server.stop()

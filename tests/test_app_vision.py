@@ -23,7 +23,7 @@ from cepb_annotate.core.vision_photos import photo_run, with_photo_run
 from cepb_annotate.formats.scene_file import read_scene_file
 from cepb_annotate.session.session import Session
 from cepb_annotate.view import vision as vision_view
-from test_app import Camera, Click, FakeClient
+from test_app import Camera, Click, FakeClient, tab
 
 CATALOG = load_catalog()
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
@@ -126,7 +126,7 @@ def app() -> Any:
     server = start_server("127.0.0.1", 0)
     a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
                     details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
     yield a
     a.close()
     server.stop()
@@ -135,7 +135,7 @@ def app() -> Any:
 def _drag(app: Any, vertex: tuple[int, int, int], to: list[tuple[float, float]]) -> None:
     with app.lock:
         app.draw_scene()  # the handles of the selected outline
-        index = app.drawer.handle_map.index(vertex)
+        index = tab(app).drawer.handle_map.index(vertex)
     phases = ["start"] + ["update"] * (len(to) - 2) + ["end"]
     for phase, (x, y) in zip(phases, to):
         world = tuple(float(v) for v in app.drawer.frame.to_world([(x, y)])[0])
@@ -156,7 +156,7 @@ def test_the_app_opens_a_vision_scene_on_its_first_photo_with_the_prediction_dra
     assert s.vision_photo == 11 and s.selected == "1"  # the labelled outline is selected: its handles show
     with app.lock:
         app.draw_scene()
-    assert len(app.drawer.handle_map) == 5
+    assert len(tab(app).drawer.handle_map) == 5
     assert app.vision._nodes["prediction"].colors.tolist() == list(vision_view.PREDICTION_COLOR)
     assert _row(app, 1)[1:] == ["Mug", "upright", "0.750", "mask", "fail: IoU ≤ 0.75"]
     assert _row(app, 2)[1:] == ["(not labelled)", "lying", "—", "", "not labelled"]
@@ -193,11 +193,11 @@ def test_the_iou_and_the_result_follow_a_vertex_drag_and_flip_just_past_the_thre
 def test_the_result_changes_during_a_drag_not_only_at_its_end(app: Any) -> None:
     with app.lock:
         app.draw_scene()
-        index = app.drawer.handle_map.index((0, 0, 3))
+        index = tab(app).drawer.handle_map.index((0, 0, 3))
     world = [tuple(float(v) for v in app.drawer.frame.to_world([p])[0]) for p in [(150.0, 200.0), (150.0, 190.0)]]
     asyncio.run(app.pointer.on_drag(Drag("start", index, world[0], app.fake)))
     asyncio.run(app.pointer.on_drag(Drag("update", index, world[1], app.fake)))
-    assert app.pointer.dragging
+    assert app.dragging
     assert _row(app, 1)[3:] == [f"{7500 / (10000 - 50 * 10):.3f}", "mask", "pass"]
     asyncio.run(app.pointer.on_drag(Drag("end", index, world[1], app.fake)))
 

@@ -201,8 +201,7 @@ class AnnotateApp:
             self.tabs[client.client_id] = tab
             tab.filter_objects(tab.widgets.find.value)
             tab.show(photo_problem=self.drawer.photo_problem)
-            if self.session.scene_file.runs:
-                tab.draw(self._shared_instances)
+            tab.draw(self._shared_instances)
         return tab
 
     def _connected(self, client: viser.ClientHandle) -> None:
