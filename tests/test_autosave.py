@@ -153,15 +153,15 @@ def test_a_save_encodes_only_what_changed_and_writes_what_a_fresh_encoding_write
 
     s = busy_session(tmp_path / "x.session.json")
     cache = session_file.EncodeCache()
-    session_file.encode(s.snapshot(), cache)
+    session_file.encode_bytes(s.snapshot(), cache)
     s.move_vertex("3", 0, 0, 1, 120, 0)  # one instance changes
     made = []
     real = session_file._json
     monkeypatch.setattr(session_file, "_json", lambda value: made.append(value) or real(value))
-    warm = session_file.encode(s.snapshot(), cache)
+    warm = session_file.encode_bytes(s.snapshot(), cache)
     assert [v["uid"] for v in made if isinstance(v, dict) and "outline" in v] == ["3"]  # only the moved one
     monkeypatch.setattr(session_file, "_json", real)
-    assert warm == session_file.encode(s.snapshot())  # byte for byte a cold encoding
+    assert warm == session_file.encode_bytes(s.snapshot())  # byte for byte a cold encoding
     restored = Session.from_state(session_file.decode(warm, source="x"), catalog=CATALOG)
     same_state(restored, s)
 

@@ -97,7 +97,7 @@ def app() -> Any:
     scene = read_scene_file((SAMPLES / "sequential_subset1.json").read_bytes())
     a = AnnotateApp(server, Session(scene, catalog=CATALOG), catalog=CATALOG, lock=threading.RLock(),
                     details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, 5.0), fov=float(np.deg2rad(20))))
+    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, 5.0), fov=float(np.deg2rad(20))))
     yield a
     a.close()
     server.stop()

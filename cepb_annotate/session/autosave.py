@@ -144,7 +144,7 @@ class SessionWriter:
 
     def write(self, captured: Captured) -> Path:
         """Encode (outside the lock), copy new photos, then write the session file atomically."""
-        data = session_file.encode(captured.state, self._cache)
+        data = session_file.encode_bytes(captured.state, self._cache)
         folder = photos_dir(self.path)
         for image_id, name, photo in captured.photos:
             atomic_write(folder / name, photo, inputs=self.inputs)

@@ -22,7 +22,7 @@ for anyone rescuing work by hand (take that block and save it as a scene file); 
 does not read it (and it is written without the schema check, which would cost more
 than the rest of a small session's save).
 
-Saving is fast however long the history: :func:`encode` takes an :class:`EncodeCache`,
+Saving is fast however long the history: :func:`encode_bytes` takes an :class:`EncodeCache`,
 which keeps each instance's JSON text from the previous save (by identity: instances
 are frozen); only instances new since then are encoded, and the pool of instances is
 joined from their texts.
@@ -230,7 +230,18 @@ def _snapshot(s: Snapshot, pools: _Pools) -> dict[str, Any]:
     return out
 
 
-def encode(state: SessionState, cache: EncodeCache | None = None) -> bytes:
+def encode(state: SessionState) -> dict[str, Any]:
+    """The session file's content, as a document (what :func:`encode_bytes` writes)."""
+    doc: dict[str, Any] = json.loads(encode_bytes(state))
+    return doc
+
+
+def to_bytes(doc: Mapping[str, Any]) -> bytes:
+    """A session file's document as its bytes."""
+    return _json(doc).encode("utf-8")
+
+
+def encode_bytes(state: SessionState, cache: EncodeCache | None = None) -> bytes:
     """The session file's bytes (only reads frozen values; ``cache`` is updated for the next save)."""
     cache = cache if cache is not None else EncodeCache()
     pools = _Pools(cache)
