@@ -920,7 +920,7 @@ def run_tabs(ns: argparse.Namespace) -> int:
             def screen(n: int, x: float, y: float) -> tuple[float, float]:
                 return bh.pixel_to_screen(cameras[n], app.drawer.frame.to_world([(x, y)])[0], boxes[n])
 
-            def changed(version: int, timeout: float = 20.0) -> bool:
+            def changed(version: int, timeout: float = 8.0) -> bool:
                 deadline = time.monotonic() + timeout
                 while time.monotonic() < deadline:
                     if session.version != version:  # a read: the lock is not needed to see a change
@@ -957,8 +957,11 @@ def run_tabs(ns: argparse.Namespace) -> int:
             def select(n: int, uid: str, ring: tuple[tuple[float, float], ...]) -> str | None:
                 """Click inside an outline; returns what the tab then has selected."""
                 if tabs[n].cursor.selected != uid:
+                    # A quarter of the way from a corner to the middle: inside the outline, away from
+                    # its label (which sits in the middle of what shows) and from its points.
                     cx, cy = (sum(p[i] for p in ring) / len(ring) for i in (0, 1))
-                    click(n, cx, cy, "select")
+                    vx, vy = ring[0]
+                    click(n, vx + 0.25 * (cx - vx), vy + 0.25 * (cy - vy), "select")
                 return tabs[n].cursor.selected
 
             adding: list[list[tuple[float, float]] | None] = [None, None]
@@ -980,7 +983,10 @@ def run_tabs(ns: argparse.Namespace) -> int:
                             continue
                         x, y = todo.pop(0)
                         before = {i.uid for i in session.run.instances}
-                        click(n, x, y, "add point")
+                        if not click(n, x, y, "add point") and todo:
+                            # Nothing happened (the click met a label over the photo): click
+                            # again a little beside it, as a user would.
+                            click(n, x + 12, y + 12, "add point again")
                         if not todo:
                             adding[n] = None
                             with lock:
@@ -1046,9 +1052,6 @@ def run_tabs(ns: argparse.Namespace) -> int:
                     print(f"  {done}: page {'AB'[n]} {op} ({time.perf_counter() - started:.1f} s)", flush=True)
                 if done % 100 == 0 and done:
                     print(f"  {done:,} edits, {step:,} steps ({time.perf_counter() - started:.0f} s)", flush=True)
-            time.sleep(2.0)  # the last scene update reaches both pages
-            for n in range(2):
-                painted(n)
             saver.flush()
 
             def shown(page: Any) -> Any:
@@ -1057,7 +1060,20 @@ def run_tabs(ns: argparse.Namespace) -> int:
                                  r.innerText.replace(/\\s+/g, ' ').trim()]),
                                nodes: Object.keys(window.__viserMutable.nodeRefFromName).sort()})""")
 
-            a, b = shown(pages[0]), shown(pages[1])
+            # The pages have caught up when what they show stops changing (a loaded page
+            # applies the last updates seconds late): read until two reads a second apart agree.
+            settle = time.monotonic()
+            last = None
+            while time.monotonic() - settle < 120:
+                time.sleep(1.0)
+                for n in range(2):
+                    painted(n)
+                now = (shown(pages[0]), shown(pages[1]))
+                if now == last:
+                    break
+                last = now
+            print(f"  the pages settled {time.monotonic() - settle:.0f} s after the last edit", flush=True)
+            a, b = now
             with lock:
                 own = []
                 for tab in tabs:

@@ -84,8 +84,8 @@ class SequencePanel:
         return uid
 
     def _typed(self, field: str, event: Event, value: str) -> None:
-        with self.app.lock:
-            uid = self.app.session.selected
+        with self.app.editing(event.client) as s:  # the object selected in the tab that typed
+            uid = s.selected
         sequence = self.app.session.sequence
 
         def apply() -> None:
