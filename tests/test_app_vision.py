@@ -275,7 +275,7 @@ def test_the_assist_labels_a_vision_photo_in_one_click_and_enter_keeps_it() -> N
     a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
                     details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
     try:
-        a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+        a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
         k = next(n for n, v in enumerate(scene.vision_trials[0].views) if v.image.file_name.endswith("03_upright.jpg"))
         truth = scene.vision_trials[0].views[k].instance
         with a.lock:
@@ -284,7 +284,7 @@ def test_the_assist_labels_a_vision_photo_in_one_click_and_enter_keeps_it() -> N
             a.refresh()
         assert _row(a, k + 1)[1:4] == ["(not labelled)", "upright", "—"]
         with a.lock:
-            a._choose(app_text.choice_label(a._choices, truth.catalog_id))
+            tab(a).choose(app_text.choice_label(a._choices, truth.catalog_id))
             a.assist.switch()
         centre = outline_to_geometry(truth.outline).centroid
         cam = np.asarray(a.fake.camera.position)
@@ -388,7 +388,7 @@ def sample_app() -> Any:
     server = start_server("127.0.0.1", 0)
     a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
                     details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
     yield a
     a.close()
     server.stop()
@@ -472,7 +472,7 @@ def test_an_empty_vision_trial_gets_photos_outlines_and_configuration_names_in_t
     a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
                     details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
     try:
-        a.fake = FakeClient(Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
+        a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
         event = Click((0, 0, 1), (0, 0, -1), a.fake)
         with a.lock:
             index = session.phases.add_trial("vision", 1)
@@ -489,7 +489,7 @@ def test_an_empty_vision_trial_gets_photos_outlines_and_configuration_names_in_t
         assert session.run.image.file_name == "mug_upright-2.png"
         with a.lock:
             a.vision.step(-1)
-            a._choose(next(label for label, i in a._choices.items() if i == MUG.id))
+            tab(a).choose(next(label for label, i in a._choices.items() if i == MUG.id))
         for x, y in [(100, 100), (200, 100), (200, 200), (100, 200), (100, 100)]:
             cam = np.asarray(a.fake.camera.position)
             target = a.drawer.frame.to_world([(x, y)])[0]
