@@ -528,3 +528,29 @@ def test_undoing_an_added_photo_takes_it_out_of_the_trial() -> None:
     assert s.undo() and s.scene_file.phase_trials[index].views == ()
     assert s.vision_photo is None
     assert s.redo() and s.scene_file.phase_trials[index].views[0].image.id == image_id
+
+
+def test_with_final_trials_too_the_run_tab_says_a_vision_photo_is_shown_and_leads_back() -> None:
+    from cepb_annotate.app.panels import VISION_SHOWN
+    from cepb_annotate.app.shell import AnnotateApp, start_server
+
+    session = Session(_scene(with_run=True), catalog=CATALOG)
+    server = start_server("127.0.0.1", 0)
+    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
+                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
+    try:
+        assert session.vision_photo is None and a.panels.trial.value == "1: clutter.jpg"  # the final trial first
+        with a.lock:
+            a.vision.step(1)
+            a.refresh()
+        assert session.vision_photo == 11
+        assert a.panels.trial.value == VISION_SHOWN and a.panels.trial.options == (VISION_SHOWN, "1: clutter.jpg")
+        assert a.panels.stage.disabled and a.panels.remove_trial.disabled and a.panels.objects_table.content == ""
+        with a.lock:
+            a._switch_run(0)
+            a.refresh()
+        assert session.vision_photo is None and a.panels.trial.value == "1: clutter.jpg"
+        assert not a.panels.stage.disabled and "Mug" not in a.panels.objects_table.content
+    finally:
+        a.close()
+        server.stop()
