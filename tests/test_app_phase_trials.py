@@ -244,3 +244,19 @@ def test_each_phases_submission_entry_as_the_bundle_writes_it(app: Any) -> None:
         app.session.set_detail("video", "run.mp4")
         app.refresh()
     assert "changed since this check" in w.stale.content
+
+
+def test_the_shown_trial_is_scored_and_drawn_again_only_when_it_changes(app: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    from cepb_annotate.app import phase_trials
+
+    _add(app, "picking")
+    calls: list[int] = []
+    real = phase_trials.score_phase_trial
+    monkeypatch.setattr(phase_trials, "score_phase_trial", lambda *a: calls.append(1) or real(*a))
+    with app.lock:
+        for seconds in (10, 20, 30):  # edits of the final-test trial: the grid's trial is as it was
+            app.session.set_elapsed(seconds)
+            app.refresh()
+    assert calls == []
+    _send(app, "outcome 0:0.0 placed")
+    assert calls == [1] and "50 (1 recorded)" in app.phase_trials.w.numbers.content

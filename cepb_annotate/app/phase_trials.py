@@ -35,6 +35,7 @@ from cepb_annotate.core.model import (
     PHASE_TEXT,
     PHASES,
     POSITIONS,
+    PhaseTrial,
     PickingTrial,
     STAGES,
 )
@@ -123,6 +124,9 @@ class PhaseTrialEditor:
         self._shown: dict[str, object] = {}
         """What each text field was last given: rewritten only when that changes (never over typing)."""
         self._choices: dict[str, int] = {}
+        self._numbers_of: tuple[tuple[object, ...], str] | None = None
+        self._grid_of: tuple[PhaseTrial, int, str] | None = None
+        """The shown trial's numbers and grid, with what they were made from."""
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cepb-grid")
         """Applies the grid's messages one after another, in the order they arrived."""
 
@@ -387,8 +391,7 @@ class PhaseTrialEditor:
         trial = trials[index]
         if w.trial.value != options[index]:
             set_value(w.trial, options[index])
-        report = score_phase_trial(trial, catalog, s.scene_file.convention, s.scene_file.configurations)
-        numbers = view.numbers_html(report)
+        numbers = self._numbers(trial)
         _put(w.numbers, 'content', numbers)
         if w.subset.value != text.subset_option(trial.subset):
             set_value(w.subset, text.subset_option(trial.subset))
@@ -408,8 +411,9 @@ class PhaseTrialEditor:
             return
         legend = view.keys_legend(trial.phase)
         _put(w.legend, 'content', legend)
-        grid = view.grid_html(trial, index, catalog, w.channel_id)
-        _put(w.grid, 'content', grid)
+        if self._grid_of is None or self._grid_of[0] is not trial or self._grid_of[1] != index:
+            self._grid_of = (trial, index, view.grid_html(trial, index, catalog, w.channel_id))
+        _put(w.grid, "content", self._grid_of[2])
         rows = view.grid_rows(trial.attempts)
         if self.cursor is not None and self.cursor[0] >= len(rows):
             self.cursor = None
@@ -437,6 +441,16 @@ class PhaseTrialEditor:
         owner = (index, attempt, a)
         self._text("time", w.time, "" if a.time_s is None else f"{a.time_s:g}", owner)
         self._text("note", w.note, a.note, owner)
+
+    def _numbers(self, trial: PhaseTrial) -> str:
+        """The trial's numbers, scored again only when it, the configurations or the convention
+        changed (not on every redraw: a drag on a final-test trial redraws ~20 times a second)."""
+        scene = self.app.session.scene_file
+        key = (trial, scene.configurations, scene.convention)
+        if self._numbers_of is None or any(a is not b for a, b in zip(self._numbers_of[0], key)):
+            report = score_phase_trial(trial, self.app.catalog, scene.convention, scene.configurations)
+            self._numbers_of = (key, view.numbers_html(report))
+        return self._numbers_of[1]
 
     def _show_configurations(self, phase: str, subset: object) -> None:
         """The configuration editor lists the objects the trial's protocol covers."""
