@@ -221,7 +221,10 @@ def test_schema_vocabularies_match_the_model() -> None:
     assert tuple(defs["outcome"]["enum"]) == model.OUTCOMES
     assert tuple(defs["runBlock"]["properties"]["stage"]["enum"]) == (*model.STAGES, None)
     assert tuple(defs["runBlock"]["properties"]["subset"]["enum"]) == (*model.SUBSETS, None)
-    assert tuple(defs["fileBlock"]["properties"]["submission"]["properties"]) == tuple(model.SUBMISSION_FIELDS)
+    submission = defs["fileBlock"]["properties"]["submission"]["properties"]
+    assert tuple(submission) == (*model.SUBMISSION_FIELDS, "phases")
+    assert tuple(submission["phases"]["propertyNames"]["enum"]) == model.PHASES
+    assert tuple(submission["phases"]["additionalProperties"]["properties"]) == model.PHASE_DETAIL_FIELDS
     convention = defs["fileBlock"]["properties"]["convention"]["properties"]
     for name, literal in (("sigmoid", model.SigmoidSign), ("gamma", model.GammaAggregation),
                           ("weights", model.Weights), ("time_clamp", model.TimeClamp)):  # fmt: skip

@@ -603,6 +603,51 @@ class SubmissionDetails:
         return tuple(k for k in REQUIRED_SUBMISSION_FIELDS if self.values.get(k) in (None, ""))
 
 
+PHASE_DETAIL_FIELDS: tuple[str, ...] = ("video", "time_vision_s", "time_planning_s", "time_execution_s", "time_overall_s")
+"""The details of section VIII that belong to one test (a phase's leaderboard entry has its
+own video of the entire test and its own times); the others describe the system."""
+
+
+@dataclass(frozen=True)
+class PhaseTestDetails:
+    """Per phase, the test's own :data:`PHASE_DETAIL_FIELDS`; a phase without one uses the
+    system's value (:class:`SubmissionDetails`)."""
+
+    values: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Phase (one of :data:`PHASES`) -> field -> a video (text) or a time (seconds >= 0).
+    A phase with no field set is dropped."""
+
+    def __post_init__(self) -> None:
+        out: dict[str, Mapping[str, Any]] = {}
+        for phase, fields in (self.values or {}).items():
+            if phase not in PHASES:
+                raise InvalidValue(f"a phase is one of {', '.join(PHASES)}, got {phase!r}")
+            kept: dict[str, Any] = {}
+            for key, value in fields.items():
+                if key not in PHASE_DETAIL_FIELDS:
+                    raise InvalidValue(f"a detail of one phase is one of {', '.join(PHASE_DETAIL_FIELDS)}, got {key!r}")
+                if value is None:
+                    continue
+                if key == "video" and not (isinstance(value, str) and value.strip()):
+                    raise InvalidValue(f"the video of {PHASE_NAME[phase]} is a file name or link (text), got {value!r}")
+                if key != "video" and not is_seconds(value):
+                    raise InvalidValue(f"{key} of {PHASE_NAME[phase]} is a number of seconds >= 0, got {value!r}")
+                kept[key] = value
+            if kept:
+                out[phase] = _frozen_mapping(kept)
+        object.__setattr__(self, "values", MappingProxyType({p: out[p] for p in PHASES if p in out}))
+
+    def of(self, phase: str | None) -> Mapping[str, Any]:
+        """The fields one phase sets itself (``{}`` for none, or for trials without a phase)."""
+        return self.values.get(phase, {}) if phase is not None else {}
+
+    def with_value(self, phase: str, key: str, value: Any) -> PhaseTestDetails:
+        """A copy with one field of one phase set (None clears it: the system's value applies)."""
+        values = {p: dict(v) for p, v in self.values.items()}
+        values.setdefault(phase, {})[key] = value
+        return PhaseTestDetails(values)
+
+
 @dataclass(frozen=True)
 class SceneFile:
     """The project's own file: one or more runs, the convention, the submission details."""
@@ -616,6 +661,8 @@ class SceneFile:
     phase_trials: tuple[PhaseTrial, ...] = ()
     """The trials of the intermediate phases (Vision, Picking, UnknownPicking), in order."""
     configurations: Configurations = field(default_factory=Configurations)
+    phase_details: PhaseTestDetails = field(default_factory=PhaseTestDetails)
+    """Each phase's own video and times (``cepb.submission.phases`` in the file)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "runs", tuple(self.runs))

@@ -47,7 +47,7 @@ from collections import Counter
 from typing import Any, Mapping, Sequence
 
 from cepb_annotate.core.catalog import Catalog, load_catalog
-from cepb_annotate.core.errors import CatalogError, ExportError, FormatError, GeometryError
+from cepb_annotate.core.errors import CatalogError, ExportError, FormatError, GeometryError, InvalidValue
 from cepb_annotate.core.occlusion import Repair, clean_outline, outline_area
 from cepb_annotate.core.model import (
     SUBMISSION_FIELDS,
@@ -57,6 +57,7 @@ from cepb_annotate.core.model import (
     Image,
     Instance,
     Outline,
+    PhaseTestDetails,
     PhaseTrial,
     PickingTrial,
     Prediction,
@@ -217,12 +218,26 @@ class _Reader:
         scene = SceneFile(
             runs=tuple(runs),
             convention=self._convention(top.get("convention") or {}),
-            details=SubmissionDetails(top.get("submission", {})),
+            details=SubmissionDetails({k: v for k, v in top.get("submission", {}).items() if k != "phases"}),
             extra=extra,
             phase_trials=tuple(phase_trials),
             configurations=self._configurations(top.get("configurations") or {}),
+            phase_details=self._phase_details(top.get("submission", {}).get("phases") or {}),
         )
         return scene, tuple(self.repairs)
+
+    def _phase_details(self, block: Mapping[str, Any]) -> PhaseTestDetails:
+        """``cepb.submission.phases``: each phase's own video and times (the schema checked
+        the phase names and the types)."""
+        for phase, fields in block.items():
+            video = fields.get("video")
+            if isinstance(video, str) and not video.strip():
+                raise self.fail(f"cepb.submission.phases.{phase}.video",
+                                "a phase's video is a file name or link; leave it out (or null) for the system's", video)
+        try:
+            return PhaseTestDetails(block)
+        except InvalidValue as e:  # pragma: no cover - the schema refuses what the model does
+            raise self.fail("cepb.submission.phases", str(e)) from None
 
     def _categories(self) -> dict[int, tuple[str, int | None]]:
         """Category id -> (label, catalog id or None), checked against the catalog."""
@@ -590,6 +605,8 @@ def scene_file_to_dict(scene_file: SceneFile, *, checked: bool = True) -> dict[s
             "submission": {k: thaw(scene_file.details.values[k]) for k in SUBMISSION_FIELDS if k in scene_file.details.values},
         },
     }
+    if scene_file.phase_details.values:
+        doc["cepb"]["submission"]["phases"] = thaw(scene_file.phase_details.values)
     configurations = scene_file.configurations
     if configurations.names or configurations.imported_from is not None:
         doc["cepb"]["configurations"] = {
@@ -623,6 +640,7 @@ def uses_version_2(scene_file: SceneFile) -> bool:
     configurations = scene_file.configurations
     return bool(
         scene_file.phase_trials
+        or scene_file.phase_details.values
         or configurations.names
         or configurations.imported_from is not None
         or any(r.sequence is not None or r.placed_order is not None or r.sequence_overrides

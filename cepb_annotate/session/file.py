@@ -37,7 +37,8 @@ edits of the phases are undo steps of the history ``"-1"``; a step's ``phase_tri
 ``insert_phase_trial`` are ``[index in the scene's phase trials, entry of the
 phase_trials pool]`` (a Picking trial with its attempts in the ``attempts`` pool, each
 written once; a Vision trial as a ``phases`` entry), ``drop_phase_trial`` an index, and
-``configurations`` a ``phases`` entry (null: no list). A
+``configurations`` a ``phases`` entry (null: no list); ``phase_details`` (in ``scene`` and
+in a step) is each phase's own video and times as the scene file writes them. A
 trial's pick sequence, placing order and overrides are kept in its pooled run. A
 session file written before these were kept still loads (it has none of them).
 """
@@ -58,6 +59,7 @@ from cepb_annotate.core.model import (
     Convention,
     Image,
     Instance,
+    PhaseTestDetails,
     PhaseTrial,
     PickingTrial,
     Point,
@@ -227,6 +229,8 @@ def _snapshot(s: Snapshot, pools: _Pools) -> dict[str, Any]:
         out["drop_phase_trial"] = s.drop_phase_trial
     if s.configurations is not None:
         out["configurations"] = pools.phase(((), s.configurations))  # None: no configuration list
+    if s.phase_details is not None:
+        out["phase_details"] = thaw(s.phase_details.values)
     return out
 
 
@@ -255,6 +259,8 @@ def encode_bytes(state: SessionState, cache: EncodeCache | None = None) -> bytes
     phases = pools.phase((scene.phase_trials, scene.configurations))
     if phases is not None:
         scene_block["phases"] = phases
+    if scene.phase_details.values:
+        scene_block["phase_details"] = thaw(scene.phase_details.values)
     doc: dict[str, Any] = {
         "cepb_session": SESSION_FORMAT,
         "state": {
@@ -379,6 +385,13 @@ class _Decoder:
             self._trials[k] = trial
         return self._trials[k]
 
+    def phase_details(self, d: Any, where: str) -> PhaseTestDetails:
+        """Each phase's own video and times (``{}``: none)."""
+        try:
+            return PhaseTestDetails(d)
+        except (CepbError, AttributeError, TypeError) as e:
+            raise self.fail(where, f"not valid details of the phases ({e})") from None
+
     def snapshot(self, d: Mapping[str, Any], where: str) -> Snapshot:
         try:
             return Snapshot(
@@ -397,6 +410,7 @@ class _Decoder:
                 drop_phase_trial=int(d["drop_phase_trial"]) if "drop_phase_trial" in d else None,
                 configurations=(self.phase(d["configurations"], where)[1] if d["configurations"] is not None
                                 else Configurations()) if "configurations" in d else None,
+                phase_details=self.phase_details(d["phase_details"], where) if "phase_details" in d else None,
             )
         except FormatError:
             raise
@@ -415,6 +429,7 @@ class _Decoder:
                 extra=sc["extra"] or {},
                 phase_trials=trials,
                 configurations=configurations,
+                phase_details=self.phase_details(sc.get("phase_details") or {}, "scene.phase_details"),
             )
             histories = {}
             for key, h in doc["history"].items():

@@ -5,7 +5,7 @@ A :class:`Step` holds what one edit changed, *before* and *after*, as
 its object), and, only for the edits that change them, the trial's
 :class:`~cepb_annotate.core.model.Run` (its instances, outcomes, time...), the scene-wide
 convention, the submission details, one trial of the intermediate phases (or that
-list itself), the configuration lists, or the trial list itself. Undo puts the *before* values back and
+list itself), the configuration lists, each phase's own video and times, or the trial list itself. Undo puts the *before* values back and
 redo the *after* ones, so a step never reverts anything it did not change: undoing an
 outline edit of trial 2 leaves a convention changed later on trial 3 alone.
 
@@ -20,7 +20,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 from typing import Hashable
 
-from cepb_annotate.core.model import Configurations, Convention, PhaseTrial, Point, Run, SubmissionDetails
+from cepb_annotate.core.model import Configurations, Convention, PhaseTestDetails, PhaseTrial, Point, Run, SubmissionDetails
 
 HISTORY_LIMIT = 500
 """Undo steps kept per trial (the newest ones)."""
@@ -59,12 +59,15 @@ class Snapshot:
     """Remove the phase trial at this index."""
     configurations: Configurations | None = None
     """The configuration lists as they were."""
+    phase_details: PhaseTestDetails | None = None
+    """Each phase's own video and times as they were."""
 
     @property
     def of_phases(self) -> bool:
         """A side of an edit of the intermediate phases (it leaves the runs' editing state alone)."""
         return (self.phase_trial is not None or self.insert_phase_trial is not None
-                or self.drop_phase_trial is not None or self.configurations is not None)
+                or self.drop_phase_trial is not None or self.configurations is not None
+                or self.phase_details is not None)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,8 @@ from cepb_annotate.core.editing import EditError
 from cepb_annotate.core.errors import InvalidValue
 from cepb_annotate.core.model import (
     INTERMEDIATE_PHASES,
+    PHASE_DETAIL_FIELDS,
+    PHASES,
     OUTCOME_TEXT,
     PHASE_NAME,
     POSITION_TEXT,
@@ -322,3 +324,25 @@ class PhaseEdits:
         new = Configurations(names=lists, imported_from=self.configurations.imported_from)
         self._state.edit_phases(f"configurations of {obj.name}", Snapshot(configurations=self.configurations),
                                 Snapshot(configurations=new))
+
+    # --- each phase's own submission details ------------------------------------------------
+
+    def set_phase_detail(self, phase: str, key: str, value: float | str | None) -> None:
+        """One phase's own video or time (:data:`PHASE_DETAIL_FIELDS`); empty text or None
+        clears it, so the phase's leaderboard entry uses the system's value again."""
+        if phase not in PHASES:
+            raise EditError(f"a phase is one of {', '.join(PHASES)}, got {phase!r}")
+        if key not in PHASE_DETAIL_FIELDS:
+            raise EditError(f"a detail of one phase is one of {', '.join(PHASE_DETAIL_FIELDS)}, got {key!r}")
+        if isinstance(value, str):
+            value = value.strip() or None
+        if value is not None and key != "video":
+            value = seconds(value, f"the {key.removesuffix('_s').replace('_', ' ')} of the {PHASE_NAME[phase]} test",
+                            error=EditError)
+        if value is not None and key == "video" and not isinstance(value, str):
+            raise EditError(f"{PHASE_NAME[phase]}'s video is a file name or link, got {value!r}")
+        old = self._state.scene_file.phase_details
+        new = old.with_value(phase, key, value)
+        what = "video" if key == "video" else key.removesuffix("_s").replace("_", " ")
+        self._state.edit_phases(f"{PHASE_NAME[phase]} {what}" + (" cleared" if value is None else ""),
+                                Snapshot(phase_details=old), Snapshot(phase_details=new))

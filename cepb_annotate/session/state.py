@@ -355,6 +355,7 @@ class EditState:
             convention=snap.convention if snap.convention is not None else scene.convention,
             details=snap.details if snap.details is not None else scene.details,
             configurations=configurations,
+            phase_details=snap.phase_details if snap.phase_details is not None else scene.phase_details,
         )
         self.current = next((k for k, r in enumerate(runs) if r.image.id == here), 0)
         if not snap.of_phases:  # a step of the phases leaves the runs' selection and outline alone

@@ -45,7 +45,7 @@ import yaml
 from cepb_annotate import __version__
 from cepb_annotate.core.catalog import Catalog, named
 from cepb_annotate.core.checks import with_checks
-from cepb_annotate.core.details import TIME_FIELDS, time_category
+from cepb_annotate.core.details import TIME_FIELDS, detail_gaps, phase_detail, time_category
 from cepb_annotate.core.errors import ExportError
 from cepb_annotate.submission.summary import summary_markdown
 from cepb_annotate.formats.images import encode_jpeg, encode_png, read_photo
@@ -54,10 +54,10 @@ from cepb_annotate.core.model import (
     FAILURE_CAUSES,
     OUTCOME_TEXT,
     PHASE_CAUSES,
+    PHASE_DETAIL_FIELDS,
     PHASE_NAME,
     PHASE_STAGE,
     PHASE_TEXT,
-    REQUIRED_SUBMISSION_FIELDS,
     SUBMISSION_FIELDS,
     PickingTrial,
     Run,
@@ -128,11 +128,14 @@ def _run_key(run: Run, number: int) -> str:
 def _missing(
     scene_file: SceneFile, summary: ScoreSummary, photos: Mapping[str, bytes] | None, catalog: Catalog
 ) -> tuple[Missing, ...]:
-    details = scene_file.details
-    out = [Missing(f"system.{k}", SUBMISSION_FIELDS[k]) for k in REQUIRED_SUBMISSION_FIELDS if k in details.missing()]
-    if time_category(scene_file) == "with_time":
-        out += [Missing(f"system.{k}", SUBMISSION_FIELDS[k] + "; required in the category with time")
-                for k in TIME_FIELDS if details.get(k) in (None, "")]
+    out = []
+    for phase, k in detail_gaps(scene_file):
+        timed = "; required in the category with time" if k in TIME_FIELDS else ""
+        if phase is None:
+            out.append(Missing(f"system.{k}", SUBMISSION_FIELDS[k] + timed))
+        else:
+            out.append(Missing(f"{phase}.{k}", f"{SUBMISSION_FIELDS[k]}{timed}, of the {PHASE_NAME[phase]} test "
+                               "(its own, or the system's for every phase)"))
     if not scene_file.runs and not scene_file.phase_trials:
         out.append(Missing("trials", "at least one trial (a run with its starting photo, or a phase trial)"))
     numbers = _numbers(scene_file)
@@ -380,6 +383,9 @@ def _section(
     values = scene_file.details.values
     times = [t for t in elapsed if t is not None]
     entry: dict[str, Any] = {k: _plain(values.get(k)) for k in SUBMISSION_FIELDS if k not in ("team", "contact")}
+    entry.update({k: _plain(phase_detail(scene_file, group.phase, k)) for k in PHASE_DETAIL_FIELDS})
+    own = scene_file.phase_details.of(group.phase)
+    entry["own_details"] = [k for k in PHASE_DETAIL_FIELDS if k in own]
     entry.update({
         "subset": group.subset,
         "elapsed_s_mean": sum(times) / len(times) if times and len(times) == len(elapsed) else None,

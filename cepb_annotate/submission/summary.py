@@ -103,6 +103,11 @@ def _phase_section(title: str, sec: Mapping[str, Any]) -> list[str]:
     final = sec["phase"] in (None, "clutter", "unknown_clutter", "sequential")
     category = "with time" if sec["category"] == "with_time" else "without time"
     lines = [f"## {title}", "", f"Category {category}, {len(sec['trials'])} trial{'s' if len(sec['trials']) != 1 else ''}.", ""]
+    entry = sec["leaderboard_entry"]
+    own = entry.get("own_details") or []
+    if own:  # the test's own video and times (the others are the system's, above)
+        lines += ["This phase's own details:", ""]
+        lines += [f"- {SECTION_VIII_LABELS[k]}: {md_escape(entry[k])}" for k in own] + [""]
     scores = sec["scores"]
     if final:
         rows = [

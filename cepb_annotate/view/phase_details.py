@@ -14,7 +14,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from cepb_annotate.core.model import SUBMISSION_FIELDS
+from cepb_annotate.core.details import detail_gaps, phase_detail
+from cepb_annotate.core.model import PHASE_DETAIL_FIELDS, PHASE_NAME, SUBMISSION_FIELDS, SceneFile
 from cepb_annotate.core.phases import CAUSE_TEXT
 from cepb_annotate.view.scene import esc
 from cepb_annotate.view.text import field_words
@@ -66,3 +67,20 @@ def entries_html(submission: Mapping[str, Any]) -> str:
     return (sections + "<p style='margin:0.8em 0 0.2em'><b>System details</b> <small>(the same in every phase's "
             "entry of a bundle: one bundle per system; edit them in the Files tab)</small></p>"
             f"<table style='width:100%;font-size:0.8em'>{rows}</table>")
+
+
+def own_details_html(scene_file: SceneFile, phase: str) -> str:
+    """What one phase's entry reads for its video and times: its own value, the system's,
+    or nothing yet (and then whether the submission needs it). Every string is escaped."""
+    own = scene_file.phase_details.of(phase)
+    present = {r.stage for r in scene_file.runs} | {t.phase for t in scene_file.phase_trials}
+    gaps = {k for p, k in detail_gaps(scene_file) if p == phase or (p is None and phase in present)}
+    rows = []
+    for key in PHASE_DETAIL_FIELDS:
+        value = phase_detail(scene_file, phase, key)
+        shown = "—" if value is None else esc(value if isinstance(value, str) else f"{value:g}")
+        source = "this phase's" if key in own else "the system's" if value is not None else "none"
+        needed = " <b>(needed)</b>" if value is None and key in gaps else ""
+        rows.append(f"<tr><td>{esc(field_words(key))}</td><td>{shown}</td><td><small>{source}{needed}</small></td></tr>")
+    return (f"<div style='font-size:0.8em'>The {esc(PHASE_NAME[phase])} entry submits:</div>"
+            f"<table style='width:100%;font-size:0.8em'>{''.join(rows)}</table>")

@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 
 from cepb_annotate.core.details import TIME_FIELDS, missing_detail_fields
 from cepb_annotate.core.catalog import Catalog, CatalogObject
-from cepb_annotate.core.model import Run, SceneFile, Subset, Weights, read_subset
+from cepb_annotate.core.model import PHASE_DETAIL_FIELDS, Run, SceneFile, Subset, Weights, read_subset
 from cepb_annotate.core.scoring import ScoreSummary
 from cepb_annotate.session.session import Session
 from cepb_annotate.view.scene import esc, percent
@@ -207,6 +207,7 @@ def outcomes_markdown(run: Run) -> str:
 
 
 WHERE_TO_FIX: Mapping[str, str] = {
+    **dict.fromkeys(PHASE_DETAIL_FIELDS, "Phases tab, Submission, per phase"),
     "stage": "Run tab, Stage",
     "subset": "Run tab, Subset",
     "outcomes": "Annotate tab, the objects table",
