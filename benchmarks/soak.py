@@ -969,7 +969,11 @@ def run_tabs(ns: argparse.Namespace) -> int:
             chosen: list[int] = [0, 0]
             done = 0
             step = 0
+            budget = started + 60 * ns.minutes if getattr(ns, "minutes", None) else math.inf
             while done < edits:
+                if time.perf_counter() > budget:
+                    print(f"  stopped after {ns.minutes:g} minutes (--minutes), at {done:,} edits", flush=True)
+                    break
                 step += 1
                 n = rng.randrange(2)
                 cur = tabs[n].cursor
@@ -1165,6 +1169,7 @@ def main(argv: list[str] | None = None) -> int:
                 p.add_argument("--quick", action="store_true", help="fewer edits, for a quick look")
                 p.add_argument("--seed", type=int, default=1)
                 p.add_argument("--verbose", action="store_true", help="print every edit")
+                p.add_argument("--minutes", type=float, help="stop making edits after this long, then compare")
     child = sub.add_parser("_kill-child", help=argparse.SUPPRESS)
     child.add_argument("input")
     child.add_argument("session")
