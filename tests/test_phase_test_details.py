@@ -23,6 +23,7 @@ from cepb_annotate.session import file as session_file
 from cepb_annotate.session.session import Session
 from cepb_annotate.submission.bundle import build_submission, missing_details, validate_submission
 from cepb_annotate.submission.summary import summary_markdown
+from cepb_annotate.view.scene import esc
 from export_scenes import CATALOG, DETAILS, make_run
 
 OWN = {"clutter": {"video": "https://example.org/clutter.mp4", "time_overall_s": 410.5, "time_vision_s": 12},
@@ -258,3 +259,25 @@ def test_a_phases_video_typed_in_the_phases_tab_is_one_undo_step(app: Any) -> No
     _wait(app, lambda: app.fake.notes[-1][0] != "Undone")
     assert app.fake.notes[-1][1] == "the time overall of the Sequential test is a number of seconds, got 'soon'"
     assert s.scene_file.phase_details.of("sequential") == {"time_vision_s": 12.5}  # the bad time went nowhere
+
+
+def test_the_phases_entries_show_each_phases_own_video_escaped() -> None:
+    from cepb_annotate.view.phase_details import entries_html, own_details_html
+
+    scene = two_phases(own=OWN)
+    html = entries_html(build_submission(scene, CATALOG, draft=True))
+    assert "seq &lt;take 2&gt;.mp4 <small>(this phase's own)</small>" in html and "<take 2>" not in html
+    assert "410.5 s <small>(this phase's own)</small>" in html
+    own = own_details_html(scene, "picking")  # no Picking trial: the system's video, nothing needed
+    assert esc(DETAILS["video"]) in own and "(needed)" not in own and "the system's" in own
+
+
+def test_an_imported_files_phase_details_fill_only_what_the_session_lacks() -> None:
+    from cepb_annotate.formats.inputs import read_input
+
+    s = Session(two_phases(), catalog=CATALOG)
+    s.phases.set_phase_detail("clutter", "video", "mine.mp4")
+    data = scene_file_to_bytes(two_phases(own=OWN))
+    s.import_result(read_input(data, name="other.json", catalog=CATALOG))
+    assert s.scene_file.phase_details.of("clutter") == {"video": "mine.mp4", "time_vision_s": 12, "time_overall_s": 410.5}
+    assert s.scene_file.phase_details.of("sequential") == OWN["sequential"]

@@ -85,6 +85,7 @@ from cepb_annotate.core.model import (
     Run,
     SceneFile,
     Stage,
+    PhaseTestDetails,
     SubmissionDetails,
     VisionTrial,
     VisionView,
@@ -750,7 +751,7 @@ class Session:
         """Add the trials of an :class:`~cepb_annotate.formats.shapes.ImportResult`; the first becomes current.
 
         An image id the session has used (even by a removed trial) is renumbered. The session's convention is kept and
-        only empty submission details are filled in; the import's notes show in the
+        only empty submission details (and phases' own video and times) are filled in; the import's notes show in the
         trials' warnings. Photos come from the result (a ZIP's ``images/``) and from
         ``photos`` (keyed by file name). ``replace=True`` opens the import instead (convention and
         details included), like :meth:`replace_scene_file`. Returns the first new index.
@@ -793,9 +794,13 @@ class Session:
             self._leave_trial()
         details = dict(imported.details.values)
         details.update({k: v for k, v in s.scene_file.details.values.items() if v not in (None, "")})
+        own = {p: dict(v) for p, v in imported.phase_details.values.items()}  # a phase's own, likewise
+        for phase, values in s.scene_file.phase_details.values.items():
+            own.setdefault(phase, {}).update(values)
         first = len(s.scene_file.runs)
         s.scene_file = dataclasses.replace(
             s.scene_file, runs=(*s.scene_file.runs, *new_runs), details=SubmissionDetails(details),
+            phase_details=PhaseTestDetails(own),
             phase_trials=(*s.scene_file.phase_trials, *new_trials),
             configurations=merged_configurations(s.scene_file.configurations, imported.configurations),
         )

@@ -4,9 +4,11 @@
 :func:`cepb_annotate.submission.bundle.build_submission` builds, never recomputed here):
 per phase and subset, section VIII's facts of that entry (subset, trials, the mean
 measured time, the clutter photos of a final phase test, the score without and with
-time, the category), what that phase still lacks (its entries of ``missing``) and its
-failure causes; then the system details, which every phase of a bundle shares. Every
-string from a file is escaped.
+time, the category, its video and overall time and whether they are the phase's own),
+what that phase still lacks (its entries of ``missing``) and its failure causes; then the
+system details, which every phase of a bundle shares (but for a phase's own video and
+times). :func:`own_details_html` shows one phase's video and times and where each comes
+from. Every string from a file is escaped.
 """
 
 from __future__ import annotations
@@ -35,6 +37,10 @@ def _section(sec: Mapping[str, Any], missing: Sequence[Mapping[str, Any]]) -> st
         ("subset", "—" if entry["subset"] is None else esc(entry["subset"])),
         ("trials", str(len(sec["trials"]))),
         ("mean measured time", "—" if mean_time is None else f"{mean_time:g} s"),
+        ("video of the test", ("—" if entry["video"] is None else esc(entry["video"]))
+         + (" <small>(this phase's own)</small>" if "video" in entry.get("own_details", ()) else "")),
+        ("overall time", ("—" if entry["time_overall_s"] is None else f"{entry['time_overall_s']:g} s")
+         + (" <small>(this phase's own)</small>" if "time_overall_s" in entry.get("own_details", ()) else "")),
         ("clutter photos", "— (an intermediate phase has none)" if photos is None else f"{len(photos)} in the bundle"),
         ("score (without time)", _num(entry["score"])),
         ("maximum", _num(entry["max_score"])),
@@ -65,7 +71,8 @@ def entries_html(submission: Mapping[str, Any]) -> str:
         f"{' <b>(needed)</b>' if key in needed else ''}</td></tr>" for key in SUBMISSION_FIELDS
     )
     return (sections + "<p style='margin:0.8em 0 0.2em'><b>System details</b> <small>(the same in every phase's "
-            "entry of a bundle: one bundle per system; edit them in the Files tab)</small></p>"
+            "entry of a bundle: one bundle per system; edit them in the Files tab. A phase may give its own video "
+            "and times below: they replace these in its entry)</small></p>"
             f"<table style='width:100%;font-size:0.8em'>{rows}</table>")
 
 
