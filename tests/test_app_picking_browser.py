@@ -113,3 +113,25 @@ def test_stage_3_sequence_typed_and_an_override_kept_from_the_run_tab(tmp_path: 
         env.wait(lambda: env.session.run.sequence == scene.runs[0].sequence)
     finally:
         env.stop()
+
+
+def test_a_phases_own_video_typed_in_the_phases_tab_and_undone(start: Any) -> None:
+    env, page = start()
+    page.get_by_role("tab", name="Phases").click()
+    page.get_by_text("Submission, per phase").click()
+    # The phase chooser starts at Clutter (choosing another is in test_phase_test_details).
+    bh.wait_for_text(page, "The Clutter entry submits:")
+    bh.gui_input(page, "Video of the entire test").fill("https://example.org/seq <take 2>.mp4")
+    env.wait(lambda: env.session.scene_file.phase_details.of("clutter").get("video")
+             == "https://example.org/seq <take 2>.mp4")
+    bh.wait_for_text(page, "https://example.org/seq <take 2>.mp4")  # shown as text, escaped
+    assert page.locator("take").count() == 0
+    bh.gui_input(page, "Overall time (s)").fill("412 s")
+    env.wait(lambda: env.session.scene_file.phase_details.of("clutter").get("time_overall_s") == 412)
+    env.shot(page, "32_phase_own_details")
+    page.evaluate("() => document.activeElement && document.activeElement.blur()")
+    page.keyboard.press("z")  # one undo step: the time typed
+    env.wait(lambda: "time_overall_s" not in env.session.scene_file.phase_details.of("clutter"))
+    bh.wait_for_text(page, "Undone")
+    with env.lock:
+        assert env.session.scene_file.phase_details.of("clutter") == {"video": "https://example.org/seq <take 2>.mp4"}

@@ -281,3 +281,13 @@ def test_an_imported_files_phase_details_fill_only_what_the_session_lacks() -> N
     s.import_result(read_input(data, name="other.json", catalog=CATALOG))
     assert s.scene_file.phase_details.of("clutter") == {"video": "mine.mp4", "time_vision_s": 12, "time_overall_s": 410.5}
     assert s.scene_file.phase_details.of("sequential") == OWN["sequential"]
+
+
+def test_the_files_tab_names_the_phases_still_without_their_own_video() -> None:
+    from cepb_annotate.view.text import details_markdown
+
+    no_video = {k: v for k, v in DETAILS.items() if k != "video"}
+    text = details_markdown(two_phases(no_video, {"clutter": {"video": "c.mp4"}}))
+    assert text.startswith("All required system details are filled in.")
+    assert "these still have none: Sequential video (Phases tab" in text
+    assert "Required before a submission: video." in details_markdown(two_phases(no_video))

@@ -49,7 +49,7 @@ class PhaseDetailsWidgets:
                                           hint="The phase whose own video and times the fields below hold")
             self.fields: dict[str, viser.GuiTextHandle] = {
                 key: gui.add_text(label, "", hint=hint) for key, label, hint in (
-                    ("video", "Video of this phase's test", "The video of the entire test at normal speed: a file "
+                    ("video", "Video of the entire test", "The video of the entire test at normal speed: a file "
                      "name or link (empty: the system's video)"),
                     ("time_vision_s", "Time for vision (s)", "Time spent for vision and decision-making in this "
                      "phase's test (empty: the system's)"),

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from cepb_annotate.core.details import TIME_FIELDS, missing_detail_fields
+from cepb_annotate.core.details import TIME_FIELDS, detail_gaps, missing_detail_fields
 from cepb_annotate.core.catalog import Catalog, CatalogObject
-from cepb_annotate.core.model import PHASE_DETAIL_FIELDS, Run, SceneFile, Subset, Weights, read_subset
+from cepb_annotate.core.model import PHASE_DETAIL_FIELDS, PHASE_NAME, Run, SceneFile, Subset, Weights, read_subset
 from cepb_annotate.core.scoring import ScoreSummary
 from cepb_annotate.session.session import Session
 from cepb_annotate.view.scene import esc, percent
@@ -181,13 +181,20 @@ def details_markdown(scene_file: SceneFile) -> str:
     """Which submission details a complete bundle still needs (the times too when every
     trial is timed: that is the category with time)."""
     missing = missing_detail_fields(scene_file)
+    per_phase = [(p, k) for p, k in detail_gaps(scene_file) if p is not None]
+    phases = ""
+    if per_phase:
+        named = ", ".join(f"{esc(PHASE_NAME[p])} {esc(field_words(k))}" for p, k in per_phase)
+        phases = (f" Some phases give their own video or times, and these still have none: {named} "
+                  "(Phases tab, Submission, per phase; or fill the system's here for every phase).")
     if not missing:
-        return "All required details are filled in. They are remembered for your next session."
+        done = "All required system details are filled in." if per_phase else "All required details are filled in."
+        return f"{done}{phases} They are remembered for your next session."
     names = ", ".join(esc(k.removesuffix("_s").replace("_", " ")) for k in missing)
     timed = any(k in TIME_FIELDS for k in missing)
     times = (" The trials are timed, so the four times are needed too (clear the elapsed time in Run for "
              "the category without time)." if timed else " Times are optional for untimed trials.")
-    return f"Required before a submission: {names}.{times} Filled-in details are remembered."
+    return f"Required before a submission: {names}.{times}{phases} Filled-in details are remembered."
 
 
 def outcomes_markdown(run: Run) -> str:
