@@ -21,7 +21,7 @@ from typing import Any
 import viser
 
 from cepb_annotate.app.host import AppHost
-from cepb_annotate.app.widgets import set_value
+from cepb_annotate.app.widgets import ShownText
 from cepb_annotate.core.model import PHASE_DETAIL_FIELDS, PHASE_TEXT, PHASES, SceneFile, filed_photos
 from cepb_annotate.view.phase_details import own_details_html
 from cepb_annotate.submission import bundle
@@ -69,7 +69,7 @@ class PhaseDetails:
         self.w = widgets
         self.checked: SceneFile | None = None
         """The scene file the entries shown were built from."""
-        self._shown: dict[str, tuple[str, str]] = {}
+        self._text = ShownText().put
         """What each field was last given, for which phase: rewritten only when that changes (never over typing)."""
 
     @property
@@ -133,11 +133,7 @@ class PhaseDetails:
         for key in PHASE_DETAIL_FIELDS:
             value = own.get(key)
             text = "" if value is None else value if isinstance(value, str) else f"{value:g}"
-            handle = self.w.fields[key]
-            if self._shown.get(key) != (phase, text):
-                self._shown[key] = (phase, text)
-                if handle.value != text:
-                    set_value(handle, text)
+            self._text(key, self.w.fields[key], text, phase)
         html = own_details_html(scene, phase)
         if self.w.own.content != html:
             self.w.own.content = html

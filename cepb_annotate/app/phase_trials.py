@@ -27,7 +27,7 @@ import viser
 
 from cepb_annotate.app.files import check_upload, looks_like_photo, parse_seconds, photo_image
 from cepb_annotate.app.host import AppHost
-from cepb_annotate.app.widgets import set_options, set_value
+from cepb_annotate.app.widgets import ShownText, set_options, set_value
 from cepb_annotate.core.errors import CepbError, FormatError
 from cepb_annotate.core.model import (
     CONFIGURATION_EXAMPLES,
@@ -121,7 +121,7 @@ class PhaseTrialEditor:
         """The phase trial shown (an index into ``scene_file.phase_trials``)."""
         self.cursor: tuple[int, int] | None = None
         """The focused cell of the shown trial's grid (row, column)."""
-        self._shown: dict[str, object] = {}
+        self._text = ShownText().put
         """What each text field was last given: rewritten only when that changes (never over typing)."""
         self._choices: dict[str, int] = {}
         self._numbers_of: tuple[tuple[object, ...], str] | None = None
@@ -362,12 +362,6 @@ class PhaseTrialEditor:
 
     # --- showing --------------------------------------------------------------------------
 
-    def _text(self, key: str, handle: viser.GuiTextHandle, value: str, owner: object) -> None:
-        """Show ``value`` in a text field when what it shows (for ``owner``) changed since last time."""
-        if self._shown.get(key) != (owner, value):
-            self._shown[key] = (owner, value)
-            if handle.value != value:
-                set_value(handle, value)
 
     def show(self) -> None:
         """Put the chosen phase trial into the widgets (call with the app's lock held)."""

@@ -21,7 +21,7 @@ import viser
 
 from cepb_annotate.app.files import check_upload
 from cepb_annotate.app.host import AppHost
-from cepb_annotate.app.widgets import set_value
+from cepb_annotate.app.widgets import ShownText
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.formats.lists import read_pick_sequences
 from cepb_annotate.view import sequence as view
@@ -59,7 +59,7 @@ class SequencePanel:
     def __init__(self, app: AppHost, widgets: SequenceWidgets) -> None:
         self.app = app
         self.w = widgets
-        self._shown: dict[str, object] = {}
+        self._text = ShownText().put
 
     def wire(self) -> None:
         w, app = self.w, self.app
@@ -110,12 +110,6 @@ class SequencePanel:
             self.app.refresh()
         self.app.notify(client, "Pick sequence imported", f"{len(ids)} objects, from {uploaded.name}", seconds=5)
 
-    def _text(self, key: str, handle: viser.GuiTextHandle, value: str, owner: object) -> None:
-        """Write a field only when what it shows changed (never over typing in progress)."""
-        if self._shown.get(key) != (owner, value):
-            self._shown[key] = (owner, value)
-            if handle.value != value:
-                set_value(handle, value)
 
     def show(self) -> None:
         """Show the current trial's sequence and its check (call with the app's lock held)."""

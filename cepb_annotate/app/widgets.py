@@ -20,3 +20,20 @@ def set_options(dropdown: viser.GuiDropdownHandle[str], options: tuple[str, ...]
     """Assign a dropdown's options only when they differ (viser resends them otherwise)."""
     if tuple(dropdown.options) != tuple(options):
         dropdown.options = options
+
+
+class ShownText:
+    """Text fields written back only when what they show changed since the last write.
+
+    A field is rewritten when its value or the thing it shows (its ``owner``: the trial,
+    the attempt, the phase) changed, never on every redraw: rewriting a field while the
+    user types into it would eat what is on its way."""
+
+    def __init__(self) -> None:
+        self._shown: dict[str, tuple[object, str]] = {}
+
+    def put(self, key: str, handle: viser.GuiTextHandle, value: str, owner: object) -> None:
+        if self._shown.get(key) != (owner, value):
+            self._shown[key] = (owner, value)
+            if handle.value != value:
+                set_value(handle, value)
