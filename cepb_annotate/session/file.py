@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Callable, Generic, Mapping, TypeVar
 
 from cepb_annotate.core.errors import CepbError, FormatError
 from cepb_annotate.session.history import Phases, Snapshot, Step
@@ -104,101 +104,101 @@ class EncodeCache:
         self.instances: dict[int, tuple[Instance, str]] = {}
 
 
+E = TypeVar("E")
+
+
+class _Pool(Generic[E]):
+    """Entries written once each, found again by the identity of what they encode (the
+    objects are held, so an id is never reused while the pool lives)."""
+
+    def __init__(self) -> None:
+        self.entries: list[E] = []
+        self._index: dict[tuple[int, ...], tuple[tuple[object, ...], int]] = {}
+
+    def index(self, of: tuple[object, ...], make: Callable[[], E]) -> int:
+        """The position of the entry of ``of``, made by ``make`` the first time."""
+        key = tuple(id(o) for o in of)
+        hit = self._index.get(key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], of)):
+            return hit[1]
+        self.entries.append(make())
+        self._index[key] = (of, len(self.entries) - 1)
+        return len(self.entries) - 1
+
+
 class _Pools:
-    """Runs and instances, each written once, by identity."""
+    """Runs, instances, phase data and attempts, each written once, by identity."""
 
     def __init__(self, cache: EncodeCache) -> None:
         self.cache = cache
         self.used: dict[int, tuple[Instance, str]] = {}
         """The instances of this save (the cache of the next)."""
-        self.runs: list[dict[str, Any]] = []
-        self.instances: list[str] = []
+        self._runs: _Pool[dict[str, Any]] = _Pool()
+        self._instances: _Pool[str] = _Pool()
+        self._phases: _Pool[dict[str, Any]] = _Pool()
+        self._phase_trials: _Pool[dict[str, Any]] = _Pool()
+        self._attempts: _Pool[dict[str, Any]] = _Pool()
+        self.runs, self.phases = self._runs.entries, self._phases.entries
+        self.instances = self._instances.entries
         """The pool of instances, as JSON texts."""
-        self.phases: list[dict[str, Any]] = []
-        self._run_index: dict[int, tuple[Run, int]] = {}
-        self._inst_index: dict[int, tuple[Instance, int]] = {}
-        self._phase_index: dict[tuple[int, int], tuple[Phases, int]] = {}
-        self.phase_trials: list[dict[str, Any]] = []
-        self.attempts: list[dict[str, Any]] = []
-        self._trial_index: dict[int, tuple[PhaseTrial, int]] = {}
-        self._attempt_index: dict[int, tuple[Attempt, int]] = {}
+        self.phase_trials, self.attempts = self._phase_trials.entries, self._attempts.entries
 
     def phase(self, phases: Phases) -> int | None:
         """The phase trials and configurations, in the scene file's form (None: there are none)."""
         trials, configurations = phases
         if not trials and not configurations.names and configurations.imported_from is None:
             return None
-        key = (id(trials), id(configurations))
-        hit = self._phase_index.get(key)
-        if hit is not None and hit[0][0] is trials and hit[0][1] is configurations:
-            return hit[1]
-        self.phases.append(scene_file_to_dict(SceneFile(phase_trials=trials, configurations=configurations)))
-        self._phase_index[key] = (phases, len(self.phases) - 1)
-        return len(self.phases) - 1
+        return self._phases.index((trials, configurations), lambda: scene_file_to_dict(
+            SceneFile(phase_trials=trials, configurations=configurations)))
 
     def phase_trial(self, trial: PhaseTrial) -> int:
         """A trial of the intermediate phases, written once: a Picking trial with its attempts
         pooled (an edit of one attempt adds one attempt), a Vision trial in the scene file's form."""
-        hit = self._trial_index.get(id(trial))
-        if hit is not None and hit[0] is trial:
-            return hit[1]
-        if isinstance(trial, PickingTrial):
-            entry: dict[str, Any] = {"phase": trial.phase, "subset": trial.subset, "elapsed_s": trial.elapsed_s,
-                                     "attempts": [self.attempt(a) for a in trial.attempts]}
-        else:
-            entry = {"vision": self.phase(((trial,), Configurations()))}
-        self.phase_trials.append(entry)
-        self._trial_index[id(trial)] = (trial, len(self.phase_trials) - 1)
-        return len(self.phase_trials) - 1
+        def make() -> dict[str, Any]:
+            if isinstance(trial, PickingTrial):
+                return {"phase": trial.phase, "subset": trial.subset, "elapsed_s": trial.elapsed_s,
+                        "attempts": [self.attempt(a) for a in trial.attempts]}
+            return {"vision": self.phase(((trial,), Configurations()))}
+        return self._phase_trials.index((trial,), make)
 
     def attempt(self, a: Attempt) -> int:
-        hit = self._attempt_index.get(id(a))
-        if hit is not None and hit[0] is a:
-            return hit[1]
-        self.attempts.append({"catalog_id": a.catalog_id, "position": a.position, "configuration": a.configuration,
-                              "outcome": a.outcome, "time_s": a.time_s, "note": a.note})
-        self._attempt_index[id(a)] = (a, len(self.attempts) - 1)
-        return len(self.attempts) - 1
+        return self._attempts.index((a,), lambda: {
+            "catalog_id": a.catalog_id, "position": a.position, "configuration": a.configuration,
+            "outcome": a.outcome, "time_s": a.time_s, "note": a.note})
 
     def instance(self, inst: Instance) -> int:
-        hit = self._inst_index.get(id(inst))
-        if hit is not None and hit[0] is inst:
-            return hit[1]
-        known = self.cache.instances.get(id(inst))
-        if known is not None and known[0] is inst:
-            text = known[1]
-        else:
-            text = _json({
-                "uid": inst.uid, "label": inst.label,
-                "outline": [[[list(p) for p in ring] for ring in part] for part in inst.outline],
-                "depth": inst.depth, "hidden": inst.hidden, "catalog_id": inst.catalog_id,
-                "attributes": thaw(inst.attributes),
-            })  # fmt: skip
-        self.used[id(inst)] = (inst, text)
-        self.instances.append(text)
-        self._inst_index[id(inst)] = (inst, len(self.instances) - 1)
-        return len(self.instances) - 1
+        def make() -> str:
+            known = self.cache.instances.get(id(inst))
+            if known is not None and known[0] is inst:
+                text = known[1]
+            else:
+                text = _json({
+                    "uid": inst.uid, "label": inst.label,
+                    "outline": [[[list(p) for p in ring] for ring in part] for part in inst.outline],
+                    "depth": inst.depth, "hidden": inst.hidden, "catalog_id": inst.catalog_id,
+                    "attributes": thaw(inst.attributes),
+                })  # fmt: skip
+            self.used[id(inst)] = (inst, text)
+            return text
+        return self._instances.index((inst,), make)
 
     def run(self, run: Run) -> int:
-        hit = self._run_index.get(id(run))
-        if hit is not None and hit[0] is run:
-            return hit[1]
-        image = run.image
-        self.runs.append({
-            "image": {"id": image.id, "file_name": image.file_name, "width": image.width, "height": image.height},
-            "instances": [self.instance(i) for i in run.instances],
-            "outcomes": thaw(run.outcomes) if run.outcomes is not None else None,
-            "elapsed_s": run.elapsed_s, "stage": run.stage, "subset": run.subset, "extra": thaw(run.extra),
-        })  # fmt: skip
-        out = self.runs[-1]
-        if run.sequence is not None:
-            out["sequence"] = list(run.sequence)
-        if run.placed_order is not None:
-            out["placed_order"] = list(run.placed_order)
-        if run.sequence_overrides:
-            out["sequence_overrides"] = thaw(run.sequence_overrides)
-        self._run_index[id(run)] = (run, len(self.runs) - 1)
-        return len(self.runs) - 1
+        def make() -> dict[str, Any]:
+            image = run.image
+            out: dict[str, Any] = {
+                "image": {"id": image.id, "file_name": image.file_name, "width": image.width, "height": image.height},
+                "instances": [self.instance(i) for i in run.instances],
+                "outcomes": thaw(run.outcomes) if run.outcomes is not None else None,
+                "elapsed_s": run.elapsed_s, "stage": run.stage, "subset": run.subset, "extra": thaw(run.extra),
+            }  # fmt: skip
+            if run.sequence is not None:
+                out["sequence"] = list(run.sequence)
+            if run.placed_order is not None:
+                out["placed_order"] = list(run.placed_order)
+            if run.sequence_overrides:
+                out["sequence_overrides"] = thaw(run.sequence_overrides)
+            return out
+        return self._runs.index((run,), make)
 
 
 def _convention(c: Convention) -> dict[str, str]:
