@@ -3,12 +3,13 @@ and the event glue driven by fake viser events on a real (headless) viser server
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import pytest
@@ -315,22 +316,30 @@ class Click:
     modifier: str | None = None
 
 
-@pytest.fixture
-def app() -> Any:
+@contextlib.contextmanager
+def running_app(session: Any, *, details: Path | None = None, camera_z: float | None = None) -> Iterator[Any]:
+    """An ``AnnotateApp`` around ``session`` on a real viser server, with one fake tab
+    (``.fake``) whose camera sees the whole photo (or stands at ``camera_z``); stopped on exit."""
     import threading
 
     from cepb_annotate.app.shell import AnnotateApp, start_server
 
-    session = _session()
     server = start_server("127.0.0.1", 0)
     a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
-                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    frame = a.drawer.frame
-    camera = Camera(1.6, position=(0.0, 0.0, frame.fit_distance(1.6)), fov=float(np.deg2rad(20)))
-    a.fake = FakeClient.of(a, camera)
-    yield a
-    a.close()
-    server.stop()
+                    details=app_files.DetailsMemory(details or Path("/nonexistent-cepb-test/details.json")))
+    try:
+        z = a.drawer.frame.fit_distance(1.6) if camera_z is None else camera_z
+        a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, z), fov=float(np.deg2rad(20))))
+        yield a
+    finally:
+        a.close()
+        server.stop()
+
+
+@pytest.fixture
+def app() -> Iterator[Any]:
+    with running_app(_session()) as a:
+        yield a
 
 
 def click(app: Any, x: float, y: float, handler: str = "on_click", client: Any = None) -> None:

@@ -3,21 +3,18 @@ on a constructed photo (tests/assist_scenes.py) whose truth is known."""
 
 from __future__ import annotations
 
-import threading
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
 from assist_scenes import FLOOR_MM, HEIGHT, WIDTH, Placed, deepest, iou, render
-from cepb_annotate.app import files as app_files
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.model import Image, Run, SceneFile
 from cepb_annotate.core.outlines import outline_to_geometry
 from cepb_annotate.formats.images import encode_png
 from cepb_annotate.view import text as app_text
-from test_app import Camera, Click, FakeClient, tab
+from test_app import Click, running_app, tab
 
 CATALOG = load_catalog()
 BOX = Placed(1, "flat", (150, 120), 20, FLOOR_MM, (200, 40, 40))
@@ -26,19 +23,13 @@ BOX = Placed(1, "flat", (150, 120), 20, FLOOR_MM, (200, 40, 40))
 
 @pytest.fixture
 def app() -> Any:
-    from cepb_annotate.app.shell import AnnotateApp, start_server
     from cepb_annotate.session.session import Session
 
     photo, _ = render([BOX])
     run = Run(Image(1, "box.png", WIDTH, HEIGHT), subset=1)
     session = Session(SceneFile(runs=(run,)), catalog=CATALOG, photos={1: encode_png(photo)})
-    server = start_server("127.0.0.1", 0)
-    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
-                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
-    yield a
-    a.close()
-    server.stop()
+    with running_app(session) as a:
+        yield a
 
 
 def click(app: Any, x: float, y: float, handler: str = "on_click") -> None:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import io
 import re
-import threading
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -14,14 +13,13 @@ import numpy as np
 import pytest
 from PIL import Image as PILImage
 
-from cepb_annotate.app import files as app_files
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import Image, Run, SceneFile
 from cepb_annotate.formats.images import encode_png
 from cepb_annotate.session.session import Session
 from order_scenes import H, W, two_objects
-from test_app import Camera, Click, FakeClient
+from test_app import Click, running_app
 
 CATALOG = load_catalog()
 
@@ -35,7 +33,6 @@ def depth_png(depth: np.ndarray) -> bytes:
 @pytest.fixture
 def app(tmp_path: Path) -> Iterator[Any]:
     """The photo and the depth image show a (the Mug) in front; the trial says b (the Bowl) is."""
-    from cepb_annotate.app.shell import AnnotateApp, start_server
 
     instances, rgb, dep = two_objects("a")
     assert rgb is not None and dep is not None
@@ -45,13 +42,8 @@ def app(tmp_path: Path) -> Iterator[Any]:
     (tmp_path / "trial_depth.png").write_bytes(depth_png(dep))
     session = Session(SceneFile(runs=(run,)), catalog=CATALOG, photos={1: encode_png(rgb)}, inputs=[scene],
                       path=tmp_path / "session.json")
-    server = start_server("127.0.0.1", 0)
-    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
-                    details=app_files.DetailsMemory(tmp_path / "details.json"))
-    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
-    yield a
-    a.close()
-    server.stop()
+    with running_app(session, details=tmp_path / "details.json") as a:
+        yield a
 
 
 def ranks(app: Any) -> dict[str, int]:

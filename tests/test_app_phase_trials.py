@@ -4,7 +4,6 @@ messages, the fields under it, undo with its notice; and the grid's HTML."""
 from __future__ import annotations
 
 import re
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,7 +12,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cepb_annotate.app import files as app_files
 from cepb_annotate.app.phase_trials import phase_options
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.model import PHASE_TEXT, Attempt, Image, PickingTrial, Run, SceneFile
@@ -21,7 +19,7 @@ from cepb_annotate.formats.images import encode_png
 from cepb_annotate.formats.scene_file import read_scene_file
 from cepb_annotate.view import picking as view
 from cepb_annotate.view.scene import esc
-from test_app import Camera, Click, FakeClient
+from test_app import Click, running_app
 
 CATALOG = load_catalog()
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
@@ -30,18 +28,12 @@ SOUP = CATALOG.resolve("Tomato Soup can").id
 
 @pytest.fixture
 def app() -> Any:
-    from cepb_annotate.app.shell import AnnotateApp, start_server
     from cepb_annotate.session.session import Session
 
     scene = SceneFile(runs=(Run(Image(1, "t.jpg", 400, 300), subset=1),))
     session = Session(scene, catalog=CATALOG)
-    server = start_server("127.0.0.1", 0)
-    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
-                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, 5.0), fov=float(np.deg2rad(20))))
-    yield a
-    a.close()
-    server.stop()
+    with running_app(session, camera_z=5.0) as a:
+        yield a
 
 
 def _event(app: Any) -> Click:

@@ -23,7 +23,7 @@ from cepb_annotate.core.vision_photos import photo_run, with_photo_run
 from cepb_annotate.formats.scene_file import read_scene_file
 from cepb_annotate.session.session import Session
 from cepb_annotate.view import vision as vision_view
-from test_app import Camera, Click, FakeClient, tab
+from test_app import Camera, Click, FakeClient, running_app, tab
 
 CATALOG = load_catalog()
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
@@ -120,16 +120,10 @@ class Drag:
 
 @pytest.fixture
 def app() -> Any:
-    from cepb_annotate.app.shell import AnnotateApp, start_server
 
     session = Session(_scene(), catalog=CATALOG)
-    server = start_server("127.0.0.1", 0)
-    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
-                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
-    yield a
-    a.close()
-    server.stop()
+    with running_app(session) as a:
+        yield a
 
 
 def _drag(app: Any, vertex: tuple[int, int, int], to: list[tuple[float, float]]) -> None:
@@ -380,18 +374,12 @@ class Upload:
 @pytest.fixture
 def sample_app() -> Any:
     """The app on the Vision sample with every prediction taken out (photos not needed)."""
-    from cepb_annotate.app.shell import AnnotateApp, start_server
 
     _, bare = _sample_trial_without_predictions()
     scene = read_scene_file((SAMPLES / "vision_subset1.json").read_bytes())
     session = Session(dataclasses.replace(scene, phase_trials=(bare,)), catalog=CATALOG)
-    server = start_server("127.0.0.1", 0)
-    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
-                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, a.drawer.frame.fit_distance(1.6)), fov=float(np.deg2rad(20))))
-    yield a
-    a.close()
-    server.stop()
+    with running_app(session) as a:
+        yield a
 
 
 def test_an_uploaded_predictions_file_fills_the_tab_and_z_takes_it_back(sample_app: Any) -> None:

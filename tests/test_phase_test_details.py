@@ -6,12 +6,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import threading
 import time
-from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
 from cepb_annotate.core.details import detail_gaps, missing_detail_fields, phase_detail
@@ -193,18 +190,11 @@ def test_each_edit_is_one_named_undo_step_of_the_phases_and_goes_in_the_session_
 
 @pytest.fixture
 def app() -> Any:
-    from cepb_annotate.app import files as app_files
-    from cepb_annotate.app.shell import AnnotateApp, start_server
-    from test_app import Camera, FakeClient
+    from test_app import running_app
 
     session = Session(two_phases({k: v for k, v in DETAILS.items() if k != "video"}), catalog=CATALOG)
-    server = start_server("127.0.0.1", 0)
-    a = AnnotateApp(server, session, catalog=CATALOG, lock=threading.RLock(),
-                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, 5.0), fov=float(np.deg2rad(20))))
-    yield a
-    a.close()
-    server.stop()
+    with running_app(session, camera_z=5.0) as a:
+        yield a
 
 
 def _wait(app: Any, condition: Any) -> None:

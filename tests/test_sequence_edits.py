@@ -3,16 +3,13 @@ overrides with their reasons; each edit one undo step, the outcomes checked as `
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
-from cepb_annotate.app import files as app_files
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.editing import EditError
 from cepb_annotate.core.model import Image, Instance, Run, SceneFile
@@ -20,7 +17,7 @@ from cepb_annotate.core.scoring import score_run
 from cepb_annotate.formats.scene_file import read_scene_file
 from cepb_annotate.session.session import Session
 from cepb_annotate.view.sequence import sequence_html
-from test_app import Camera, Click, FakeClient
+from test_app import Click, running_app
 
 CATALOG = load_catalog()
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
@@ -91,16 +88,10 @@ def test_the_placing_order_as_the_sequence_and_taking_one_out() -> None:
 
 @pytest.fixture
 def app() -> Any:
-    from cepb_annotate.app.shell import AnnotateApp, start_server
 
-    server = start_server("127.0.0.1", 0)
     scene = read_scene_file((SAMPLES / "sequential_subset1.json").read_bytes())
-    a = AnnotateApp(server, Session(scene, catalog=CATALOG), catalog=CATALOG, lock=threading.RLock(),
-                    details=app_files.DetailsMemory(Path("/nonexistent-cepb-test/details.json")))
-    a.fake = FakeClient.of(a, Camera(1.6, position=(0.0, 0.0, 5.0), fov=float(np.deg2rad(20))))
-    yield a
-    a.close()
-    server.stop()
+    with running_app(Session(scene, catalog=CATALOG), camera_z=5.0) as a:
+        yield a
 
 
 def test_the_run_tab_shows_the_samples_check_and_imports_a_list(app: Any) -> None:
