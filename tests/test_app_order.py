@@ -62,12 +62,12 @@ def test_suggest_lists_the_disagreeing_pair_and_highlights_its_overlap(app: Any)
     app.order._row("show a\tb ")  # a click on the pair's row
     assert app.order.shown == frozenset({"a", "b"}) and not w.flip.disabled
     app.draw_scene()
-    assert app.order._highlight is not None  # its overlap, drawn on the photo
+    assert app.order._highlight.node is not None  # its overlap, drawn on the photo
     assert app.panels.order_range.content.startswith("**Order:** γ ")
     app.order._row("show a\tb ")  # a second click on the row hides it again
     assert app.order.shown is None
     app.draw_scene()
-    assert app.order._highlight is None
+    assert app.order._highlight.node is None
 
 
 def test_apply_is_one_undo_step(app: Any) -> None:

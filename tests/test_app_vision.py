@@ -151,10 +151,10 @@ def test_the_app_opens_a_vision_scene_on_its_first_photo_with_the_prediction_dra
     with app.lock:
         app.draw_scene()
     assert len(tab(app).drawer.handle_map) == 5
-    assert app.vision._nodes["prediction"].colors.tolist() == list(vision_view.PREDICTION_COLOR)
+    assert app.vision._prediction.node.colors.tolist() == list(vision_view.PREDICTION_COLOR)
     assert _row(app, 1)[1:] == ["Mug", "upright", "0.750", "mask", "fail: IoU ≤ 0.75"]
     assert _row(app, 2)[1:] == ["(not labelled)", "lying", "—", "", "not labelled"]
-    assert app.vision._nodes["label"].text == "IoU 0.750 (mask) fail: IoU ≤ 0.75"
+    assert app.vision._label.text == "IoU 0.750 (mask) fail: IoU ≤ 0.75"
     assert "Score s<sub>I</sub> —" in app.panels.vision.score.content  # an unlabelled photo: no score
 
 
@@ -210,7 +210,7 @@ def test_keys_and_rows_move_between_configurations(app: Any) -> None:
     assert app.session.vision_photo == 12 and "mug&#95;lying.jpg" in app.panels.vision.shown.content
     with app.lock:
         app.draw_scene()
-    assert "prediction" in app.vision._nodes  # the box prediction of the unlabelled photo
+    assert app.vision._prediction.node is not None  # the box prediction of the unlabelled photo
     app.guard(lambda e: app.vision.step(1))(Click((0, 0, 1), (0, 0, -1), app.fake))
     assert app.fake.notes[-1][0] == "Not possible" and "last configuration" in app.fake.notes[-1][1]
     with app.lock:
@@ -388,7 +388,7 @@ def test_an_uploaded_predictions_file_fills_the_tab_and_z_takes_it_back(sample_a
     assert _row(a, 1)[3:] == ["—", "", "fail: no prediction"]
     with a.lock:
         a.draw_scene()
-    assert "prediction" not in a.vision._nodes  # nothing predicted yet: nothing drawn
+    assert a.vision._prediction.node is None  # nothing predicted yet: nothing drawn
     data = (SAMPLES / "vision_subset1_predictions.json").read_bytes()
     a.guard(lambda e: a.vision.upload(e, Upload("pred.json", data)), locked=False)(event)
     assert _row(a, 1)[3:] == ["0.900", "mask", "pass"] and _row(a, 19)[5] == "fail: wrong class (Bowl)"
@@ -397,7 +397,7 @@ def test_an_uploaded_predictions_file_fills_the_tab_and_z_takes_it_back(sample_a
     assert a.fake.notes[-1][0] == "Predictions from pred.json"
     with a.lock:
         a.draw_scene()
-    assert "prediction" in a.vision._nodes
+    assert a.vision._prediction.node is not None
     # one undo step of the phases: Z takes the predictions back, Y brings them again
     with a.lock:
         a._undo(a.fake)

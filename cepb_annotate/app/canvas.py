@@ -9,8 +9,9 @@ app hands to the session is a full-resolution photo pixel: a photo larger than
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Generic, Sequence, TypeVar
 
 import numpy as np
 import viser
@@ -122,3 +123,41 @@ def disk_mesh(radius: float, segments: int = 16) -> tuple[np.ndarray, np.ndarray
     vertices = np.vstack([[0.0, 0.0, 0.0], rim]).astype(np.float32)
     faces = np.array([[0, 1 + i, 1 + (i + 1) % segments] for i in range(segments)], dtype=np.int32)
     return vertices, faces
+
+
+H = TypeVar("H", bound=viser.SceneNodeHandle)
+
+
+class Redrawn(Generic[H]):
+    """One scene node that is replaced when what it shows changes, and only then.
+
+    The one rule for the app's replaced overlays (a tab's selected outline and label, the
+    outline being drawn, the highlighted overlap, a prediction): :meth:`show` compares a
+    key of what would be drawn with the last one; when it differs, the old node goes and
+    ``make()`` adds the new one (``make`` may return None: nothing to draw). A key of None
+    means "nothing shown".
+    """
+
+    def __init__(self) -> None:
+        self.node: H | None = None
+        self.key: object = None
+
+    def show(self, key: object, make: Callable[[], H | None]) -> bool:
+        """Redraw when ``key`` changed (True then); nothing is drawn for a key of None."""
+        if key == self.key:
+            return False
+        self.key = key
+        self._remove()
+        if key is not None:
+            self.node = make()
+        return True
+
+    def clear(self) -> None:
+        """Remove the node and forget the key (the next :meth:`show` draws again)."""
+        self.key = None
+        self._remove()
+
+    def _remove(self) -> None:
+        if self.node is not None:
+            self.node.remove()
+            self.node = None

@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 import viser
 
-from cepb_annotate.app.canvas import PHOTO_WXYZ, WORLD_LONG_SIDE, PhotoFrame, disk_mesh, display_pixels
+from cepb_annotate.app.canvas import PHOTO_WXYZ, WORLD_LONG_SIDE, PhotoFrame, Redrawn, disk_mesh, display_pixels
 from cepb_annotate.core.colors import hatch_mask
 from cepb_annotate.view.labels import layout_labels
 from cepb_annotate.core.errors import CepbError
@@ -65,16 +65,16 @@ class SceneDrawer:
         self.frame = PhotoFrame(1, 1)
         self.photo_problem: str | None = None
         """Why the photo could not be shown (None when it is shown)."""
-        self._photo_key: Any = None
-        self._photo_cache: dict[int, tuple[Any, ...]] = {}
+        self._photo_key: tuple[int, int, int, int] | None = None
+        self._photo_cache: dict[int, tuple[bytes | None, tuple[int, int], np.ndarray, str | None]] = {}
         """image id -> (the bytes, the recorded size, pixels as shown, problem): the bytes are
         kept so that a cached entry is only used for the very same photo."""
-        self._fills: Any = None
-        self._fills_key: Any = None
-        self._outlines: dict[str, Any] = {}
-        self._outline_state: dict[str, Any] = {}
-        self._labels: dict[str, Any] = {}
-        self._label_state: dict[str, Any] = {}
+        self._fills: viser.ImageHandle | None = None
+        self._fills_key: object = None
+        self._outlines: dict[str, viser.LineSegmentsHandle] = {}
+        self._outline_state: dict[str, object] = {}
+        self._labels: dict[str, viser.LabelHandle] = {}
+        self._label_state: dict[str, tuple[str, tuple[float, float], bool]] = {}
 
     def _forget_objects(self) -> None:
         """Remove every object node (a new photo: the world size may have changed)."""
@@ -179,8 +179,7 @@ class SceneDrawer:
 
     def label_of(self, uid: str) -> tuple[str, tuple[float, float], bool] | None:
         """(text, photo pixel, shown) of an object's shared label as last placed."""
-        state = self._label_state.get(uid)
-        return state if isinstance(state, tuple) else None
+        return self._label_state.get(uid)
 
     def _draw_fills(self, instances: Sequence[InstanceDrawing], outlines: Mapping[str, Outline]) -> None:
         f = self.frame
@@ -231,17 +230,16 @@ class TabDrawer:
         self.scene = scene
         self.shared = shared
         self._on_drag = on_drag
-        self._selected: Any = None
-        self._selected_key: Any = None
-        self._label: Any = None
-        self._label_key: Any = None
-        self._handles: Any = None
-        self._handles_key: Any = None
+        self._selected: Redrawn[viser.LineSegmentsHandle] = Redrawn()
+        self._label: Redrawn[viser.LabelHandle] = Redrawn()
+        self._handles: viser.BatchedMeshHandle | None = None
+        self._handles_key: object = None
         self.handle_owner: str | None = None
         self.handle_map: tuple[tuple[int, int, int], ...] = ()
         """(part, ring, index) of each vertex handle (a dragged handle's ``instance_index``)."""
-        self._draft: dict[str, Any] = {}
-        self._draft_key: Any = None
+        self._draft_line: Redrawn[viser.LineSegmentsHandle] = Redrawn()
+        self._draft_closing: Redrawn[viser.LineSegmentsHandle] = Redrawn()
+        self._draft_points: Redrawn[viser.BatchedMeshHandle] = Redrawn()
         self._disk = disk_mesh(HANDLE_RADIUS)
         self._small_disk = disk_mesh(HANDLE_RADIUS * 0.7)
 
@@ -251,36 +249,33 @@ class TabDrawer:
         """The tab's selected outline, white and wider, over the shared outlines."""
         f = self.shared.frame
         key = None if d is None or not len(d.segments) else (d.uid, d.segments.tobytes(), f)
-        if key == self._selected_key:
-            return
-        self._selected_key = key
-        if self._selected is not None:
-            self._selected.remove()
-            self._selected = None
-        if d is None or key is None:
-            return
-        points = f.to_world(np.asarray(d.segments).reshape(-1, 2)).reshape(-1, 2, 3)
-        colors = np.tile(np.array(SELECTED_OUTLINE, np.uint8), (len(points), 2, 1))
-        self._selected = self.scene.add_line_segments(
-            "/tab/selected", points, colors=colors, thickness=SELECTED_LINE_WIDTH, thickness_units="screen",
-            position=(0.0, 0.0, Z_FILL + 2 * Z_STEP))
+
+        def make() -> viser.LineSegmentsHandle | None:
+            if d is None:
+                return None
+            points = f.to_world(np.asarray(d.segments).reshape(-1, 2)).reshape(-1, 2, 3)
+            colors = np.tile(np.array(SELECTED_OUTLINE, np.uint8), (len(points), 2, 1))
+            return self.scene.add_line_segments(
+                "/tab/selected", points, colors=colors, thickness=SELECTED_LINE_WIDTH, thickness_units="screen",
+                position=(0.0, 0.0, Z_FILL + 2 * Z_STEP))
+
+        self._selected.show(key, make)
 
     def label(self, uid: str | None) -> None:
         """The selected object's label always shows: where the shared layout left it out,
         this tab shows it at its spot (a tab's node of the same name hides the shared one)."""
         state = self.shared.label_of(uid) if uid is not None else None
-        key = (uid, state, self.shared.frame) if state is not None and not state[2] else None
-        if key == self._label_key:
-            return
-        self._label_key = key
-        if self._label is not None:
-            self._label.remove()
-            self._label = None
-        if key is None or state is None or uid is None:
-            return
-        at = tuple(self.shared.frame.to_world([state[1]], Z_TOP)[0])
-        self._label = self.scene.add_label(f"/labels/{uid}", state[0], position=at, anchor="center-center",
-                                           font_screen_scale=0.85)
+        f = self.shared.frame
+        key = (uid, state, f) if state is not None and not state[2] else None
+
+        def make() -> viser.LabelHandle | None:
+            if state is None or uid is None:
+                return None
+            at = tuple(f.to_world([state[1]], Z_TOP)[0])
+            return self.scene.add_label(f"/labels/{uid}", state[0], position=at, anchor="center-center",
+                                        font_screen_scale=0.85)
+
+        self._label.show(key, make)
 
     # --- vertex handles of the selected object --------------------------------------------
 
@@ -319,31 +314,36 @@ class TabDrawer:
 
     def draft(self, draft: DraftDrawing | None) -> None:
         """The open polyline in magenta, the edge closing would add dimmer, the points as dots."""
-        key = None if draft is None else (np.asarray(draft.points).tobytes(), draft.color, self.shared.frame)
-        if key == self._draft_key:
-            return
-        self._draft_key = key
-        for handle in self._draft.values():
-            handle.remove()
-        self._draft = {}
+        parts = (self._draft_line, self._draft_closing, self._draft_points)
         if draft is None or len(draft.points) == 0:
+            for part in parts:
+                part.clear()
             return
-        scene, f = self.scene, self.shared.frame
-        if len(draft.segments):
-            seg = f.to_world(np.asarray(draft.segments).reshape(-1, 2), Z_TOP).reshape(-1, 2, 3)
-            self._draft["line"] = scene.add_line_segments("/draft/line", seg, colors=draft.color, thickness=3.0,
-                                                          thickness_units="screen")
-        if draft.closing is not None:
-            seg = f.to_world(np.asarray(draft.closing).reshape(-1, 2), Z_TOP).reshape(-1, 2, 3)
-            self._draft["closing"] = scene.add_line_segments(
-                "/draft/closing", seg, colors=(255, 170, 255), thickness=1.5, thickness_units="screen")
-        pts = f.to_world(draft.points, Z_TOP * 1.5)
-        colors = np.array([HANDLE_SELECTED] + [draft.color] * (len(pts) - 1), np.uint8)
-        vertices, faces = self._small_disk
-        self._draft["points"] = scene.add_batched_meshes_simple(
-            "/draft/points", vertices, faces, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(pts), 1)),
-            batched_positions=pts, batched_colors=colors, lod="off", material="toon3",
-            cast_shadow=False, receive_shadow=False)
+        d, scene, f = draft, self.scene, self.shared.frame
+
+        def line(name: str, seg: np.ndarray, rgb: tuple[int, int, int], width: float
+                 ) -> Callable[[], viser.LineSegmentsHandle]:
+            world = f.to_world(seg.reshape(-1, 2), Z_TOP).reshape(-1, 2, 3)
+            return lambda: scene.add_line_segments(name, world, colors=rgb, thickness=width, thickness_units="screen")
+
+        def points() -> viser.BatchedMeshHandle:
+            pts = f.to_world(d.points, Z_TOP * 1.5)
+            colors = np.array([HANDLE_SELECTED] + [d.color] * (len(pts) - 1), np.uint8)
+            vertices, faces = self._small_disk
+            return scene.add_batched_meshes_simple(
+                "/draft/points", vertices, faces, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(pts), 1)),
+                batched_positions=pts, batched_colors=colors, lod="off", material="toon3",
+                cast_shadow=False, receive_shadow=False)
+
+        if len(d.segments):
+            self._draft_line.show((d.segments.tobytes(), d.color, f), line("/draft/line", d.segments, d.color, 3.0))
+        else:
+            self._draft_line.clear()
+        if d.closing is not None:
+            self._draft_closing.show((d.closing.tobytes(), f), line("/draft/closing", d.closing, (255, 170, 255), 1.5))
+        else:
+            self._draft_closing.clear()
+        self._draft_points.show((np.asarray(d.points).tobytes(), d.color, f), points)
 
 
 def fill_picture(instances: Sequence[InstanceDrawing], outlines: Mapping[str, Outline], width: int, height: int,

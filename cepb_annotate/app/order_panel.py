@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import viser
 
+from cepb_annotate.app.canvas import Redrawn
 from cepb_annotate.app.host import AppHost
 from cepb_annotate.core import editing
 from cepb_annotate.core.errors import CepbError
@@ -86,8 +87,7 @@ class OrderSuggester:
         """Per image id, the trial's depth image (found beside the input, or uploaded)."""
         self._looked_beside: set[int] = set()
         self._range: tuple[tuple[Any, ...], ScoreRange] | None = None
-        self._highlight: Any = None
-        self._highlight_key: Any = None
+        self._highlight: Redrawn[viser.LineSegmentsHandle] = Redrawn()
         self._busy = threading.Lock()
 
     def wire(self) -> None:
@@ -299,20 +299,16 @@ class OrderSuggester:
             pair = self.report.suggestion.pair(a, b)
         frame = self.app.drawer.frame
         key = None if pair is None else (pair.key, pair.overlap, frame)
-        if key == self._highlight_key:
-            return
-        self._highlight_key = key
-        if self._highlight is not None:
-            self._highlight.remove()
-            self._highlight = None
-        if pair is None:
-            return
-        segments = [np.array([ring[k], ring[(k + 1) % len(ring)]]) for part in pair.overlap for ring in part
-                    for k in range(len(ring))]
-        if not segments:
-            return
-        points = frame.to_world(np.concatenate(segments)).reshape(-1, 2, 3)
-        colors = np.tile(np.array(HIGHLIGHT, np.uint8), (len(points), 2, 1))
-        self._highlight = self.app.server.scene.add_line_segments(
-            "/order/overlap", points, colors=colors, thickness=5.0, thickness_units="screen",
-            position=(0.0, 0.0, Z_HIGHLIGHT))
+
+        def make() -> viser.LineSegmentsHandle | None:
+            segments = [] if pair is None else [np.array([ring[k], ring[(k + 1) % len(ring)]])
+                                                for part in pair.overlap for ring in part for k in range(len(ring))]
+            if not segments:
+                return None
+            points = frame.to_world(np.concatenate(segments)).reshape(-1, 2, 3)
+            colors = np.tile(np.array(HIGHLIGHT, np.uint8), (len(points), 2, 1))
+            return self.app.server.scene.add_line_segments(
+                "/order/overlap", points, colors=colors, thickness=5.0, thickness_units="screen",
+                position=(0.0, 0.0, Z_HIGHLIGHT))
+
+        self._highlight.show(key, make)

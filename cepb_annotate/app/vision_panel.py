@@ -22,6 +22,7 @@ from typing import Any, Protocol
 
 import viser
 
+from cepb_annotate.app.canvas import Redrawn
 from cepb_annotate.app.files import check_upload, looks_like_photo, photo_image
 from cepb_annotate.app.host import AppHost
 from cepb_annotate.core.catalog import Catalog
@@ -166,8 +167,9 @@ class VisionMode:
         self._chosen = 0
         """The Vision trial the tab shows when no photo of one is shown (index among the Vision trials)."""
         self._scored: tuple[VisionTrial, Convention, Configurations, PhaseTrialReport] | None = None
-        self._nodes: dict[str, Any] = {}
-        self._drawn: dict[str, Any] = {}
+        self._prediction: Redrawn[viser.LineSegmentsHandle] = Redrawn()
+        self._label: viser.LabelHandle | None = None
+        self._label_state: tuple[str, tuple[float, float, float]] | None = None
 
     # --- events ---------------------------------------------------------------------------
 
@@ -423,21 +425,23 @@ class VisionMode:
         s = self.app.session
         frame = self.app.drawer.frame
         predictions = self._predictions() if s.vision_photo is not None else ()
-        key = (s.vision_photo, predictions, frame)
-        if not _same(key, self._drawn.get("prediction")):
-            self._drawn["prediction"] = key
-            self._remove("prediction")
+
+        def prediction() -> viser.LineSegmentsHandle | None:
             rings = [r for p in predictions for r in view.prediction_rings(p)]
             segments = view.dashed(rings, view.DASH_FRACTION * max(frame.width, frame.height))
-            if len(segments):
-                points = frame.to_world(segments.reshape(-1, 2)).reshape(-1, 2, 3)
-                self._nodes["prediction"] = self.app.server.scene.add_line_segments(
-                    "/vision/prediction", points, colors=view.PREDICTION_COLOR, thickness=PREDICTION_WIDTH,
-                    thickness_units="screen", position=(0.0, 0.0, Z_PREDICTION))
+            if not len(segments):
+                return None
+            points = frame.to_world(segments.reshape(-1, 2)).reshape(-1, 2, 3)
+            return self.app.server.scene.add_line_segments(
+                "/vision/prediction", points, colors=view.PREDICTION_COLOR, thickness=PREDICTION_WIDTH,
+                thickness_units="screen", position=(0.0, 0.0, Z_PREDICTION))
+
+        self._prediction.show((s.vision_photo, _Same(predictions), frame), prediction)
         trial_k = vision_trial_of(s.scene_file, s.vision_photo) if s.vision_photo is not None else None
         if trial_k is None or s.vision_photo is None:
-            self._remove("label")
-            self._drawn.pop("label", None)
+            if self._label is not None:
+                self._label.remove()
+            self._label, self._label_state = None, None
             return
         trial = s.scene_file.phase_trials[trial_k]
         assert isinstance(trial, VisionTrial)
@@ -446,24 +450,24 @@ class VisionMode:
         at = view.label_point(predictions[0] if predictions else None, outline, frame.width, frame.height)
         x, y, z = (float(v) for v in frame.to_world([at], Z_PREDICTION)[0])
         position = (x, y, z)
-        state = (line, position)
-        if self._drawn.get("label") == state:
+        if self._label_state == (line, position):
             return
-        self._drawn["label"] = state
-        node = self._nodes.get("label")
-        if node is None:
-            self._nodes["label"] = self.app.server.scene.add_label(
+        self._label_state = (line, position)
+        if self._label is None:
+            self._label = self.app.server.scene.add_label(
                 "/vision/label", line, position=position, anchor="bottom-center", font_screen_scale=0.95)
         else:
-            node.text, node.position = line, position
-
-    def _remove(self, name: str) -> None:
-        node = self._nodes.pop(name, None)
-        if node is not None:
-            node.remove()
+            self._label.text, self._label.position = line, position
 
 
-def _same(a: tuple[Any, ...], b: Any) -> bool:
-    """Two keys equal, predictions compared by identity (their regions can be large)."""
-    return (isinstance(b, tuple) and len(a) == len(b) and a[0] == b[0] and a[2] == b[2]
-            and len(a[1]) == len(b[1]) and all(x is y for x, y in zip(a[1], b[1])))
+class _Same:
+    """Predictions in a drawing key, compared by identity (their regions can be large)."""
+
+    def __init__(self, items: tuple[Prediction, ...]) -> None:
+        self.items = items
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, _Same) and len(self.items) == len(other.items)
+                and all(x is y for x, y in zip(self.items, other.items)))
+
+    __hash__ = None  # type: ignore[assignment]
