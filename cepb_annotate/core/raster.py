@@ -9,6 +9,7 @@ pixels an object can touch: the mask's pixel ``(r, c)`` is the photo's ``(y0 + r
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 import numpy as np
 from shapely.geometry.base import BaseGeometry
@@ -52,48 +53,76 @@ def geometry_mask(geom: BaseGeometry, shape: tuple[int, int], window: Window | N
     [[True, True]]
     """
     h, w = shape
-    c0, r0, ww, wh = window if window is not None else (0, 0, w, h)
-    r1, c1 = r0 + wh, c0 + ww
-    # Computed in photo coordinates and clipped to the window: a window's mask is the
-    # whole photo's mask there, bit for bit.
-    starts: list[tuple[np.ndarray, np.ndarray]] = []
-    ends: list[tuple[np.ndarray, np.ndarray]] = []
-    for poly in getattr(geom, "geoms", [geom]):
-        if poly.is_empty or poly.geom_type != "Polygon":
-            continue
-        rows_all, xs_all = [], []
-        for ring in (poly.exterior, *poly.interiors):
-            pts = np.asarray(ring.coords)
-            x0, y0, x1, y1 = pts[:-1, 0], pts[:-1, 1], pts[1:, 0], pts[1:, 1]
-            lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
-            first = np.clip(np.ceil(lo - 0.5), r0, r1).astype(int)
-            last = np.clip(np.ceil(hi - 0.5), r0, r1).astype(int)  # rows with lo <= centre < hi
-            count = last - first
-            keep = count > 0
-            if not keep.any():
+    return geometry_masks((geom,), (window if window is not None else (0, 0, w, h),))[0]
+
+
+def geometry_masks(geoms: Sequence[BaseGeometry], windows: Sequence[Window]) -> list[np.ndarray]:
+    """:func:`geometry_mask` of several geometries, each in its own window of the same
+    photo: the same masks, bit for bit, computed in one pass (a scene's silhouettes
+    cost one call's overhead, not one per object).
+
+    >>> from shapely.geometry import box
+    >>> [m.tolist() for m in geometry_masks([box(1, 1, 3, 2), box(0, 0, 1, 1)], [(1, 1, 2, 1), (0, 0, 2, 1)])]
+    [[[True, True]], [[True, False]]]
+    """
+    # Computed in photo coordinates and clipped to each window: a window's mask is the
+    # whole photo's mask there, bit for bit. Every ring's edges are listed with their
+    # geometry and their polygon: crossings pair up within their polygon.
+    segments: list[np.ndarray] = []
+    ring_geom: list[int] = []
+    ring_poly: list[int] = []
+    polygons = 0
+    for k, geom in enumerate(geoms):
+        for poly in getattr(geom, "geoms", [geom]):
+            if poly.is_empty or poly.geom_type != "Polygon":
                 continue
-            edge = np.repeat(np.nonzero(keep)[0], count[keep])
-            offs = np.arange(len(edge)) - np.repeat(np.cumsum(count[keep]) - count[keep], count[keep])
-            rows = first[edge] + offs
-            t = (rows + 0.5 - y0[edge]) / (y1[edge] - y0[edge])
-            rows_all.append(rows)
-            xs_all.append(x0[edge] + t * (x1[edge] - x0[edge]))
-        if not rows_all:
-            continue
-        rows, xs = np.concatenate(rows_all), np.concatenate(xs_all)
-        order = np.lexsort((xs, rows))
-        rows, xs = rows[order], xs[order]
-        cols = np.clip(np.ceil(xs - 0.5), c0, c1).astype(int) - c0
-        # Consecutive crossings on a row pair up (even-odd): fill [start, end).
-        starts.append((rows[0::2] - r0, cols[0::2]))
-        ends.append((rows[1::2] - r0, cols[1::2]))
-    # A running count along each row of the spans open there; every span ends on its own
-    # row (in the extra last column at the latest), so one running sum over the rows laid
-    # end to end restarts at 0 on each row. At most one span per crossing pair is open,
-    # so a small integer type holds the count when there are few.
-    spans = sum(len(r) for r, _ in starts)
-    diff = np.zeros((max(r1 - r0, 0), max(c1 - c0, 0) + 1), np.int8 if spans < 127 else np.int32)
-    for (rs, cs), (re, ce) in zip(starts, ends):
-        np.add.at(diff, (rs, cs), 1)
-        np.add.at(diff, (re, ce), -1)
-    return np.cumsum(diff.ravel(), dtype=diff.dtype).reshape(diff.shape)[:, : max(c1 - c0, 0)] > 0
+            for ring in (poly.exterior, *poly.interiors):
+                pts = np.asarray(ring.coords)[:, :2]
+                segments.append(np.concatenate((pts[:-1], pts[1:]), axis=1))
+                ring_geom.append(k)
+                ring_poly.append(polygons)
+            polygons += 1
+    win = np.asarray(windows, dtype=np.int64).reshape(-1, 4)
+    c0, r0 = win[:, 0], win[:, 1]
+    width, height = np.maximum(win[:, 2], 0), np.maximum(win[:, 3], 0)
+    c1, r1 = c0 + width, r0 + height
+    # The windows' rows laid end to end in one flat buffer; a span [start, end) of a row
+    # is a range of it (an end at the row's last column + 1 is the next row's start).
+    start = np.concatenate(([0], np.cumsum(height * width)))
+    starts = ends = np.zeros(0, np.int64)
+    if segments:
+        lengths = [len(s) for s in segments]
+        seg = np.concatenate(segments)
+        geom_of = np.repeat(np.asarray(ring_geom), lengths)
+        poly_of = np.repeat(np.asarray(ring_poly), lengths)
+        x0, y0, x1, y1 = seg[:, 0], seg[:, 1], seg[:, 2], seg[:, 3]
+        lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+        first = np.clip(np.ceil(lo - 0.5), r0[geom_of], r1[geom_of]).astype(np.int64)
+        last = np.clip(np.ceil(hi - 0.5), r0[geom_of], r1[geom_of]).astype(np.int64)  # rows with lo <= centre < hi
+        count = last - first
+        keep = count > 0
+        edge = np.repeat(np.nonzero(keep)[0], count[keep])
+        offs = np.arange(len(edge)) - np.repeat(np.cumsum(count[keep]) - count[keep], count[keep])
+        rows = first[edge] + offs
+        t = (rows + 0.5 - y0[edge]) / (y1[edge] - y0[edge])
+        xs = x0[edge] + t * (x1[edge] - x0[edge])
+        order = np.lexsort((xs, rows, poly_of[edge]))
+        rows, xs, owner = rows[order], xs[order], geom_of[edge][order]
+        cols = np.clip(np.ceil(xs - 0.5), c0[owner], c1[owner]).astype(np.int64) - c0[owner]
+        # Consecutive crossings on a row of a polygon pair up (even-odd): [start, end).
+        at = start[owner] + (rows - r0[owner]) * width[owner] + cols
+        starts, ends = at[0::2], at[1::2]
+        full = ends > starts
+        starts, ends = starts[full], ends[full]
+    # A pixel is in when a span covers it (the spans of a geometry's polygons may
+    # overlap): merge the spans, then lay the runs out.
+    order = np.argsort(starts, kind="stable")
+    starts, ends = starts[order], ends[order]
+    reach = np.maximum.accumulate(ends) if len(ends) else ends
+    new = np.ones(len(starts), bool)
+    new[1:] = starts[1:] > reach[:-1]
+    closing = np.append(new[1:], True)[:len(new)]
+    bounds = np.column_stack((starts[new], reach[closing])).ravel()
+    runs = np.diff(np.concatenate(([0], bounds, [start[-1]])))
+    flat = np.repeat(np.resize(np.array([False, True]), len(runs)), runs)
+    return [flat[start[k]:start[k + 1]].reshape(int(height[k]), int(width[k])) for k in range(len(win))]

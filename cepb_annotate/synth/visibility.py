@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 from shapely.geometry.base import BaseGeometry
 
-from cepb_annotate.core.raster import geometry_mask
+from cepb_annotate.core.raster import geometry_mask, geometry_masks
 from cepb_annotate.core.shape_table import Part
 
 if TYPE_CHECKING:  # the generator imports this module
@@ -70,6 +70,12 @@ def raster_mask(geom: BaseGeometry, shape: tuple[int, int], window: Window | Non
         return geometry_mask(geom, shape)
     r0, r1, c0, c1 = window
     return geometry_mask(geom, shape, (c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)))
+
+
+def raster_masks(geoms: Sequence[BaseGeometry], windows: Sequence[Window]) -> tuple[np.ndarray, ...]:
+    """:func:`raster_mask` of several geometries, each in its window, in one pass
+    (:func:`cepb_annotate.core.raster.geometry_masks`: the same masks, bit for bit)."""
+    return tuple(geometry_masks(geoms, [(c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)) for r0, r1, c0, c1 in windows]))
 
 
 def geometry_window(geom: BaseGeometry, shape: tuple[int, int]) -> Window:
@@ -591,7 +597,7 @@ def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouette
     n = len(objects)
     shape = (camera.height, camera.width)
     windows = tuple(geometry_window(g, shape) for g in silhouettes)
-    masks = tuple(raster_mask(g, shape, win) for g, win in zip(silhouettes, windows))
+    masks = raster_masks(silhouettes, windows)
     used = [w for w in windows if w[0] < w[1] and w[2] < w[3]]
     if not used:
         return Visibility(np.zeros((n, n), np.int64), ranks_from_counts(np.zeros((n, n)), top_order(objects))[0], (), 0)
