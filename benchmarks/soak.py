@@ -80,7 +80,7 @@ import traceback
 import zipfile
 from collections import Counter
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Sequence
 
 from PIL import Image as PILImage
 
@@ -857,8 +857,10 @@ def run_kill(ns: argparse.Namespace) -> int:
 # --- two tabs ---------------------------------------------------------------------------------------
 
 
-PER_TAB_NODES = ("/tab/", "/handles", "/draft/")
-"""Scene nodes a tab draws for itself (its selection, its handles, its outline being drawn)."""
+BESIDE = ((0, 0), (12, 12), (-12, 12), (12, -12), (-12, -12), (24, 0), (0, 24))
+"""Photo pixel offsets a click moves to when a label covers the spot."""
+CLOSE_BESIDE = ((0, 0), (2, 2), (-2, 2), (2, -2), (-2, -2))
+"""The same for the click that closes an outline (near its first point)."""
 
 
 def run_tabs(ns: argparse.Namespace) -> int:
@@ -867,6 +869,7 @@ def run_tabs(ns: argparse.Namespace) -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     import browser_harness as bh
     from playwright.sync_api import Error as PageError
+    from playwright.sync_api import TimeoutError as PageTimeout
 
     from cepb_annotate.app.files import DetailsMemory
     from cepb_annotate.app.shell import AnnotateApp, start_server
@@ -876,6 +879,7 @@ def run_tabs(ns: argparse.Namespace) -> int:
     from cepb_annotate.session.autosave import Autosaver
     from cepb_annotate.session.fairlock import FairRLock
     from cepb_annotate.session.session import Session
+    from cepb_annotate.view import scene as scene_view
 
     edits = ns.edits if ns.edits is not None else (200 if ns.quick else 1000)
     print(f"tabs: two browser pages (headless Chromium, a window each) on one server, {edits:,} edits made through "
@@ -930,8 +934,14 @@ def run_tabs(ns: argparse.Namespace) -> int:
 
             def act(fn: Callable[[], object], what: str) -> bool:
                 version = session.version
+                t0 = time.perf_counter()
                 fn()
-                if changed(version):
+                t1 = time.perf_counter()
+                seen = changed(version)
+                if getattr(ns, "verbose", False):
+                    print(f"    [{t0 - started:.1f}] {what}: {t1 - t0:.2f} s to do, {time.perf_counter() - t1:.2f} s until the server "
+                          f"changed{'' if seen else ' (no change seen)'}", flush=True)
+                if seen:
                     return True
                 tally[f"{what}: no change seen"] += 1
                 return False
@@ -940,28 +950,65 @@ def run_tabs(ns: argparse.Namespace) -> int:
                 return act(functools.partial(pages[n].mouse.click, *screen(n, x, y)), what)
 
             def press(n: int, key: str, what: str) -> bool:
-                pages[n].evaluate("() => document.activeElement && document.activeElement.blur()")
                 return act(functools.partial(pages[n].keyboard.press, key), what)
 
             def painted(n: int) -> None:
                 """The page has drawn what the server sent it (two frames after the messages)."""
                 pages[n].evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
 
+            def first_free(n: int, groups: Sequence[Sequence[tuple[float, float]]]) -> list[int]:
+                """For each group of photo pixels, the index of the first one nothing of the page
+                (a label, a panel) covers, or -1 (one look at the page for them all)."""
+                return list(pages[n].evaluate(
+                    """groups => groups.map(g => g.findIndex(([x, y]) => {
+                        const e = document.elementFromPoint(x, y); return e !== null && e.tagName === 'CANVAS'; }))""",
+                    [[list(screen(n, x, y)) for x, y in g] for g in groups]))
+
+            def grab_spot(n: int, ring: Sequence[tuple[float, float]], timeout_ms: float = 20_000
+                          ) -> tuple[float, float] | None:
+                """A vertex of ``ring`` the page shows this tab's handle at (its own ``/handles``
+                node, as last sent) and nothing covers: waited for in the page, each frame."""
+                world = app.drawer.frame.to_world(list(ring))
+                try:
+                    index = pages[n].wait_for_function(
+                        """vs => { const t = window.__viserSceneTree.getState()['/handles'];
+                            if (!t || !t.message.owner) return false;
+                            const p = t.message.props.batched_positions;
+                            for (let k = 0; k < vs.length; k++) {
+                                const [wx, wy, x, y] = vs[k];
+                                let shown = false;
+                                for (let i = 0; i + 2 < p.length; i += 3)
+                                    if (Math.abs(p[i] - wx) < 1e-4 && Math.abs(p[i + 1] - wy) < 1e-4) shown = true;
+                                const e = document.elementFromPoint(x, y);
+                                if (shown && e !== null && e.tagName === 'CANVAS') return k + 1;
+                            }
+                            return false; }""",
+                        arg=[[float(wp[0]), float(wp[1]), *screen(n, *v)] for wp, v in zip(world, ring)],
+                        timeout=timeout_ms).json_value()
+                except PageTimeout:
+                    return None
+                return ring[int(index) - 1]
+
             def drag(n: int, start: tuple[float, float], end: tuple[float, float]) -> None:
                 mouse = pages[n].mouse
                 mouse.move(*start)
                 mouse.down()
-                mouse.move(*end, steps=4)
+                mouse.move(*end, steps=2)
                 mouse.up()
 
             def select(n: int, uid: str, ring: tuple[tuple[float, float], ...]) -> str | None:
                 """Click inside an outline; returns what the tab then has selected."""
                 if tabs[n].cursor.selected != uid:
                     # A quarter of the way from a corner to the middle: inside the outline, away from
-                    # its label (which sits in the middle of what shows) and from its points.
+                    # its label (which sits in the middle of what shows) and from its points; another
+                    # corner's, or closer to it, where a label covers that spot.
                     cx, cy = (sum(p[i] for p in ring) / len(ring) for i in (0, 1))
-                    vx, vy = ring[0]
-                    click(n, vx + 0.25 * (cx - vx), vy + 0.25 * (cy - vy), "select")
+                    spots = [(vx + t * (cx - vx), vy + t * (cy - vy)) for t in (0.25, 0.15, 0.4) for vx, vy in ring]
+                    k = first_free(n, [spots])[0]
+                    if k < 0:
+                        tally["select: every spot under a label"] += 1
+                        return None
+                    click(n, *spots[k], "select")
                 return tabs[n].cursor.selected
 
             adding: list[list[tuple[float, float]] | None] = [None, None]
@@ -987,10 +1034,7 @@ def run_tabs(ns: argparse.Namespace) -> int:
                             continue
                         x, y = todo.pop(0)
                         before = {i.uid for i in session.run.instances}
-                        if not click(n, x, y, "add point") and todo:
-                            # Nothing happened (the click met a label over the photo): click
-                            # again a little beside it, as a user would.
-                            click(n, x + 12, y + 12, "add point again")
+                        click(n, x, y, "add point")
                         if not todo:
                             adding[n] = None
                             with lock:
@@ -1014,14 +1058,31 @@ def run_tabs(ns: argparse.Namespace) -> int:
                         x, y, size = rng.uniform(50, w - 350), rng.uniform(50, h - 350), rng.uniform(120, 300)
                         chosen[n] = rng.randint(1, 10)
                         box = bh.gui_input(pages[n], "Find object")
-                        box.fill(str(chosen[n]))
+                        t0 = time.perf_counter()
+                        box.fill(str(chosen[n]), force=True)
+                        box.blur()  # the keys of later edits go to the photo, not this box
+                        if getattr(ns, "verbose", False):
+                            print(f"    [{t0 - started:.1f}] find object: {time.perf_counter() - t0:.2f} s", flush=True)
                         deadline = time.monotonic() + 20
                         while (cur.draft != () or cur.draft_object != chosen[n]) and time.monotonic() < deadline:
                             time.sleep(0.01)
                         if cur.draft != () or cur.draft_object != chosen[n]:
                             tally["add: no outline started"] += 1
                             continue
-                        adding[n] = [(x, y), (x + size, y), (x + size, y + size), (x, y + size), (x + 1, y + 1)]
+                        # Where a label covers a corner, a user clicks a little beside it; the
+                        # closing click goes within the closing distance of the first point.
+                        corners = [(x, y), (x + size, y), (x + size, y + size), (x, y + size)]
+                        near = [[(cx + dx, cy + dy) for dx, dy in BESIDE] for cx, cy in corners]
+                        picked = first_free(n, near)
+                        if min(picked) < 0:
+                            tally["add: a corner and every spot beside it under a label"] += 1
+                            press(n, "Escape", "cancel")
+                            continue
+                        spots = [g[k] for g, k in zip(near, picked)]
+                        fx, fy = spots[0]
+                        closing = [(fx + dx, fy + dy) for dx, dy in CLOSE_BESIDE]
+                        k = first_free(n, [closing])[0]
+                        adding[n] = [*spots, closing[max(k, 0)]]
                         continue
                     uid, depth, ring = rng.choice(drawn)
                     if op == "undo":
@@ -1029,14 +1090,16 @@ def run_tabs(ns: argparse.Namespace) -> int:
                     elif op == "drag":
                         uid = select(n, uid, ring) or ""
                         ring = next((r for u, _, r in drawn if u == uid), ())
-                        deadline = time.monotonic() + 20
-                        while tabs[n].drawer.handle_owner != uid and time.monotonic() < deadline:
-                            time.sleep(0.01)
-                        painted(n)
                         if not ring:
                             tally["drag: nothing selected"] += 1
                             continue
-                        vx, vy = ring[0]
+                        # A vertex no label covers, once the page shows the tab's handle there.
+                        vertex = grab_spot(n, rng.sample(list(ring), len(ring)))
+                        if vertex is None:
+                            tally["drag: no vertex shown with a handle and free of labels"] += 1
+                            continue
+                        vx, vy = vertex
+                        painted(n)
                         target = (vx + rng.uniform(-40, 40), vy + rng.uniform(-40, 40))
                         ok = act(functools.partial(drag, n, screen(n, vx, vy), screen(n, *target)), "drag")
                     elif op == "rank":
@@ -1056,13 +1119,39 @@ def run_tabs(ns: argparse.Namespace) -> int:
                     print(f"  {done}: page {'AB'[n]} {op} ({time.perf_counter() - started:.1f} s)", flush=True)
                 if done % 100 == 0 and done:
                     print(f"  {done:,} edits, {step:,} steps ({time.perf_counter() - started:.0f} s)", flush=True)
+            # An outline still being drawn is not part of the comparison: cancel it as a user
+            # would (Escape), and see the tab's draft gone.
+            for n in range(2):
+                if tabs[n].cursor.draft is not None:
+                    press(n, "Escape", "cancel at the end")
+                    tally["outlines cancelled at the end"] += 1
             saver.flush()
 
             def shown(page: Any) -> Any:
+                """The objects table, and the scene nodes the page holds by scope: the shared
+                ones (broadcast; with their kind, whether they show, whether they are only a
+                parent viser made for them) and the tab's own (its client's)."""
                 return page.evaluate(
-                    """() => ({rows: [...document.querySelectorAll('tr[data-uid]')].map(r => [r.dataset.uid,
-                                 r.innerText.replace(/\\s+/g, ' ').trim()]),
-                               nodes: Object.keys(window.__viserMutable.nodeRefFromName).sort()})""")
+                    """() => {
+                        const shared = [], own = [];
+                        for (const [name, node] of Object.entries(window.__viserSceneTree.getState())) {
+                            const variants = [[node.message, node.visibility],
+                                              [node.shadowed && node.shadowed.message,
+                                               node.shadowed && node.shadowed.visibility]];
+                            for (const [m, visible] of variants) {
+                                if (!m || name === '') continue;
+                                if (m.owner) own.push([name, !!m.virtual]);
+                                else shared.push([name, m.type, visible !== false, !!m.virtual]);
+                            }
+                        }
+                        shared.sort(); own.sort();
+                        return {rows: [...document.querySelectorAll('tr[data-uid]')].map(r => [r.dataset.uid,
+                                    r.innerText.replace(/\\s+/g, ' ').trim()]), shared, own,
+                                // Names viser's nodeRefFromName keeps after their object went (an
+                                // unmounted node leaves its name with null): not what the page shows.
+                                stale: Object.entries(window.__viserMutable.nodeRefFromName)
+                                    .filter(([k, v]) => v == null).map(([k, v]) => k).sort()};
+                    }""")
 
             # The pages have caught up when what they show stops changing (a loaded page
             # applies the last updates seconds late): read until two reads a second apart agree.
@@ -1079,11 +1168,34 @@ def run_tabs(ns: argparse.Namespace) -> int:
             print(f"  the pages settled {time.monotonic() - settle:.0f} s after the last edit", flush=True)
             a, b = now
             with lock:
-                own = []
+                # What the server holds: the shared nodes, and each tab's own (the names).
+                server_shared = sorted(server.scene._handle_from_node_name)
+                server_own = [sorted(tab.drawer.scene._handle_from_node_name) for tab in tabs]
+                # What each tab's state says it shows of its own, by TabDrawer's rule: its
+                # selected outline, its handles, the selected object's label where the shared
+                # layout leaves it out, the outline it is drawing.
+                expected_own = []
                 for tab in tabs:
                     with session.viewing(tab.cursor) as s:
-                        inst = s.selected_instance
-                        own.append({"handles": inst is not None and bool(inst.outline), "draft": bool(s.draft)})
+                        names = set()
+                        uid = s.selected if s.has_trial else None
+                        inst = s.selected_instance if uid is not None else None
+                        if inst is not None and inst.outline:
+                            names.add("/tab/selected")
+                        handles = scene_view.vertex_handles_of(s.run, uid) if uid is not None else None
+                        if handles is not None and handles.points:
+                            names.add("/handles")
+                        label = app.drawer.label_of(uid) if uid is not None else None
+                        if label is not None and not label[2]:
+                            names.add(f"/labels/{uid}")
+                        if s.has_trial and s.draft:
+                            draft = scene_view.draft_drawing(s.draft)
+                            names.add("/draft/points")
+                            if len(draft.segments):
+                                names.add("/draft/line")
+                            if draft.closing is not None:
+                                names.add("/draft/closing")
+                        expected_own.append(sorted(names))
             for ctx in contexts:
                 ctx.close()
         app.close()
@@ -1096,7 +1208,8 @@ def run_tabs(ns: argparse.Namespace) -> int:
     took = time.perf_counter() - started
     print("  edits: " + ", ".join(f"{tally[op]} {op}" for op in ("add", "drag", "rank", "delete", "undo")) +
           f"; also {tally['cancel']} cancelled outlines an undo reopened, {tally['outlines given up']} outlines "
-          f"given up (another page's undo took their points), {step:,} steps in all")
+          f"given up (another page's undo took their points), {tally['outlines cancelled at the end']} outlines "
+          f"still being drawn at the end, cancelled; {step:,} steps in all")
     misses = {k: v for k, v in tally.items()
               if k.endswith(("no change seen", "nothing selected", "no outline started")) or k == "outlines not closed"}
     missed = ", ".join(f"{key} {v}" for key, v in sorted(misses.items())) or "none"
@@ -1105,21 +1218,34 @@ def run_tabs(ns: argparse.Namespace) -> int:
     wrong = tally["outlines of an object another page chose"]
     print(f"  outlines of an object another page had chosen: {wrong}")
 
-    def shared(nodes: list[str]) -> list[str]:
-        return [x for x in nodes if not x.startswith(PER_TAB_NODES)]
-
     same_rows = a["rows"] == b["rows"]
-    same_nodes = shared(a["nodes"]) == shared(b["nodes"])
-    own_nodes = all(("/handles" in page["nodes"]) == o["handles"] and ("/draft/points" in page["nodes"]) == o["draft"]
-                    for page, o in zip((a, b), own))
+    same_nodes = a["shared"] == b["shared"]
+    shared_is_server = [sorted(x[0] for x in page["shared"]) == server_shared for page in (a, b)]
+    own_is_server = [sorted(x[0] for x in page["own"]) == names for page, names in zip((a, b), server_own)]
+    own_real = [sorted(x[0] for x in page["own"] if not x[1]) for page in (a, b)]
+    own_is_state = [names == want for names, want in zip(own_real, expected_own)]
+    own_nodes = all(own_is_server) and all(own_is_state)
     file_same = restored.scene_file == live
     rows_match_session = sorted(r[0] for r in a["rows"]) == sorted(uids)
+    shown_a = sum(1 for x in a["shared"] if x[2] and not x[3])
     print(f"  objects at the end: {len(uids)}; both pages' objects tables identical: {same_rows}; both pages' "
-          f"shared scene nodes identical: {same_nodes} ({len(shared(a['nodes']))} nodes); each page's own nodes "
-          f"(handles, outline being drawn) are its tab's: {own_nodes}")
+          f"shared scene nodes identical (name, kind, shown): {same_nodes} ({len(a['shared'])} nodes, "
+          f"{shown_a} shown); each page's shared nodes are the server's: {all(shared_is_server)}")
+    print(f"  each page's own nodes (its tab's selected outline, handles, label, outline being drawn): "
+          f"A {own_real[0]}, B {own_real[1]}; the same as its tab's on the server: {all(own_is_server)}; as its "
+          f"tab's state says: {all(own_is_state)}")
+    print(f"  (names viser's nodeRefFromName keeps with no object, set aside: A {a['stale']}, B {b['stale']})")
     if not same_nodes:
-        print(f"  scene nodes only on page A: {sorted(set(a['nodes']) - set(b['nodes']))}; only on page B: "
-              f"{sorted(set(b['nodes']) - set(a['nodes']))}")
+        sa, sb = ({tuple(x) for x in page["shared"]} for page in (a, b))
+        print(f"  shared scene nodes only on page A: {sorted(sa - sb)}; only on page B: {sorted(sb - sa)}")
+    for n, page in enumerate((a, b)):
+        if not shared_is_server[n]:
+            names = {x[0] for x in page["shared"]}
+            print(f"  page {'AB'[n]}'s shared nodes not on the server: {sorted(names - set(server_shared))}; "
+                  f"on the server, not on the page: {sorted(set(server_shared) - names)}")
+        if not own_is_server[n] or not own_is_state[n]:
+            print(f"  page {'AB'[n]}'s own nodes: {page['own']} ([name, only a parent]); its tab's on the server: "
+                  f"{server_own[n]}; its tab's state says: {expected_own[n]}")
     print(f"  the pages' rows are the session's objects: {rows_match_session}; the session file equals the "
           f"server's state: {file_same}")
     print(f"  ({took:.0f} s, {took / max(done, 1):.2f} s per edit)")
