@@ -2,21 +2,27 @@
 one, against computing every overlap pixel's depth, and against ranking by the height of
 the tops.
 
-    python benchmarks/synth_ranks.py [--scenes 40] [--full-scenes 8] [--renders 3]
+    python benchmarks/synth_ranks.py [--scenes 40] [--full-scenes 8] [--renders 3] [--identity 1000]
 
 Per scene (CPU time of this process, one core) it measures the throw, the silhouettes,
-the z-buffer over the overlaps that gives the ranks (:attr:`SynthScene.visibility`), the
-occlusion geometry, and a full rendering, and prints, measured in the same run:
+the study's ranks (:attr:`SynthScene.ranks`, :func:`scene_ranks`: depths only where the
+ranks depend on them), the whole visibility of the overlaps (:func:`scene_visibility`:
+who is seen at every overlap pixel, what a scene file reports), the occlusion geometry,
+and a full rendering, and prints, measured in the same run:
 
 * the study's cost per scene now (throw + silhouettes + ranks + occlusion) over its cost
   when the ranks followed the tops (throw + silhouettes + occlusion: the study before the
   ranks came from the z-buffer);
+* the study's ranks over the whole visibility of the overlaps (what settling only the
+  pairs the bounds leave open saves);
 * the ranks over the same z-buffer with every overlap pixel's depth computed (what the
   tile bounds save);
 * a rendering over the geometry-only ranks (what the study saves by not rendering).
 
-Both paths give the same ranks (tests/test_synth.py checks it, pixel by pixel); this
-only prices them.
+All paths give the same ranks (tests/test_synth.py checks it on a sample, pixel by
+pixel against the rendered photo); the run stops if a timed scene's ranks differ from
+the every-pixel z-buffer's, and ``--identity N`` then compares the study's ranks with
+the whole visibility's on N more scenes of subsets 1-4 and the full set.
 """
 
 from __future__ import annotations
@@ -30,7 +36,14 @@ from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.occlusion import occluded_fractions
 from cepb_annotate.synth.generator import SynthScene, generate_scene, scene_outlines
 from cepb_annotate.synth.render import render_scene
-from cepb_annotate.synth.visibility import geometry_window, object_depth, raster_mask, ranks_from_counts, top_order
+from cepb_annotate.synth.visibility import (
+    geometry_window,
+    object_depth,
+    raster_mask,
+    ranks_from_counts,
+    scene_visibility,
+    top_order,
+)
 
 
 def clock() -> float:
@@ -68,7 +81,8 @@ def every_pixel_ranks(scene: SynthScene) -> tuple[int, ...]:
 
 def measure(subset, scenes: int, renders: int) -> dict[str, float]:
     catalog = load_catalog()
-    parts = {"throw": 0.0, "silhouettes": 0.0, "ranks": 0.0, "occlusion": 0.0, "every_pixel": 0.0}
+    parts = {"throw": 0.0, "silhouettes": 0.0, "ranks": 0.0, "occlusion": 0.0, "every_pixel": 0.0,
+             "visibility": 0.0}
     render_s = 0.0
     ranks_rendered = 0.0
     for i in range(scenes):
@@ -83,14 +97,16 @@ def measure(subset, scenes: int, renders: int) -> dict[str, float]:
         t4 = clock()
         reference = every_pixel_ranks(scene)
         t5 = clock()
-        if reference != scene.ranks:
+        whole = scene_visibility(scene.setup.camera, scene.objects, scene.silhouettes)
+        t6 = clock()
+        if reference != scene.ranks or whole.ranks != scene.ranks:
             raise SystemExit(f"scene {i} of subset {subset}: the ranks differ from every pixel's z-buffer")
-        for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
+        for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5)):
             parts[key] += dt
         if i < renders:
-            t6 = clock()
+            t7 = clock()
             render_scene(scene)
-            render_s += clock() - t6
+            render_s += clock() - t7
             ranks_rendered += t3 - t2
     out = {k: v / scenes * 1000 for k, v in parts.items()}
     out["render"] = render_s / max(renders, 1) * 1000
@@ -98,11 +114,29 @@ def measure(subset, scenes: int, renders: int) -> dict[str, float]:
     return out
 
 
+def identity(scenes: int) -> int:
+    """The study's ranks against the whole visibility's on scenes of every subset (seed 1,
+    so none is a timed one); returns how many were compared."""
+    catalog = load_catalog()
+    plan = [(s, scenes * 6 // 25) for s in (1, 2, 3, 4)]
+    plan.append(("full", scenes - sum(k for _, k in plan)))
+    for subset, k in plan:
+        for i in range(k):
+            scene = generate_scene(subset, 1, i, catalog=catalog)
+            study = scene.ranks
+            if study != scene.visibility.ranks:
+                raise SystemExit(f"scene {i} of subset {subset}, seed 1: the study's ranks differ from the visibility's")
+    return scenes
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=40, help="subset-1 scenes")
     parser.add_argument("--full-scenes", type=int, default=8, help="full-set scenes")
     parser.add_argument("--renders", type=int, default=3, help="how many of them are also rendered")
+    parser.add_argument("--identity", type=int, default=0,
+                        help="scenes of subsets 1-4 (24 %% each) and the full set (the rest) on which to compare "
+                        "the study's ranks with the whole visibility's (default 0)")
     args = parser.parse_args()
     _ = generate_scene(1, 0, 0, catalog=load_catalog()).ranks  # warm the caches (shape table, half-spaces)
     for subset, n in ((1, args.scenes), ("full", args.full_scenes)):
@@ -114,10 +148,14 @@ def main() -> None:
               f"ranks {m['ranks']:.1f} ms, occlusion {m['occlusion']:.1f} ms per scene")
         print(f"  study scene {now:.1f} ms against {before:.1f} ms with ranks by the tops: "
               f"{now / before:.2f}x the time")
+        print(f"  ranks {m['ranks']:.1f} ms against {m['visibility']:.1f} ms for the whole visibility of the overlaps: "
+              f"{m['visibility'] / max(m['ranks'], 1e-9):.2f}x faster (the same ranks)")
         print(f"  ranks {m['ranks']:.1f} ms against {m['every_pixel']:.1f} ms with every overlap pixel's depth: "
               f"{m['every_pixel'] / max(m['ranks'], 1e-9):.1f}x faster (the same ranks)")
         print(f"  a rendering {m['render']:.0f} ms: {m['render'] / max(m['ranks_of_rendered'], 1e-9):.0f}x "
               f"the geometry-only ranks of the same scenes")
+    if args.identity:
+        print(f"the study's ranks are the whole visibility's on {identity(args.identity)} more scenes of every subset")
 
 
 if __name__ == "__main__":

@@ -227,8 +227,29 @@ def test_geometry_only_ranks_are_the_rendered_photos_on_other_subsets(subset, se
     scene = generate_scene(subset, seed, 0, catalog=CATALOG)
     geometry = generate_scene(subset, seed, 0, catalog=CATALOG)  # a fresh scene: nothing cached
     pictures = render_scene(scene)
+    said = ranks_from_counts(_pair_counts(pictures), top_order(scene.objects))[0]
+    assert geometry.ranks == said  # the study's path: depths only where the ranks depend on them
     assert np.array_equal(_pair_counts(pictures), geometry.visibility.counts)
-    assert geometry.ranks == ranks_from_counts(_pair_counts(pictures), top_order(scene.objects))[0]
+    assert geometry.visibility.ranks == said
+
+
+SAMPLE = [(1, 0, i) for i in range(24)] + [(2, 0, i) for i in range(8)] + [(3, 2, i) for i in range(8)] \
+    + [(4, 1, i) for i in range(8)] + [("full", 0, 0), ("full", 1, 1)] + [(1, 0, 7), (2, 0, 10), (4, 0, 22)]
+
+
+def test_study_ranks_are_the_full_z_buffers_on_a_sample_of_scenes():
+    """The study's ranks (:func:`visibility.scene_ranks`, which settles only the pairs its
+    bounds leave open) against the z-buffer of every overlap pixel
+    (:func:`visibility.scene_visibility`, whose counts the rendered photo's equal: the tests
+    above) on 53 scenes of every subset, three of them with a cycle to break."""
+    cycles = 0
+    for subset, seed, index in SAMPLE:
+        scene = generate_scene(subset, seed, index, catalog=CATALOG)
+        study = scene.ranks
+        assert "visibility" not in scene.__dict__  # the study's path, not the full z-buffer's
+        assert study == scene.visibility.ranks, (subset, seed, index)
+        cycles += bool(scene.visibility.broken)
+    assert cycles >= 3
 
 
 def _full_z_buffer(scene) -> tuple[np.ndarray, np.ndarray]:

@@ -48,7 +48,7 @@ from cepb_annotate.core.model import Image, Instance, Run, SceneFile, Subset
 from cepb_annotate.core.outlines import geometry_to_outline
 from cepb_annotate.core.shape_table import ClearBox, load_shape_table
 from cepb_annotate.synth.shapes import Part, Pose, shape_of
-from cepb_annotate.synth.visibility import Visibility, scene_visibility
+from cepb_annotate.synth.visibility import Visibility, scene_ranks, scene_visibility
 
 Footprint = list[tuple[int, int, np.ndarray]]
 """Per convex polygon of an object: its first column and row on the height map, and its cell mask."""
@@ -240,8 +240,12 @@ class SynthScene:
     @cached_property
     def ranks(self) -> tuple[int, ...]:
         """Depth rank per object (1 = front-most), from what the photo shows where the
-        silhouettes overlap; objects free of that order keep the order of their tops."""
-        return self.visibility.ranks
+        silhouettes overlap; objects free of that order keep the order of their tops
+        (:func:`~cepb_annotate.synth.visibility.scene_ranks` unless the whole visibility
+        is already known: the same ranks, with depths computed only where they depend on them)."""
+        if "visibility" in self.__dict__:
+            return self.visibility.ranks
+        return scene_ranks(self.setup.camera, self.objects, self.silhouettes)
 
 
 def silhouette(camera: Camera, obj: PlacedObject) -> BaseGeometry:

@@ -583,24 +583,78 @@ def _tile_sums(img: np.ndarray) -> np.ndarray:
     return out
 
 
-def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Sequence[BaseGeometry]) -> Visibility:
-    """The z-buffer over the overlaps of the silhouettes, and the ranks it gives.
+@dataclass
+class _Overlaps:
+    """What the bounds decide of a scene's overlaps (:func:`_overlaps`), and what is left.
 
-    Who shows at an overlap pixel is decided from bounds where they suffice. On each
-    :data:`TILE_PX` tile an object's depth lies within :meth:`ObjectSurface.tile_bounds`:
-    where one object covers every overlap pixel of a tile and its largest depth there is
-    less than every other object's least, it is the one seen on the whole tile. On the
-    other tiles, at each pixel, an object whose least depth is beyond the largest of
-    another object there cannot be the one seen; where one is left it is, elsewhere the
-    depths of those left are computed (:meth:`ObjectSurface.depth`) and the nearest wins,
-    a later drop winning a tie, as in the rendered photo."""
+    The *hard* pixels are the overlap pixels on tiles no object wins whole; they are
+    numbered ``0 .. hard_px - 1`` (``slot``)."""
+
+    n: int
+    windows: tuple[Window, ...]
+    masks: tuple[np.ndarray, ...]
+    top: int
+    left: int
+    overlap: np.ndarray
+    """Over the scene's window (grown to whole tiles): pixels covered by two silhouettes or more."""
+    surfaces: list[ObjectSurface]
+    counts: np.ndarray
+    """``counts[a, b]`` from the tiles an object wins whole."""
+    label_tiles: np.ndarray
+    """The object seen on each tile won whole (-1: none), tiles of the window as rows."""
+    hard: np.ndarray
+    hard_px: int
+    pixels: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+    """Per object: its hard pixels as (rows, cols) in the photo and their numbers."""
+    maybe: list[np.ndarray]
+    """Per object, per hard pixel of it: whether it can be the one seen there by the bounds."""
+    many: np.ndarray
+    """Per hard pixel: how many objects can be the one seen there."""
+
+    def resolve(self, where: np.ndarray | None = None) -> np.ndarray:
+        """The object seen at each hard pixel: the one the bounds leave, or (where
+        ``where`` is true, or everywhere; -1 elsewhere) the nearest of those left by
+        their depths, a later drop winning a tie, as in the rendered photo."""
+        best = np.full(self.hard_px, -1, np.int64)
+        best_depth = np.full(self.hard_px, np.inf)
+        for i, ((rr, cc, here), ok) in enumerate(zip(self.pixels, self.maybe)):
+            left = self.many[here]
+            best[here[ok & (left == 1)]] = i
+            need = np.nonzero(ok & (left > 1) & (True if where is None else where[here]))[0]
+            if not len(need):
+                continue
+            d = self.surfaces[i].depth(cc[need] + self.left, rr[need] + self.top)
+            at_px = here[need]
+            win = d <= best_depth[at_px]  # drop order: a later object wins a tie
+            best_depth[at_px[win]] = d[win]
+            best[at_px[win]] = i
+        return best
+
+    def hard_counts(self, seen: np.ndarray) -> np.ndarray:
+        """``counts[a, b]`` on the hard pixels where ``seen`` names the object seen (-1: not known)."""
+        n = self.n
+        counts = np.zeros((n, n), np.int64)
+        for i, (_, _, here) in enumerate(self.pixels):
+            s = seen[here]
+            counts[:, i] += np.bincount(s[(s != i) & (s >= 0)], minlength=n)
+        return counts
+
+
+def _overlaps(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Sequence[BaseGeometry]) -> _Overlaps | None:
+    """The silhouettes' overlaps and what the bounds decide there (None: no silhouette in the photo).
+
+    On each :data:`TILE_PX` tile an object's depth lies within
+    :meth:`ObjectSurface.tile_bounds`: where one object covers every overlap pixel of a
+    tile and its largest depth there is less than every other object's least, it is the
+    one seen on the whole tile. On the other tiles, at each pixel, an object whose least
+    depth is beyond the largest of another object there cannot be the one seen."""
     n = len(objects)
     shape = (camera.height, camera.width)
     windows = tuple(geometry_window(g, shape) for g in silhouettes)
     masks = raster_masks(silhouettes, windows)
     used = [w for w in windows if w[0] < w[1] and w[2] < w[3]]
     if not used:
-        return Visibility(np.zeros((n, n), np.int64), ranks_from_counts(np.zeros((n, n)), top_order(objects))[0], (), 0)
+        return None
     top, left = min(w[0] for w in used), min(w[2] for w in used)
     # The scene's window, grown to whole tiles.
     ty_n = -(-(max(w[1] for w in used) - top) // TILE_PX)
@@ -610,7 +664,6 @@ def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouette
     for (r0, r1, c0, c1), m in zip(windows, masks):
         cover[r0 - top:r1 - top, c0 - left:c1 - left] += m
     overlap = cover >= 2
-    overlap_px = int(np.count_nonzero(overlap))
     surfaces = [object_surface(camera, o) for o in objects]
 
     # Per object and tile: its overlap pixels there, and bounds on its depth.
@@ -650,17 +703,18 @@ def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouette
         counts[:, b] += np.bincount(front[whole], weights=t_held[b, whole], minlength=n).astype(np.int64)
     label_tiles = np.full(ty_n * tx_n, -1, np.int64)
     label_tiles[tiles[whole]] = front[whole]
-    label = np.repeat(np.repeat(label_tiles.reshape(ty_n, tx_n), TILE_PX, axis=0), TILE_PX, axis=1)
-    label[~overlap] = -1
     # The other tiles, pixel by pixel.
     hard_tiles = np.zeros(ty_n * tx_n, bool)
     hard_tiles[tiles[~whole]] = True
     hard = overlap & np.repeat(np.repeat(hard_tiles.reshape(ty_n, tx_n), TILE_PX, axis=0), TILE_PX, axis=1)
     hard_px = int(np.count_nonzero(hard))
+    pixels: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per object: rows, cols (photo), slots
+    maybe: list[np.ndarray] = []
+    many = np.zeros(hard_px, np.int64)
     if hard_px:
         slot = np.full((rows, cols), -1, np.int64)
         slot[hard] = np.arange(hard_px)
-        pixels: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per object: rows, cols (photo), slots
+        tiles_of: list[np.ndarray] = []
         first = np.full(hard_px, np.inf)  # the least upper bound at each pixel...
         second = np.full(hard_px, np.inf)  # ...and the next least
         for i, (a0, b0, grown) in enumerate(mine):
@@ -668,38 +722,117 @@ def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouette
             rr, cc = rr + a0, cc + b0
             here = slot[rr, cc]
             tile = (rr // TILE_PX) * tx_n + cc // TILE_PX
-            pixels.append((rr, cc, tile))
+            pixels.append((rr, cc, here))
+            tiles_of.append(tile)
             h = hi[i, tile]
             second[here] = np.minimum(second[here], np.maximum(first[here], h))
             first[here] = np.minimum(first[here], h)
         # An object can be the one seen only where its least depth is within the others' least bound.
-        maybe: list[np.ndarray] = []
-        many = np.zeros(hard_px, np.int64)
-        for i, (rr, cc, tile) in enumerate(pixels):
-            here = slot[rr, cc]
+        for i, ((_, _, here), tile) in enumerate(zip(pixels, tiles_of)):
             f = first[here]
             others = np.where(hi[i, tile] == f, second[here], f)
             ok = lo[i, tile] <= others
             maybe.append(ok)
             many += np.bincount(here[ok], minlength=hard_px)
-        best = np.full(hard_px, -1, np.int64)
-        best_depth = np.full(hard_px, np.inf)
-        for i, ((rr, cc, _), ok) in enumerate(zip(pixels, maybe)):
-            here = slot[rr, cc]
-            sure = ok & (many[here] == 1)
-            best[here[sure]] = i
-            need = np.nonzero(ok & (many[here] > 1))[0]
-            if not len(need):
-                continue
-            d = surfaces[i].depth(cc[need] + left, rr[need] + top)
-            at_px = here[need]
-            win = d <= best_depth[at_px]  # drop order: a later object wins a tie
-            best_depth[at_px[win]] = d[win]
-            best[at_px[win]] = i
-        label[hard] = best
-        for i, (rr, cc, _) in enumerate(pixels):
-            seen = best[slot[rr, cc]]
-            counts[:, i] += np.bincount(seen[seen != i], minlength=n)
+    else:
+        pixels = [(np.zeros(0, np.int64),) * 3 for _ in range(n)]
+        maybe = [np.zeros(0, bool) for _ in range(n)]
+    return _Overlaps(n, windows, masks, top, left, overlap, surfaces, counts,
+                     label_tiles.reshape(ty_n, tx_n), hard, hard_px, pixels, maybe, many)
+
+
+def scene_visibility(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Sequence[BaseGeometry]) -> Visibility:
+    """The z-buffer over the overlaps of the silhouettes, and the ranks it gives.
+
+    Who shows at an overlap pixel is decided from bounds where they suffice
+    (:func:`_overlaps`); where more than one object is left, the depths of those left are
+    computed (:meth:`ObjectSurface.depth`) and the nearest wins, a later drop winning a
+    tie, as in the rendered photo."""
+    n = len(objects)
+    ov = _overlaps(camera, objects, silhouettes)
+    if ov is None:
+        return Visibility(np.zeros((n, n), np.int64), ranks_from_counts(np.zeros((n, n)), top_order(objects))[0], (), 0)
+    label = np.repeat(np.repeat(ov.label_tiles, TILE_PX, axis=0), TILE_PX, axis=1)
+    label[~ov.overlap] = -1
+    counts = ov.counts
+    if ov.hard_px:
+        best = ov.resolve()
+        label[ov.hard] = best
+        counts = counts + ov.hard_counts(best)
     np.fill_diagonal(counts, 0)
     ranks, broken = ranks_from_counts(counts, top_order(objects))
-    return Visibility(counts, ranks, broken, overlap_px, SeenImage(top, left, label, masks, windows))
+    return Visibility(counts, ranks, broken, int(np.count_nonzero(ov.overlap)),
+                      SeenImage(ov.top, ov.left, label, ov.masks, ov.windows))
+
+
+def scene_ranks(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Sequence[BaseGeometry]) -> tuple[int, ...]:
+    """The ranks of :func:`scene_visibility`, the same for every scene, computing depths
+    only where the ranks depend on them (the study's path).
+
+    The ranks read of the pixel counts only which of ``counts[a, b]`` and ``counts[b, a]``
+    is larger, and the counts of the edges of cycles. Each count lies between the pixels
+    the bounds give it for sure and those that could be its (the hard pixels where its
+    object is still a candidate); a pair whose bounds already tell which count is larger
+    (or that they are equal) needs no depth. The hard pixels of the other pairs are
+    resolved exactly (:meth:`_Overlaps.resolve`), then those of the pairs on a cycle
+    (whose counts the cycle breaking compares), and the ranks follow from counts that
+    order every pair as the exact ones do and equal them on the cycles."""
+    n = len(objects)
+    ov = _overlaps(camera, objects, silhouettes)
+    if ov is None:
+        return ranks_from_counts(np.zeros((n, n)), top_order(objects))[0]
+    seen = ov.resolve(np.zeros(ov.hard_px, bool))  # what the bounds alone tell
+    open_px = np.zeros(ov.hard_px, bool)  # hard pixels whose object seen is not known yet
+    cover = np.zeros((n, ov.hard_px), bool)
+    for i, ((_, _, here), ok) in enumerate(zip(ov.pixels, ov.maybe)):
+        cover[i, here] = True
+        open_px[here[ok & (ov.many[here] > 1)]] = True
+    sure = ov.counts + ov.hard_counts(seen)
+    np.fill_diagonal(sure, 0)
+
+    def bounds() -> tuple[np.ndarray, np.ndarray]:
+        """(least, most) of every count: the sure pixels, plus the open ones a candidate covers."""
+        extra = np.zeros((n, n), np.int64)
+        for i, ((_, _, here), ok) in enumerate(zip(ov.pixels, ov.maybe)):
+            cand = here[ok & open_px[here]]
+            if len(cand):
+                extra[i] = np.count_nonzero(cover[:, cand], axis=1)
+        np.fill_diagonal(extra, 0)
+        return sure, sure + extra
+
+    def settle(pairs: np.ndarray) -> None:
+        """Resolve the open pixels the counts of ``pairs`` (a, b) depend on."""
+        nonlocal sure
+        need = np.zeros(ov.hard_px, bool)
+        for a, b in zip(*np.nonzero(pairs)):
+            need |= cover[a] & cover[b]
+        need &= open_px
+        if not need.any():
+            return
+        best = ov.resolve(need)
+        known = np.where(need, best, -1)
+        sure = sure + ov.hard_counts(known)
+        np.fill_diagonal(sure, 0)
+        open_px[need] = False
+
+    least, most = bounds()
+    ahead = least > most.T  # counts[a, b] > counts[b, a] for sure
+    even = (most <= least.T) & (most.T <= least)  # equal for sure
+    open_pairs = np.triu(~(ahead | ahead.T | even), 1)
+    if open_pairs.any():
+        settle(open_pairs)
+        least, most = bounds()
+    exact = (least == most) & (least.T == most.T)
+    ahead = least > most.T
+    # Pairs on a cycle: each reaches the other in the graph of the edges.
+    reach = ahead | np.eye(n, dtype=bool)
+    for _ in range(max(n - 1, 1).bit_length()):
+        reach = (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
+    cyclic = reach & reach.T & ~np.eye(n, dtype=bool) & ~exact
+    if cyclic.any():
+        settle(np.triu(cyclic | cyclic.T, 1))
+        least, most = bounds()
+        exact = (least == most) & (least.T == most.T)
+        ahead = least > most.T
+    counts = np.where(exact, least, ahead.astype(np.int64))
+    return ranks_from_counts(counts, top_order(objects))[0]
