@@ -221,7 +221,8 @@ def test_study_command_refuses_zero_scenes(capsys):
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_the_workers_and_reports_partial_results():
+@pytest.mark.parametrize("how", ["ctrl-c", "sigint-to-the-parent", "sigterm-to-the-parent"])
+def test_ctrl_c_stops_the_workers_and_reports_partial_results(how):
     proc = subprocess.Popen(
         [sys.executable, "-m", "cepb_annotate", "study", "--subset", "1", "--scenes", "4000", "--workers", "2"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
@@ -229,17 +230,30 @@ def test_ctrl_c_stops_the_workers_and_reports_partial_results():
     )
     _wait_for_group(proc.pid, members=3)  # the command and its two workers are running
     time.sleep(1.0)
-    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole group
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole group
+    else:  # the parent alone: it must end its workers itself
+        os.kill(proc.pid, signal.SIGINT if how == "sigint-to-the-parent" else signal.SIGTERM)
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 130
     assert "Traceback" not in err and "Traceback" not in out
     assert "interrupted:" in err and "partial results follow" in err
     assert "subset" in out
+    _wait_for_group(proc.pid, members=0)  # no worker is left
+
+
+def test_ctrl_c_while_the_commands_load_is_one_line(monkeypatch, capsys):
+    def interrupted() -> None:
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["study", "--subset", "1"]) == 130
+    assert capsys.readouterr().err == "cepb-annotate: interrupted\n"
 
 
 def _wait_for_group(pgid: int, *, members: int, timeout_s: float = 120.0) -> None:
-    """Wait until the process group ``pgid`` has ``members`` processes (a loaded machine
-    may take many seconds to start Python and its workers)."""
+    """Wait until the process group ``pgid`` has ``members`` processes (at least; 0: none
+    left, zombies not counted) (a loaded machine may take many seconds to start Python
+    and its workers)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         count = 0
@@ -248,8 +262,8 @@ def _wait_for_group(pgid: int, *, members: int, timeout_s: float = 120.0) -> Non
                 fields = stat.read_text().rsplit(")", 1)[1].split()
             except OSError:
                 continue
-            count += int(fields[2]) == pgid  # the fifth field of /proc/PID/stat: the group
-        if count >= members:
+            count += int(fields[2]) == pgid and fields[0] != "Z"  # the fifth field of /proc/PID/stat: the group
+        if (count >= members) if members else count == 0:
             return
         time.sleep(0.1)
-    raise AssertionError(f"the study's {members} processes did not start within {timeout_s} s")
+    raise AssertionError(f"the study's processes did not number {members} within {timeout_s} s")

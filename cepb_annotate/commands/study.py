@@ -9,7 +9,7 @@ paper's Fig. 4) and ``gamma.png``.
 
 Both cores are used (``--workers``); the scenes are split into chunks of consecutive
 indices, so the numbers are the same for any number of workers. Ctrl-C stops the
-workers and reports what was finished.
+workers and reports what was finished, and so does a SIGTERM (``kill PID``).
 
 The throw model's parameters (``--floor``, ``--spread``, ``--landing-spots``,
 ``--slide-steps``, ``--slide-mm``) can be varied to see what drives the clutter; the
@@ -19,11 +19,13 @@ packaged statistics use the defaults. The model is not calibrated to real trials
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -114,9 +116,43 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def _quiet_worker() -> None:
-    # Ctrl-C goes to the whole process group: only the parent handles it.
+def _quiet_worker(parent: int) -> None:
+    """A worker leaves stopping to the parent: Ctrl-C at a terminal goes to the whole
+    process group, and only the parent handles it (it then ends the workers, whose
+    SIGTERM ends them silently). A worker whose parent dies without ending it (killed
+    outright) is sent SIGTERM by the kernel where it can (Linux) instead of working on
+    and failing to hand its chunk back."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before the above
+        os._exit(0)
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _stop_on_sigterm(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+class _Interruptible:
+    """While the study runs, a SIGTERM (``kill PID``) stops it as Ctrl-C does: the
+    workers are ended and the finished chunks reported. Outside the main thread (where
+    signal handlers cannot be set) nothing changes."""
+
+    def __enter__(self) -> None:
+        self.previous: Any = None
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGTERM, _stop_on_sigterm)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGTERM, self.previous)
 
 
 def compute(subsets: Sequence[Any], scenes: int | dict[str, int], seed: int, workers: int,
@@ -125,27 +161,31 @@ def compute(subsets: Sequence[Any], scenes: int | dict[str, int], seed: int, wor
     work = jobs(subsets, scenes, seed, CHUNK, throw)
     done: list = []
     interrupted = False
-    if workers <= 1:
+    with _Interruptible():
+        if workers <= 1:
+            try:
+                for job in work:
+                    done.append(scene_chunk(job))
+                    if progress:
+                        progress.add(job[3])
+            except KeyboardInterrupt:
+                interrupted = True
+            return collect(subsets, scenes, seed, done, interrupted, throw)
+        pool = None
         try:
-            for job in work:
-                done.append(scene_chunk(job))
+            pool = multiprocessing.get_context().Pool(workers, initializer=_quiet_worker, initargs=(os.getpid(),))
+            for result in pool.imap_unordered(scene_chunk, work):
+                done.append(result)
                 if progress:
-                    progress.add(job[3])
+                    progress.add(len(result[2]))
+            pool.close()
         except KeyboardInterrupt:
             interrupted = True
-        return collect(subsets, scenes, seed, done, interrupted, throw)
-    pool = multiprocessing.get_context().Pool(workers, initializer=_quiet_worker)
-    try:
-        for result in pool.imap_unordered(scene_chunk, work):
-            done.append(result)
-            if progress:
-                progress.add(len(result[2]))
-        pool.close()
-    except KeyboardInterrupt:
-        interrupted = True
-        pool.terminate()
-    finally:
-        pool.join()
+            if pool is not None:
+                pool.terminate()
+        finally:
+            if pool is not None:
+                pool.join()
     return collect(subsets, scenes, seed, done, interrupted, throw)
 
 
