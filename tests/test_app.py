@@ -425,6 +425,42 @@ def test_typed_text_goes_in_once_the_typing_pauses(app: Any, tmp_path: Path) -> 
     assert app.session.scene_file.details.get("team") is None
 
 
+def test_a_typed_fields_needed_mark_stays_until_its_typing_is_quiet(app: Any, monkeypatch: Any) -> None:
+    """A label changed under the typing cursor re-renders the field, and a key pressed then
+    could be lost: the field's "(needed)" goes once its typing has been quiet a while, and
+    the chart, unchanged by a detail, is not sent again."""
+    import time
+
+    import cepb_annotate.app.shell as shell
+
+    monkeypatch.setattr(shell, "LABEL_QUIET", 4.0)
+    field_handle = app.panels.details["robot_model"]
+    assert field_handle.label == "robot model (needed)"
+    chart = app.panels.chart.data
+    event = Click((0, 0, 1), (0, 0, -1), app.fake)
+    typed_at = time.monotonic()
+    for text in ("o", "ou", "our arm"):
+        field_handle.value = text  # as the browser would set it, then the update callback
+        app._type_detail("robot_model", field_handle, event)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        with app.lock:
+            if app.session.scene_file.details.get("robot_model") == "our arm":
+                # The value is in, the panels redrawn: the typed field keeps its label for now,
+                # what the bundle needs already says it has the field.
+                assert field_handle.label == "robot model (needed)" or time.monotonic() - typed_at >= 4.0
+                assert "robot model" not in app.panels.details_missing.content
+                break
+        time.sleep(0.02)
+    else:
+        raise AssertionError("the typed text never went in")
+    assert app.panels.chart.data is chart
+    while field_handle.label != "robot model" and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert field_handle.label == "robot model"  # quiet now: the mark has gone by itself
+    assert app.panels.details["robot_position"].label == "robot position (needed)"
+
+
 def test_a_bad_elapsed_time_is_reported_once_typing_stops(app: Any) -> None:
     import time
 

@@ -78,6 +78,12 @@ def detail_label(key: str) -> str:
     return text.field_words(key)
 
 
+
+def _same_arrays(a: Sequence[np.ndarray], b: Sequence[np.ndarray]) -> bool:
+    """Two charts' data equal, array by array (NaN equal to NaN)."""
+    return len(a) == len(b) and all(np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True) for x, y in zip(a, b))
+
+
 def help_text() -> str:
     """The help panel's Markdown (the packaged ``web_assets/help.md``)."""
     return web_asset("help.md").read_text(encoding="utf-8")
@@ -197,13 +203,15 @@ class Panels:
             gui.add_markdown(help_text())
 
     def show(self, session: Session, catalog: Catalog, *,
-             typing: Collection[str] = (), bundle_missing: Sequence[tuple[str, str]] | None = None) -> None:
+             typing: Collection[str] = (), bundle_missing: Sequence[tuple[str, str]] | None = None,
+             keep_labels: Collection[str] = ()) -> None:
         """Put the session's shared state and numbers into the widgets (call with the app's
         lock held, the session viewed by no tab: the tables mark no selection).
 
         ``typing`` names the text fields (submission details, ``elapsed``) whose typed text
         is not yet in the session: they are left as typed. ``bundle_missing`` is what the
         submission bundle still needs (``(field, description)``; None: leave as shown).
+        ``keep_labels`` names the fields just typed into, whose label stays as it is for now.
         """
         p, s = self, session
         has_run = s.has_trial
@@ -211,7 +219,8 @@ class Panels:
             set_options(p.trial, text.trial_options(s))
         p.phases.show(s, catalog)
         if bundle_missing is not None:
-            self._show_bundle_state(bundle_missing, timed=any(k in TIME_FIELDS for k in missing_detail_fields(s.scene_file)))
+            self._show_bundle_state(bundle_missing, timed=any(k in TIME_FIELDS for k in missing_detail_fields(s.scene_file)),
+                                    keep_labels=keep_labels)
         for key, handle in p.details.items():
             if key in typing:
                 continue
@@ -243,7 +252,10 @@ class Panels:
             p.depth_list.content = tables.depth_html
             p.scores.content = tables.numbers_html
             p.outcomes_text.content = text.outcomes_markdown(run)
-            p.chart.data = tables.chart.data
+            # viser resends arrays on every assignment: only a changed chart goes out (a resent
+            # chart re-renders the panel while the user types elsewhere in it).
+            if not _same_arrays(p.chart.data, tables.chart.data):
+                p.chart.data = tables.chart.data
         trial = s.scene_file.runs[s.current] if s.scene_file.runs else None
         p.subset.disabled = p.stage.disabled = p.elapsed.disabled = p.remove_trial.disabled = vision
         if vision:
@@ -262,14 +274,15 @@ class Panels:
             p.trials_table.content = p.scores.content = ""
         p.all_placed.disabled = vision or not run.instances or all(i.uid in (run.outcomes or {}) for i in run.instances)
 
-    def _show_bundle_state(self, missing: Sequence[tuple[str, str]], *, timed: bool) -> None:
+    def _show_bundle_state(self, missing: Sequence[tuple[str, str]], *, timed: bool,
+                           keep_labels: Collection[str] = ()) -> None:
         """The bundle's state where the user looks before the click: the line above the
         details, each field still needed marked so, and the button itself."""
         self.details_missing.content = text.bundle_needs_markdown(missing, timed=timed)
         needed = {f.removeprefix("system.") for f, _ in missing if f.startswith("system.")}
         for key, handle in self.details.items():
             label = detail_label(key) + (" (needed)" if key in needed else "")
-            if handle.label != label:
+            if handle.label != label and key not in keep_labels:
                 handle.label = label
         label = ("Download submission bundle" if not missing
                  else f"Submission bundle: {len(missing)} thing{'s' if len(missing) > 1 else ''} missing")

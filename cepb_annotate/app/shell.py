@@ -64,6 +64,10 @@ SCENE_INTERVAL = 0.1
 """Seconds between two scene updates at least (a drag sends ~20 edits a second)."""
 TYPING_PAUSE = 0.6
 """Seconds without a key press after which typed text goes into the session."""
+LABEL_QUIET = 2.5
+"""Seconds after a text field's last key press before its own label may change (its
+"(needed)" mark going): a label changed while the user types re-renders the field, and
+a key pressed during that render could be lost."""
 SPARE_CURSORS = 4
 """Editing states of closed tabs kept for the next tabs that open (a reloaded tab continues
 the outline it was drawing)."""
@@ -131,6 +135,9 @@ class AnnotateApp:
         """The scene file and photos the bundle's gaps were last worked out for, and the gaps."""
         self._typing: dict[str, threading.Timer] = {}
         """Text fields typed into whose text is not in the session yet (see ``_after_typing``)."""
+        self._typed_at: dict[str, float] = {}
+        """When each text field last had a key press (see :data:`LABEL_QUIET`)."""
+        self._labels_timer: threading.Timer | None = None
         self.pointer.wire()
         server.on_client_connect(self._connected)
         server.on_client_disconnect(self._disconnected)
@@ -147,13 +154,14 @@ class AnnotateApp:
             self.draw_scene()
 
     def close(self) -> None:
-        """Apply text still being typed; cancel a scene update still due (call before
-        stopping the server)."""
+        """Apply text still being typed; cancel a scene or panel update still due (call
+        before stopping the server)."""
         with self.lock:
             self._apply_typing()
-            if self._scene_timer is not None:
-                self._scene_timer.cancel()
-                self._scene_timer = None
+            for timer in (self._scene_timer, self._labels_timer):
+                if timer is not None:
+                    timer.cancel()
+            self._scene_timer = self._labels_timer = None
 
     # --- plumbing -----------------------------------------------------------------------
 
@@ -470,6 +478,7 @@ class AnnotateApp:
         """Apply a text field once the typing pauses (:data:`TYPING_PAUSE`): one undo step
         (and one error message) per word typed, not per key; the field is left as typed."""
         with self.lock:
+            self._typed_at[field] = time.monotonic()
             pending = self._typing.pop(field, None)
             if pending is not None:
                 pending.cancel()
@@ -519,6 +528,23 @@ class AnnotateApp:
             self._scene_timer.daemon = True
             self._scene_timer.start()
 
+    def _relabel_later(self, delay: float) -> None:
+        """Redraw the panels once the fields typed into are quiet (their labels were kept)."""
+        if self._labels_timer is not None:
+            return
+
+        def run() -> None:
+            try:
+                with self.lock:
+                    self._labels_timer = None
+                    self.refresh(force=True)
+            except Exception:  # a bug: logged, and the next edit redraws
+                log.exception("error while redrawing the panels")
+
+        self._labels_timer = threading.Timer(delay + 0.05, run)
+        self._labels_timer.daemon = True
+        self._labels_timer.start()
+
     def _draw_scene_later(self) -> None:
         try:
             with self.lock:
@@ -567,8 +593,13 @@ class AnnotateApp:
         s = self.session
         if self._has_run():
             self._set_choices(s.run.subset)
+        now = time.monotonic()
+        quiet = {f: LABEL_QUIET - (now - t) for f, t in self._typed_at.items() if now - t < LABEL_QUIET}
         with s.viewing(Cursor()):  # the shared tables mark no tab's selection
-            self.panels.show(s, self.catalog, bundle_missing=self._bundle_missing(), typing=set(self._typing))
+            self.panels.show(s, self.catalog, bundle_missing=self._bundle_missing(), typing=set(self._typing),
+                             keep_labels=set(quiet))
+        if quiet:
+            self._relabel_later(max(quiet.values()))
         for tab in self.tabs.values():
             tab.show(photo_problem=self.drawer.photo_problem)
         self.order.show()
