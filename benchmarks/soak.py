@@ -858,7 +858,7 @@ def run_kill(ns: argparse.Namespace) -> int:
 
 
 BESIDE = ((0, 0), (12, 12), (-12, 12), (12, -12), (-12, -12), (24, 0), (0, 24))
-"""Photo pixel offsets a click moves to when a label covers the spot."""
+"""Photo pixel offsets a click moves to when something of the page covers the spot."""
 CLOSE_BESIDE = ((0, 0), (2, 2), (-2, 2), (2, -2), (-2, -2))
 """The same for the click that closes an outline (near its first point)."""
 
@@ -958,7 +958,7 @@ def run_tabs(ns: argparse.Namespace) -> int:
 
             def first_free(n: int, groups: Sequence[Sequence[tuple[float, float]]]) -> list[int]:
                 """For each group of photo pixels, the index of the first one nothing of the page
-                (a label, a panel) covers, or -1 (one look at the page for them all)."""
+                (a notification, a panel) covers, or -1 (one look at the page for them all)."""
                 return list(pages[n].evaluate(
                     """groups => groups.map(g => g.findIndex(([x, y]) => {
                         const e = document.elementFromPoint(x, y); return e !== null && e.tagName === 'CANVAS'; }))""",
@@ -1001,12 +1001,12 @@ def run_tabs(ns: argparse.Namespace) -> int:
                 if tabs[n].cursor.selected != uid:
                     # A quarter of the way from a corner to the middle: inside the outline, away from
                     # its label (which sits in the middle of what shows) and from its points; another
-                    # corner's, or closer to it, where a label covers that spot.
+                    # corner's, or closer to it, where something covers that spot.
                     cx, cy = (sum(p[i] for p in ring) / len(ring) for i in (0, 1))
                     spots = [(vx + t * (cx - vx), vy + t * (cy - vy)) for t in (0.25, 0.15, 0.4) for vx, vy in ring]
                     k = first_free(n, [spots])[0]
                     if k < 0:
-                        tally["select: every spot under a label"] += 1
+                        tally["select: every spot covered"] += 1
                         return None
                     click(n, *spots[k], "select")
                 return tabs[n].cursor.selected
@@ -1069,13 +1069,13 @@ def run_tabs(ns: argparse.Namespace) -> int:
                         if cur.draft != () or cur.draft_object != chosen[n]:
                             tally["add: no outline started"] += 1
                             continue
-                        # Where a label covers a corner, a user clicks a little beside it; the
+                        # Where a notification covers a corner, a user clicks a little beside it; the
                         # closing click goes within the closing distance of the first point.
                         corners = [(x, y), (x + size, y), (x + size, y + size), (x, y + size)]
                         near = [[(cx + dx, cy + dy) for dx, dy in BESIDE] for cx, cy in corners]
                         picked = first_free(n, near)
                         if min(picked) < 0:
-                            tally["add: a corner and every spot beside it under a label"] += 1
+                            tally["add: a corner and every spot beside it covered"] += 1
                             press(n, "Escape", "cancel")
                             continue
                         spots = [g[k] for g, k in zip(near, picked)]
@@ -1093,10 +1093,10 @@ def run_tabs(ns: argparse.Namespace) -> int:
                         if not ring:
                             tally["drag: nothing selected"] += 1
                             continue
-                        # A vertex no label covers, once the page shows the tab's handle there.
+                        # A vertex nothing covers, once the page shows the tab's handle there.
                         vertex = grab_spot(n, rng.sample(list(ring), len(ring)))
                         if vertex is None:
-                            tally["drag: no vertex shown with a handle and free of labels"] += 1
+                            tally["drag: no vertex shown with a handle, uncovered"] += 1
                             continue
                         vx, vy = vertex
                         painted(n)
@@ -1211,7 +1211,8 @@ def run_tabs(ns: argparse.Namespace) -> int:
           f"given up (another page's undo took their points), {tally['outlines cancelled at the end']} outlines "
           f"still being drawn at the end, cancelled; {step:,} steps in all")
     misses = {k: v for k, v in tally.items()
-              if k.endswith(("no change seen", "nothing selected", "no outline started")) or k == "outlines not closed"}
+              if k.endswith(("no change seen", "nothing selected", "no outline started", "covered"))
+              or k == "outlines not closed"}
     missed = ", ".join(f"{key} {v}" for key, v in sorted(misses.items())) or "none"
     print(f"  actions that changed nothing: {sum(misses.values())} ({missed}); page actions that failed (a timeout): "
           f"{tally['page actions that failed']}")
