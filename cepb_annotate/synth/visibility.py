@@ -186,15 +186,18 @@ def _part_rows(camera: Camera, obj: PlacedObject, part: Part) -> PartRows:
     on the ray is the largest q allowed, and the ray misses when the bounds cross."""
     hs = part_half_spaces(part)
     c, s = math.cos(obj.yaw), math.sin(obj.yaw)
-    wx, wy = c * hs.mx - s * hs.my, s * hs.mx + c * hs.my  # the normals in the world
+    w = np.empty((3, len(hs.mx)))  # the normals in the world, and the slopes
+    w[0] = c * hs.mx - s * hs.my
+    w[1] = s * hs.mx + c * hs.my
+    w[2] = hs.beta
     top = camera.above_floor_mm
-    b = hs.alpha + wx * obj.x + wy * obj.y + hs.beta * (top - obj.base)
+    b = hs.alpha + w[0] * obj.x + w[1] * obj.y + hs.beta * (top - obj.base)
     near, far = top - obj.base - hs.z_hi, top - obj.base - hs.z_lo
-    pos, neg, zero = b > 0, b < 0, b == 0
+    pos, neg = b > 0, b < 0
+    front, back, through = -w[:, neg] / b[neg], w[:, pos] / b[pos], w[:, b == 0]
     return PartRows(1.0 / near if near > 0 else np.inf, 1.0 / far if far > 0 else np.inf,
-                    (-wx[neg] / b[neg], -wy[neg] / b[neg], -hs.beta[neg] / b[neg]),
-                    (wx[pos] / b[pos], wy[pos] / b[pos], hs.beta[pos] / b[pos]),
-                    (wx[zero], wy[zero], hs.beta[zero]))
+                    (front[0], front[1], front[2]), (back[0], back[1], back[2]),
+                    (through[0], through[1], through[2]))
 
 
 Affine = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -330,9 +333,9 @@ class ObjectSurface:
         # Within the object's own depth range (what the tile bounds start from).
         return np.clip(np.where(np.isfinite(depth), depth, self.far), self.near, self.far)
 
-    def tile_bounds(self, tx: np.ndarray, ty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def tile_bounds(self, tx: np.ndarray, ty: np.ndarray, size: int = TILE_PX) -> tuple[np.ndarray, np.ndarray]:
         """Bounds ``(lo, hi)`` on every depth :meth:`depth` gives at the pixels of the tiles
-        whose first pixel is ``(tx, ty)`` (:data:`TILE_PX` pixels a side).
+        whose first pixel is ``(tx, ty)`` (``size`` pixels a side, :data:`TILE_PX` unless said).
 
         Each of a part's q bounds is the extreme of affine functions of the ray (see
         :func:`_part_rows`), and an affine function's range on a tile is that of the
@@ -343,28 +346,40 @@ class ObjectSurface:
         n = len(tx)
         lo = np.full(n, np.inf)
         hi = np.full(n, np.inf)
-        x0, x1 = tx + 0.5, tx + (TILE_PX - 0.5)
-        y0, y1 = ty + 0.5, ty + (TILE_PX - 0.5)
+        x0, x1 = tx + 0.5, tx + (size - 0.5)
+        y0, y1 = ty + 0.5, ty + (size - 0.5)
         ua, ub = (x0 - camera.cx) / camera.fx, (x1 - camera.cx) / camera.fx
         va, vb = (y0 - camera.cy) / camera.fy, (y1 - camera.cy) / camera.fy
-        u = np.concatenate((ua, ub, ua, ub))
-        v = np.concatenate((va, va, vb, vb))
         for part in self.parts:
             bx0, by0, bx1, by1 = part.box
-            touch = (x1 >= bx0) & (x0 <= bx1) & (y1 >= by0) & (y0 <= by1)
+            sel = np.nonzero((x1 >= bx0) & (x0 <= bx1) & (y1 >= by0) & (y0 <= by1))[0]  # the tiles it touches
+            m = len(sel)
+            if not m:
+                continue
             rows = part.rows
             if len(rows.through[0]) or not (math.isfinite(rows.cap_hi) and math.isfinite(rows.cap_lo)):
-                lo = np.where(touch, 0.0, lo)  # not bounded here: anything from the top
+                lo[sel] = 0.0  # not bounded here: anything from the top
                 continue
-            within = (x0 >= bx0) & (x1 <= bx1) & (y0 >= by0) & (y1 <= by1)
+            if m == n:
+                sx0, sx1, sy0, sy1, sua, sub, sva, svb = x0, x1, y0, y1, ua, ub, va, vb
+            else:
+                sx0, sx1, sy0, sy1, sua, sub, sva, svb = (z[sel] for z in (x0, x1, y0, y1, ua, ub, va, vb))
+            within = (sx0 >= bx0) & (sx1 <= bx1) & (sy0 >= by0) & (sy1 <= by1)
             a, b, c = part.tile_rows
-            vals = (np.multiply.outer(u, a) + np.multiply.outer(v, b) + c).reshape(4, n, len(a))
-            least, most = vals.min(axis=0), vals.max(axis=0)
+            # a u + b v + c is least (most) on a tile where each term is: at its corners.
+            au, bu = np.multiply.outer(sua, a), np.multiply.outer(sub, a)
+            av, bv = np.multiply.outer(sva, b), np.multiply.outer(svb, b)
+            least = np.minimum(au, bu)
+            least += np.minimum(av, bv)
+            least += c
+            most = np.maximum(au, bu, out=au)
+            most += np.maximum(av, bv, out=av)
+            most += c
             k = len(rows.front[0])
             # q_hi = min(cap_hi, -max(front)) and q_lo = max(cap_lo, max(back)) on the tile
-            qhi_lo = np.minimum(rows.cap_hi, -most[:, :k].max(axis=1)) if k else np.full(n, rows.cap_hi)
+            qhi_lo = np.minimum(rows.cap_hi, -most[:, :k].max(axis=1)) if k else np.full(m, rows.cap_hi)
             qhi_hi = np.minimum(rows.cap_hi, -least[:, :k].max(axis=1)) if k else qhi_lo
-            qlo_lo = np.maximum(rows.cap_lo, least[:, k:].max(axis=1)) if len(a) > k else np.full(n, rows.cap_lo)
+            qlo_lo = np.maximum(rows.cap_lo, least[:, k:].max(axis=1)) if len(a) > k else np.full(m, rows.cap_lo)
             qlo_hi = np.maximum(rows.cap_lo, most[:, k:].max(axis=1)) if len(a) > k else qlo_lo
             hit = within & (qhi_lo > qlo_hi + part.margin)
             miss = qhi_hi < qlo_lo - part.margin
@@ -373,11 +388,12 @@ class ObjectSurface:
                 d_hi = np.where(qhi_lo > 0, 1.0 / qhi_lo, np.inf) * (1 + _SLACK)
             if part.inside is not None:
                 # The inside shows where the ray hits and the pixel is within the rim's polygon.
-                rim_in, rim_out = _convex_tile_sides(part.inside, x0, x1, y0, y1)
+                rim_in, rim_out = _convex_tile_sides(part.inside, sx0, sx1, sy0, sy1)
                 d_lo = np.where(rim_in, part.inside_depth, np.where(rim_out, d_lo, np.minimum(d_lo, part.inside_depth)))
                 d_hi = np.where(rim_in, part.inside_depth, np.where(rim_out, d_hi, np.maximum(d_hi, part.inside_depth)))
-            lo = np.where(touch & ~miss, np.minimum(lo, d_lo), lo)
-            hi = np.where(hit, np.minimum(hi, d_hi), hi)
+            lo_here, hi_here = lo[sel], hi[sel]
+            lo[sel] = np.where(miss, lo_here, np.minimum(lo_here, d_lo))
+            hi[sel] = np.where(hit, np.minimum(hi_here, d_hi), hi_here)
         # A ray that meets no part reads the base; every depth is clipped to the object's range.
         lo = np.clip(np.where(np.isfinite(lo), lo, self.far), self.near, self.far)
         hi = np.clip(np.where(np.isfinite(hi), hi, self.far), self.near, self.far)
@@ -391,8 +407,8 @@ def object_surface(camera: Camera, obj: PlacedObject) -> ObjectSurface:
         rows = _part_rows(camera, obj, part)
         proj = camera.project(obj.part_points(part).reshape(-1, 3))
         (x0, y0), (x1, y1) = proj.min(axis=0), proj.max(axis=0)
-        tile_rows = tuple(np.concatenate((f, k)) for f, k in zip(rows.front, rows.back))
-        size = sum(float(np.abs(x).max(initial=0.0)) for x in tile_rows) + rows.cap_hi + rows.cap_lo
+        tile_rows = np.concatenate((np.asarray(rows.front), np.asarray(rows.back)), axis=1)
+        size = float(np.abs(tile_rows).max(axis=1, initial=0.0).sum()) + rows.cap_hi + rows.cap_lo
         parts.append(PartSurface(
             rows, (float(x0), float(y0), float(x1), float(y1)),
             open_top_inside(camera, obj, part) if part.open_top else None,
@@ -588,7 +604,7 @@ class _Overlaps:
     """What the bounds decide of a scene's overlaps (:func:`_overlaps`), and what is left.
 
     The *hard* pixels are the overlap pixels on tiles no object wins whole; they are
-    numbered ``0 .. hard_px - 1`` (``slot``)."""
+    numbered ``0 .. hard_px - 1`` in row order."""
 
     n: int
     windows: tuple[Window, ...]
@@ -712,15 +728,17 @@ def _overlaps(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Sequ
     maybe: list[np.ndarray] = []
     many = np.zeros(hard_px, np.int64)
     if hard_px:
-        slot = np.full((rows, cols), -1, np.int64)
-        slot[hard] = np.arange(hard_px)
+        hard_r, hard_c = np.nonzero(hard)  # hard pixel k is (hard_r[k], hard_c[k]), in row order
         tiles_of: list[np.ndarray] = []
         first = np.full(hard_px, np.inf)  # the least upper bound at each pixel...
         second = np.full(hard_px, np.inf)  # ...and the next least
         for i, (a0, b0, grown) in enumerate(mine):
-            rr, cc = np.nonzero(grown & hard[a0:a0 + grown.shape[0], b0:b0 + grown.shape[1]])
-            rr, cc = rr + a0, cc + b0
-            here = slot[rr, cc]
+            # the hard pixels in the object's rows, then those of its window it holds
+            k0, k1 = np.searchsorted(hard_r, (a0, a0 + grown.shape[0]))
+            c_in = hard_c[k0:k1]
+            here = np.nonzero((c_in >= b0) & (c_in < b0 + grown.shape[1]))[0] + k0
+            here = here[grown[hard_r[here] - a0, hard_c[here] - b0]]
+            rr, cc = hard_r[here], hard_c[here]
             tile = (rr // TILE_PX) * tx_n + cc // TILE_PX
             pixels.append((rr, cc, here))
             tiles_of.append(tile)
