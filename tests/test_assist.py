@@ -5,6 +5,7 @@ label outside the catalog (visible-only), degraded copies, and bad input."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -278,3 +279,93 @@ def test_with_depth_a_table_seen_obliquely_tilts_the_silhouettes() -> None:
     # A top view's floor does not tilt anything.
     flat = np.full((HEIGHT, WIDTH), FLOOR_MM, np.uint16)
     assert table_plane(flat, CAMERA).tilt_degrees < 0.5  # type: ignore[union-attr]
+
+
+# --- the visible region with depth: edges, the table, prints ---------------------------------
+
+
+def _quiet_depth(objects: list[Placed], *, seed: int = 3, noise_mm: float = 0.5) -> np.ndarray:
+    """The depth a quieter sensor measures: each object's top (the first listed on top), the floor elsewhere."""
+    depth = np.full((HEIGHT, WIDTH), FLOOR_MM, np.float32)
+    for obj in reversed(objects):
+        mask = np.zeros((HEIGHT, WIDTH), np.uint8)
+        fill(mask, obj.geometry, 1)
+        depth[mask.astype(bool)] = obj.top_mm
+    depth += np.random.default_rng(seed).normal(0, noise_mm, depth.shape).astype(np.float32)
+    return np.round(depth).astype(np.uint16)
+
+
+def _side_by_side(step_mm: float) -> tuple[Placed, Placed]:
+    """Two cracker boxes of one colour lying flat, the second ``step_mm`` higher, its edge
+    a pixel or two over the first's."""
+    low = Placed(1, "flat", (105, 120), 0, FLOOR_MM, (200, 40, 40))
+    high = Placed(1, "flat", (192, 120), 0, FLOOR_MM - step_mm, (200, 40, 40))
+    gap = low.geometry.bounds[2] - high.geometry.bounds[0]
+    high = replace(high, centre=(192 + gap - 1.5, 120))
+    assert 0 < low.geometry.intersection(high.geometry).area < 0.03 * low.geometry.area
+    return low, high
+
+
+def test_with_depth_two_boxes_of_one_colour_are_told_apart_by_the_depth_step() -> None:
+    # Two cracker boxes of the same colour side by side, one resting on a 30 mm plank
+    # (its edge just over the other's): colour has no edge between them, depth has.
+    low, high = _side_by_side(30.0)
+    photo, depth = render([high, low])
+    for target, other in ((low, high), (high, low)):
+        p = _propose(photo, depth, target)
+        assert iou(outline_to_geometry(p.outline), target.geometry) >= 0.9
+        # The higher box's region may take a strip beside it, where its sides could show.
+        assert outline_to_geometry(p.visible).intersection(other.geometry).area < 0.2 * other.geometry.area
+
+
+def test_with_depth_a_small_step_splits_a_surface_too_large_for_the_object() -> None:
+    # The same two boxes, the step only 7 mm (a board under one of them): less than the
+    # depth edge's step at this distance, so the surface first found is both boxes, too
+    # large for one; a finer step splits it.
+    low, high = _side_by_side(7.0)
+    photo, _ = render([high, low])
+    depth = _quiet_depth([high, low])
+    for target, other in ((low, high), (high, low)):
+        p = _propose(photo, depth, target)
+        assert iou(outline_to_geometry(p.visible), target.geometry) >= 0.85
+        assert outline_to_geometry(p.visible).intersection(other.geometry).area < 0.2 * other.geometry.area
+        assert iou(outline_to_geometry(p.outline), target.geometry) >= 0.9
+
+
+def test_with_depth_a_printed_object_is_kept_whole() -> None:
+    # A box printed in two colours (its left half yellow, its right half blue): colour
+    # alone takes the clicked half, the depth surface holds both.
+    box = Placed(1, "flat", (160, 120), 15, FLOOR_MM, (200, 40, 40))
+    photo, depth = render([box])
+    mask = np.zeros((HEIGHT, WIDTH), np.uint8)
+    fill(mask, box.geometry, 1)
+    halves = mask.astype(bool) & (np.arange(WIDTH)[None, :] < 160)
+    photo[halves] = (230, 200, 40)
+    photo[mask.astype(bool) & ~halves] = (40, 60, 200)
+    left = box.geometry.intersection(shapely.box(0, 0, 160, HEIGHT))
+    click = deepest(left)
+    p = propose(photo, shape=TABLE.shape(1), clicks=[click], depth=depth, camera=CAMERA)
+    assert iou(outline_to_geometry(p.visible), box.geometry) >= 0.9
+    assert iou(outline_to_geometry(p.outline), box.geometry) >= 0.9
+    # Without depth only the clicked colour is found: the test means something.
+    truth = CAMERA.fx / box.base_mm
+    q = propose(photo, shape=TABLE.shape(1), clicks=[click], camera=CAMERA, scale=(truth / 1.1, truth * 1.1))
+    assert outline_to_geometry(q.visible).intersection(box.geometry.difference(left)).area < 0.5 * left.area
+
+
+def test_with_depth_the_table_is_not_the_object_where_the_object_meets_it_smoothly() -> None:
+    # An upside-down bowl that the photo does not show (the floor's speckle everywhere:
+    # colour has nothing to go by): its dome comes down to the floor without a step, so
+    # the surface under the click runs on over the floor; the floor's plane, found in the
+    # depth image, is cut away.
+    bowl = Placed(13, "upside_down", (160, 120), 0, FLOOR_MM, (140, 140, 140))
+    photo, _ = render([])
+    pose = TABLE.shape(13).pose("upside_down")
+    ys, xs = np.mgrid[0:HEIGHT, 0:WIDTH] + 0.5
+    radius_px = math.sqrt(bowl.geometry.area / math.pi)
+    r = np.hypot(xs - 160, ys - 120) / radius_px
+    dome = np.where(r < 1, pose.height * (1 - r ** 2), 0.0)
+    depth = np.round(FLOOR_MM - dome + np.random.default_rng(4).normal(0, 0.5, r.shape)).astype(np.uint16)
+    p = propose(photo, shape=TABLE.shape(13), clicks=[(150.0, 110.0)], depth=depth, camera=CAMERA)
+    assert iou(outline_to_geometry(p.visible), bowl.geometry) >= 0.8
+    assert iou(outline_to_geometry(p.outline), bowl.geometry) >= 0.9

@@ -475,3 +475,16 @@ def test_vector_fractions_agree_with_pycocotools_rasters():
 def test_doctests():
     for module in (geometry, outlines):
         assert doctest.testmod(module).failed == 0
+
+
+def test_the_areal_pieces_of_a_collection_include_those_of_a_multipolygon_in_it():
+    # make_valid of a ring that touches itself (two squares meeting at a corner, and a
+    # spike: what a traced mask of one-pixel necks gives) is a collection holding a
+    # MultiPolygon and a line: its polygons are the areal pieces, not nothing.
+    touching = shapely.Polygon([(0, 0), (2, 0), (2, 2), (4, 2), (4, 4), (2, 4), (2, 2), (2, 6), (2, 2), (0, 2)])
+    valid = shapely.make_valid(touching)
+    assert [g.geom_type for g in shapely.get_parts(valid)] == ["MultiPolygon", "LineString"]
+    assert outlines.polygonal(valid).area == pytest.approx(8.0)
+    mixed = shapely.GeometryCollection([shapely.MultiPolygon([shapely.box(0, 0, 1, 1), shapely.box(2, 2, 3, 3)]),
+                                        shapely.LineString([(0, 0), (5, 5)]), shapely.box(5, 5, 6, 6)])
+    assert outlines.polygonal(mixed).area == pytest.approx(3.0)

@@ -160,11 +160,13 @@ def propose(
         warnings.append("the depth image has no reading at the click: the scale is estimated instead")
     dists, source = _distances(shape, at_click, cam, scale, floor, (cx, cy))
     surface = floor
-    if surface is None and depth is not None and at_click is not None:
-        # The table from the depth image: only its tilt is used (a table seen obliquely).
-        surface = table_plane(depth, cam)
-        if surface is not None and surface.tilt_degrees < TABLE_TILT_MIN:
-            surface = None  # facing the camera, as the projection assumes (a top view)
+    table: FloorPlane | None = None
+    if depth is not None and at_click is not None:
+        # The table (or the box's floor) from the depth image: its pixels are not the
+        # object, and its tilt tilts the silhouettes (a table seen obliquely).
+        table = table_plane(depth, cam)
+        if surface is None and table is not None and table.tilt_degrees >= TABLE_TILT_MIN:
+            surface = table  # less is facing the camera, as the projection assumes (a top view)
     tilt = surface.tilt if surface is not None else None
     # The window: large enough for the largest pose at the nearest distance.
     size_mm = max(shape.size_mm) if shape is not None else FREE_SIZE_MM
@@ -182,6 +184,7 @@ def propose(
     work_neg = [tuple(win.to_work(np.array(p))) for p in negatives]
     expected = _expected(shape, cam, win, dists, (cx, cy), tilt)
     depth_window = win.depth(depth) if depth is not None and at_click is not None else None
+    table_height = _heights(win, cam, depth_window, table) if depth_window is not None and table is not None else None
 
     def attempt(seed_radius: float | None) -> tuple[Segmentation, list[Fit], list[Candidate]]:
         seg = visible_region(
@@ -195,6 +198,8 @@ def propose(
             max_height_mm=max((p.height for p in shape.poses), default=0.0) if shape is not None else size_mm,
             open_depth_mm=max((p.height for p in shape.poses if _open(p)), default=0.0) if shape is not None else 0.0,
             seed_radius=seed_radius,
+            table_height=table_height,
+            sloped=tilt is not None,
         )
         fits, candidates = _fit(seg, shape if fittable else None, cam, win, work_clicks, work_neg, dists, tilt,
                                 (cx, cy), (w, h))
@@ -374,7 +379,38 @@ def _expected(shape: Shape | None, cam: Intrinsics, win: Window, dists: list[flo
         areas.append(silhouette(cam, near).area * win.scale ** 2)
         if k == likely:
             sides = (float(min(rect[1])), float(max(rect[1])))
-    return Expected(float(min(widths)), float(max(areas)), *sides)
+    tallest = max(p.height for p in shape.poses)
+    reach = _side_reach(cam, at, math.sqrt(max(dists) * min(dists)), tallest, tilt) * win.scale
+    return Expected(float(min(widths)), float(max(areas)), *sides, side_reach=reach)
+
+
+def _side_reach(cam: Intrinsics, at: tuple[float, float], base_mm: float, height_mm: float,
+                tilt: tuple[float, ...] | None) -> float:
+    """The length in photo pixels of an upright edge ``height_mm`` tall standing at ``at``
+    on the base plane ``base_mm`` away: how far an object's sides can show beyond its top
+    (nothing right under the camera, more towards the photo's edges and on a table seen
+    obliquely)."""
+    x, y = at
+    base = np.array([(x - cam.cx) / cam.fx * base_mm, (y - cam.cy) / cam.fy * base_mm, base_mm])
+    up = np.asarray(tilt, float).reshape(3, 3)[:, 2] if tilt is not None else np.array([0.0, 0.0, -1.0])
+    top = base + height_mm * up
+    if top[2] <= 1.0:
+        return math.inf
+    u, v = cam.cx + cam.fx * top[0] / top[2], cam.cy + cam.fy * top[1] / top[2]
+    return float(math.hypot(u - x, v - y))
+
+
+def _heights(win: Window, cam: Intrinsics, depth: tuple[np.ndarray, np.ndarray], plane: FloorPlane) -> np.ndarray:
+    """Each working pixel's height above ``plane`` (mm, from its depth; NaN without a reading)."""
+    z, valid = depth
+    us = win.x0 + (np.arange(win.width) + 0.5) / win.scale
+    vs = win.y0 + (np.arange(win.height) + 0.5) / win.scale
+    nx, ny, nz = plane.normal
+    px, py, pz = plane.centre
+    x = (us[None, :] - cam.cx) / cam.fx * z
+    y = (vs[:, None] - cam.cy) / cam.fy * z
+    up = (x - px) * nx + (y - py) * ny + (z - pz) * nz
+    return np.where(valid, up, np.nan).astype(np.float32)
 
 
 def _front_mask(win: Window, in_front: Sequence[Outline]) -> np.ndarray:

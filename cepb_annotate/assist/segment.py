@@ -6,14 +6,21 @@ Two cues, the depth image first when there is one:
   :func:`edge_jump_mm` between neighbouring working pixels there is an object's edge
   (or no reading, which the sensor gives at steep edges). The connected surface under
   the clicks, between such edges, is the object's visible region as depth sees it; it
-  is trusted when its size fits the object (a flat bag on the floor has too small an
-  edge to stop it, and then it is not). Pixels nearer the camera than the object's top
-  are in front of it.
+  is trusted when its size fits the object. Two things keep it from running on into
+  what is not the object: the plane the objects rest on (the table or the box's floor,
+  found in the depth image), whose pixels are cut away when the clicked surface stands
+  clearly above it (an object whose surface comes down to the table without a step: a
+  dome, a soft toy, a leaning board); and, for a surface still too large for the object
+  (a neighbour as high over a small step), finer steps, taken where they split it.
+  Pixels nearer the camera than the object's top are in front of it (never the table's:
+  on a table seen obliquely the table itself comes nearer).
 * **Colour.** :func:`cv2.grabCut` (colour models of object and surroundings, a graph cut
   along colour edges), seeded with the clicks (certain object), the negative clicks, the
   pixels of objects in front, of depth in front or far behind (certain background), and
   the depth region or, without depth, a disk of the object's expected size (probably
-  object). With a trusted depth region the result is kept within it.
+  object). The result stays within the depth surface (even one too large for the
+  object) or on the slopes beside it, no farther than the object's sides can show; a
+  trusted depth region is kept whole.
 
 The region is the connected piece of the result that holds the (first) click. Without
 depth, the result's other pieces that touch what is in front are taken as the object's
@@ -22,6 +29,7 @@ too (seen on both sides of something lying across it): the fit may cover them fr
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -29,6 +37,13 @@ import numpy as np
 
 GRABCUT_ITERATIONS = 3
 GRABCUT_SEED = 12345
+FINER_JUMPS = (0.6, 0.4)
+"""A depth surface too large for the object (it runs on into a neighbour as high, over a
+small step) is looked for again with the edge step scaled by these, in turn."""
+FINER_SPLIT = 0.7
+"""...taken only when it is at most this share of the first (a split, not frayed edges)."""
+TABLE_CLEARANCE = 2.0
+"""The table's plane is excluded only under a clicked surface this many tolerances above it."""
 
 
 def edge_jump_mm(distance_mm: float, noise_mm: float = 0.0) -> float:
@@ -57,6 +72,9 @@ class Expected:
     """The likeliest pose's silhouette (the shape table's weights): its smaller side..."""
     likely_length: float = 0.0
     """...and its larger side."""
+    side_reach: float = math.inf
+    """How far the sides of the tallest pose can show beyond its top, seen from the camera
+    (its height at the click, projected): the sides are looked for no farther."""
 
 
 @dataclass(frozen=True)
@@ -114,15 +132,35 @@ def depth_near(depth: np.ndarray, valid: np.ndarray, pts: list[tuple[float, floa
     return None
 
 
-def depth_surface(depth: np.ndarray, valid: np.ndarray, pts: list[tuple[float, float]], distance: float) -> np.ndarray:
-    """The connected surface under the clicks between depth edges (and missing readings)."""
+def smooth_pixels(depth: np.ndarray, valid: np.ndarray, jump: float) -> np.ndarray:
+    """The pixels with a reading whose depth differs from none of their 8 neighbours'
+    by ``jump`` mm or more (the others lie on a depth edge)."""
     k = np.ones((3, 3), np.uint8)
     big = np.where(valid, depth, 0).astype(np.float32)
     hi = cv2.dilate(np.where(valid, depth, -1e6).astype(np.float32), k)
     lo = cv2.erode(np.where(valid, depth, 1e6).astype(np.float32), k)
-    jump = edge_jump_mm(distance, neighbour_noise(depth, valid))
-    smooth = valid & ((hi - big) < jump) & ((big - lo) < jump)
-    return _component_at(smooth, pts)
+    return valid & ((hi - big) < jump) & ((big - lo) < jump)
+
+
+def on_table(height: np.ndarray, valid: np.ndarray, clicks: list[tuple[float, float]], distance: float,
+             noise_mm: float) -> tuple[np.ndarray, bool]:
+    """The pixels on the surface the objects rest on (the table's or the box floor's plane
+    found in the depth image): within :func:`table_tolerance_mm` of the plane; and
+    whether the clicked surface stands clearly above it (:data:`TABLE_CLEARANCE`
+    tolerances), so that those pixels are surely not the object (else it is a key or a
+    sheet lying on the table: depth cannot tell them apart)."""
+    tol = table_tolerance_mm(distance, noise_mm)
+    known = valid & np.isfinite(height)
+    plane = known & (np.abs(np.where(known, height, 0.0)) < tol)
+    at = depth_near(height, known, clicks)
+    return plane, at is not None and at >= TABLE_CLEARANCE * tol
+
+
+def table_tolerance_mm(distance_mm: float, noise_mm: float = 0.0) -> float:
+    """How far from the table's plane a reading still lies on it: 3 mm plus 0.3 % of the
+    distance (the sensor's noise and the plane's own error grow with range), and at least
+    three times the noise between neighbouring working pixels."""
+    return max(3.0 + 0.003 * distance_mm, 3.0 * noise_mm)
 
 
 def visible_region(
@@ -137,6 +175,8 @@ def visible_region(
     max_height_mm: float = 0.0,
     open_depth_mm: float = 0.0,
     seed_radius: float | None = None,
+    table_height: np.ndarray | None = None,
+    sloped: bool = False,
 ) -> Segmentation:
     """The visible region of the object under ``clicks`` (working coordinates).
 
@@ -146,26 +186,59 @@ def visible_region(
     open top goes (a click inside a cup seen from above lands this far below its rim, so
     pixels nearer by up to this much are still the object); ``seed_radius``: without a
     depth region, the radius of the disk around the clicks GrabCut starts from as
-    probably the object (default: 0.45 of the object's smallest width)."""
+    probably the object (default: 0.45 of the object's smallest width);
+    ``table_height``: with depth, each pixel's height above the plane the objects rest on
+    (mm, NaN where unknown), when that plane was found: its pixels are not the object
+    (:func:`on_table`); ``sloped``: the objects rest on a surface seen obliquely, so their
+    tops slope towards the camera: the object's top is taken at the click, not at the
+    nearest of its surface."""
     h, w = image.shape[:2]
     front = in_front.copy()
     top: float | None = None
     region_prior: np.ndarray | None = None
+    bound: np.ndarray | None = None
     behind = np.zeros((h, w), bool)
+    table = np.zeros((h, w), bool)
     if depth is not None:
         z, valid = depth
         at = depth_near(z, valid, clicks)
         if at is not None:
-            surface = depth_surface(z, valid, clicks, at) & ~in_front
-            area = float(surface.sum())
-            if expected.max_area * 0.02 <= area <= expected.max_area * 1.3:
-                region_prior = surface
-                vals = z[surface & valid]
+            noise = neighbour_noise(z, valid)
+            jump = edge_jump_mm(at, noise)
+            plane = np.zeros((h, w), bool)
+            if table_height is not None:
+                plane, clear = on_table(table_height, valid, clicks, at, noise)
+                if clear:
+                    table = plane
+            usable = ~in_front & ~table
+            # The surface between depth edges; too large for the object (it runs on into
+            # a neighbour as high over a small step), again with finer steps.
+            for mult in (1.0, *FINER_JUMPS):
+                surface = _component_at(smooth_pixels(z, valid, max(jump * mult, 3.0 * noise)) & usable, clicks)
+                area = float(surface.sum())
+                if bound is None:
+                    bound = surface
+                if area < expected.max_area * 0.02:
+                    break
+                # A finer step counts only where it splits the surface (not where it
+                # merely frays its edges).
+                if area <= expected.max_area * 1.3 and (mult == 1.0 or area <= FINER_SPLIT * float(bound.sum())):
+                    region_prior = surface
+                    break
+            if region_prior is not None and not sloped:
+                vals = z[region_prior & valid]
                 top = float(np.percentile(vals, 10)) if vals.size else at
             else:
                 top = at
+                if bound is not None and float(bound.sum()) < expected.max_area * 0.02:
+                    bound = None
             margin = edge_jump_mm(top) + 3.0
-            front |= valid & (z < top - margin - open_depth_mm)
+            nearer = valid & (z < top - margin - open_depth_mm) & ~plane  # the table is never in front
+            if region_prior is not None and sloped:
+                # On a table seen obliquely, nearer is not in front: the table comes nearer
+                # towards the photo's edge, and the object's own top slopes with it.
+                nearer &= ~cv2.dilate(region_prior.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+            front |= nearer
             behind = valid & (z > top + max_height_mm + margin)
     mask = np.full((h, w), cv2.GC_PR_BGD, np.uint8)
     if region_prior is not None:
@@ -183,47 +256,29 @@ def visible_region(
     if region_prior is not None:
         sure_b &= region_prior | ~cv2.dilate(region_prior.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     mask[sure_b] = cv2.GC_FGD
-    fg = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
-    bg = (mask == cv2.GC_BGD) | (mask == cv2.GC_PR_BGD)
     allowed = np.ones((h, w), bool)
-    if region_prior is not None and depth is not None and top is not None:
-        # Within the depth region, or on a slope beside it that reaches down from the
-        # object's top (the sides of a tall object seen off-centre).
-        grown = cv2.dilate(region_prior.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    limit = region_prior if region_prior is not None else bound
+    if limit is not None and depth is not None and top is not None:
+        # Within the depth surface, or on a slope beside it that reaches down from the
+        # object's top (the sides of a tall object seen off-centre). A surface too large
+        # for the object still bounds it (the object and a neighbour as high, or the
+        # floor when no plane was found): colour decides within.
+        grown = cv2.dilate(limit.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
         z, valid = depth
-        r = max(2, int(round(0.5 * expected.min_extent)))
-        band = cv2.dilate(region_prior.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+        r = max(2, int(round(min(0.5 * expected.min_extent, expected.side_reach + 2.0))))
+        band = cv2.dilate(limit.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
         side = band.astype(bool) & valid & (z > top - open_depth_mm) & (z < top + 0.85 * max_height_mm)
         allowed = grown | side
+    if region_prior is not None and depth is not None and top is not None:
         # The slopes joined to the region are probably the object too (a cup's rim
         # around its inside, a box's side).
         joined = _component_at(side | region_prior, clicks) & side & ~front & (mask == cv2.GC_PR_BGD)
         mask[joined] = cv2.GC_PR_FGD
-        if open_depth_mm > 0:
-            # Joined and nearer than the clicked surface: the rim of the open top itself.
+        if open_depth_mm > 0 and not sloped:
+            # Joined and nearer than the clicked surface: the rim of the open top itself
+            # (not on a table seen obliquely, where the table comes nearer too).
             mask[joined & (z < top - edge_jump_mm(top))] = cv2.GC_FGD
-        fg |= joined
-        bg &= ~joined
-    out = fg
-    if fg.sum() >= 4 and bg.sum() >= 4:
-        # GrabCut on the part of the window the region may take (and a margin), for speed.
-        ys, xs = np.nonzero(allowed)
-        y0, y1 = max(int(ys.min()) - 6, 0), min(int(ys.max()) + 7, h)
-        x0, x1 = max(int(xs.min()) - 6, 0), min(int(xs.max()) + 7, w)
-        sub = np.ascontiguousarray(mask[y0:y1, x0:x1])
-        sub[~allowed[y0:y1, x0:x1] & (sub == cv2.GC_PR_BGD)] = cv2.GC_BGD
-        sub_fg = (sub == cv2.GC_FGD) | (sub == cv2.GC_PR_FGD)
-        sub_bg = (sub == cv2.GC_BGD) | (sub == cv2.GC_PR_BGD)
-        if sub_fg.sum() >= 4 and sub_bg.sum() >= 4:
-            bgd = np.zeros((1, 65), np.float64)
-            fgd = np.zeros((1, 65), np.float64)
-            # GrabCut's colour models start from k-means on OpenCV's global random
-            # generator: seeded, the same input gives the same region whatever ran before.
-            cv2.setRNGSeed(GRABCUT_SEED)
-            cv2.grabCut(np.ascontiguousarray(image[y0:y1, x0:x1]), sub, (0, 0, 1, 1), bgd, fgd, GRABCUT_ITERATIONS,
-                        cv2.GC_INIT_WITH_MASK)
-            out = np.zeros((h, w), bool)
-            out[y0:y1, x0:x1] = (sub == cv2.GC_FGD) | (sub == cv2.GC_PR_FGD)
+    out = _grabcut(image, mask, allowed)
     out &= allowed
     if region_prior is not None:
         # Depth is the strongest cue: what it found is kept even where the colour model
@@ -244,7 +299,7 @@ def visible_region(
         if vals.size:
             jump = edge_jump_mm(top)
             lo, hi = float(np.percentile(vals, 10)) - jump, float(np.percentile(vals, 90)) + jump
-            similar = valid & (z >= lo) & (z <= hi) & ~region & ~front & inside
+            similar = valid & (z >= lo) & (z <= hi) & ~region & ~front & ~table & inside
             # Pieces the object's size allows, not the floor or a shelf reaching the border.
             n, labels, stats, _ = cv2.connectedComponentsWithStats(similar.astype(np.uint8), connectivity=8)
             keep = np.zeros(n, bool)
@@ -261,3 +316,32 @@ def visible_region(
         touching = np.unique(labels[near_front & others])
         alike = np.isin(labels, touching[touching > 0])
     return Segmentation(region, front, top, region_prior is not None, alike)
+
+
+def _grabcut(image: np.ndarray, mask: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """GrabCut from ``mask`` (its labels as :func:`cv2.grabCut` takes them), on the part of
+    the window the region may take (and a margin), for speed; the object's pixels."""
+    h, w = mask.shape
+    fg = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
+    bg = (mask == cv2.GC_BGD) | (mask == cv2.GC_PR_BGD)
+    if fg.sum() < 4 or bg.sum() < 4:
+        return fg
+    ys, xs = np.nonzero(allowed)
+    y0, y1 = max(int(ys.min()) - 6, 0), min(int(ys.max()) + 7, h)
+    x0, x1 = max(int(xs.min()) - 6, 0), min(int(xs.max()) + 7, w)
+    sub = np.ascontiguousarray(mask[y0:y1, x0:x1])
+    sub[~allowed[y0:y1, x0:x1] & (sub == cv2.GC_PR_BGD)] = cv2.GC_BGD
+    sub_fg = (sub == cv2.GC_FGD) | (sub == cv2.GC_PR_FGD)
+    sub_bg = (sub == cv2.GC_BGD) | (sub == cv2.GC_PR_BGD)
+    if sub_fg.sum() < 4 or sub_bg.sum() < 4:
+        return fg
+    bgd = np.zeros((1, 65), np.float64)
+    fgd = np.zeros((1, 65), np.float64)
+    # GrabCut's colour models start from k-means on OpenCV's global random generator:
+    # seeded, the same input gives the same region whatever ran before.
+    cv2.setRNGSeed(GRABCUT_SEED)
+    cv2.grabCut(np.ascontiguousarray(image[y0:y1, x0:x1]), sub, (0, 0, 1, 1), bgd, fgd, GRABCUT_ITERATIONS,
+                cv2.GC_INIT_WITH_MASK)
+    out = np.zeros((h, w), bool)
+    out[y0:y1, x0:x1] = (sub == cv2.GC_FGD) | (sub == cv2.GC_PR_FGD)
+    return out

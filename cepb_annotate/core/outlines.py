@@ -348,7 +348,9 @@ def polygonal(geom: BaseGeometry) -> BaseGeometry:
     """Only the areal pieces of a geometry (make_valid and overlays may add lines or points)."""
     if isinstance(geom, (Polygon, MultiPolygon)):
         return geom
-    polys = [g for g in shapely.get_parts(geom) if isinstance(g, Polygon) and not g.is_empty]
+    # A collection may hold a MultiPolygon (make_valid of a ring touching itself): its
+    # polygons count too.
+    polys = [g for g in shapely.get_parts(shapely.get_parts(geom)) if isinstance(g, Polygon) and not g.is_empty]
     if not polys:
         return _EMPTY
     return polys[0] if len(polys) == 1 else MultiPolygon(polys)
