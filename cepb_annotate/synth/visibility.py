@@ -47,7 +47,7 @@ import numpy as np
 from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.core.raster import geometry_mask, geometry_masks
-from cepb_annotate.core.shape_table import Part
+from cepb_annotate.core.shape_table import Part, Pose
 
 if TYPE_CHECKING:  # the generator imports this module
     from cepb_annotate.synth.generator import Camera, PlacedObject
@@ -134,6 +134,38 @@ def part_half_spaces(part: Part) -> HalfSpaces:
     return hs
 
 
+@dataclass(frozen=True)
+class PoseSpaces:
+    """The half-spaces of all of a pose's parts in one table, part after part."""
+
+    mx: np.ndarray
+    my: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    key: np.ndarray
+    """``3 x`` the row's part (what :func:`_object_rows` sorts by)."""
+    z_lo: tuple[float, ...]
+    z_hi: tuple[float, ...]
+
+
+_POSE_SPACES: dict[int, tuple[Pose, PoseSpaces]] = {}
+
+
+def pose_half_spaces(pose: Pose) -> PoseSpaces:
+    """:func:`part_half_spaces` of every part of a pose, computed once per pose (looked up
+    by identity, as the parts are)."""
+    known = _POSE_SPACES.get(id(pose))
+    if known is not None and known[0] is pose:
+        return known[1]
+    tables = [part_half_spaces(p) for p in pose.parts]
+    ps = PoseSpaces(np.concatenate([t.mx for t in tables]), np.concatenate([t.my for t in tables]),
+                    np.concatenate([t.alpha for t in tables]), np.concatenate([t.beta for t in tables]),
+                    np.concatenate([np.full(len(t.mx), 3 * k) for k, t in enumerate(tables)]),
+                    tuple(t.z_lo for t in tables), tuple(t.z_hi for t in tables))
+    _POSE_SPACES[id(pose)] = (pose, ps)
+    return ps
+
+
 def _half_spaces(part: Part) -> HalfSpaces:
     pts = part.solid_points  # (layers, vertices, 3)
     zs = pts[:, 0, 2]
@@ -176,28 +208,42 @@ _CHUNK = 4096
 """Pixels per step of :func:`_part_depth` (its temporaries then stay in the cache)."""
 
 
-def _part_rows(camera: Camera, obj: PlacedObject, part: Part) -> PartRows:
-    """A part's half-spaces as bounds on ``q = 1 / d`` along each pixel's ray.
+def _object_rows(camera: Camera, obj: PlacedObject) -> list[tuple[PartRows, np.ndarray]]:
+    """Each part's half-spaces as bounds on ``q = 1 / d`` along each pixel's ray, with its
+    front rows then its back rows as one ``(3, k)`` array (for the tile bounds).
 
     The ray of pixel ``(u, v) = ((x - cx) / fx, (y - cy) / fy)`` at depth ``d`` is the
     point ``(u d, v d)`` at height ``camera - d``; a half-space then reads ``a d <= b`` with
     ``a`` affine in (u, v) and ``b`` the same for every pixel. In ``q = 1 / d`` that is
     ``q >= a / b`` when b > 0 and ``q <= a / b`` when b < 0: the nearest point of the part
-    on the ray is the largest q allowed, and the ray misses when the bounds cross."""
-    hs = part_half_spaces(part)
+    on the ray is the largest q allowed, and the ray misses when the bounds cross. All
+    the parts' rows are computed in one table, then cut per part (each row in the order
+    of its part's table)."""
+    ps = pose_half_spaces(obj.pose)
     c, s = math.cos(obj.yaw), math.sin(obj.yaw)
-    w = np.empty((3, len(hs.mx)))  # the normals in the world, and the slopes
-    w[0] = c * hs.mx - s * hs.my
-    w[1] = s * hs.mx + c * hs.my
-    w[2] = hs.beta
+    w = np.empty((3, len(ps.mx)))  # the normals in the world, and the slopes
+    w[0] = c * ps.mx - s * ps.my
+    w[1] = s * ps.mx + c * ps.my
+    w[2] = ps.beta
     top = camera.above_floor_mm
-    b = hs.alpha + w[0] * obj.x + w[1] * obj.y + hs.beta * (top - obj.base)
-    near, far = top - obj.base - hs.z_hi, top - obj.base - hs.z_lo
-    pos, neg = b > 0, b < 0
-    front, back, through = -w[:, neg] / b[neg], w[:, pos] / b[pos], w[:, b == 0]
-    return PartRows(1.0 / near if near > 0 else np.inf, 1.0 / far if far > 0 else np.inf,
-                    (front[0], front[1], front[2]), (back[0], back[1], back[2]),
-                    (through[0], through[1], through[2]))
+    b = ps.alpha + w[0] * obj.x + w[1] * obj.y + ps.beta * (top - obj.base)
+    kind = np.where(b < 0, 0, np.where(b > 0, 1, 2))  # front, back, through the camera
+    key = ps.key + kind
+    order = np.argsort(key, kind="stable")
+    cuts = np.searchsorted(key[order], np.arange(3 * len(ps.z_lo) + 1)).tolist()
+    w, b = w[:, order], b[order]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = w / b  # -(w / b) is (-w) / b, bit for bit
+    front = kind[order] == 0
+    q[:, front] = -q[:, front]
+    out = []
+    for k, (z_lo, z_hi) in enumerate(zip(ps.z_lo, ps.z_hi)):
+        s0, s1, s2, s3 = cuts[3 * k:3 * k + 4]
+        near, far = top - obj.base - z_hi, top - obj.base - z_lo
+        f, bk, t = q[:, s0:s1], q[:, s1:s2], w[:, s2:s3]
+        out.append((PartRows(1.0 / near if near > 0 else np.inf, 1.0 / far if far > 0 else np.inf,
+                             (f[0], f[1], f[2]), (bk[0], bk[1], bk[2]), (t[0], t[1], t[2])), q[:, s0:s2]))
+    return out
 
 
 Affine = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -403,14 +449,14 @@ class ObjectSurface:
 def object_surface(camera: Camera, obj: PlacedObject) -> ObjectSurface:
     """What :func:`object_depth` reads, computed once for an object."""
     parts = []
-    for part in obj.pose.parts:
-        rows = _part_rows(camera, obj, part)
-        proj = camera.project(obj.part_points(part).reshape(-1, 3))
-        (x0, y0), (x1, y1) = proj.min(axis=0), proj.max(axis=0)
-        tile_rows = np.concatenate((np.asarray(rows.front), np.asarray(rows.back)), axis=1)
+    points = [obj.part_points(part).reshape(-1, 3) for part in obj.pose.parts]
+    starts = np.cumsum([0] + [len(p) for p in points[:-1]])
+    proj = camera.project(np.concatenate(points))
+    box_lo, box_hi = np.minimum.reduceat(proj, starts).tolist(), np.maximum.reduceat(proj, starts).tolist()
+    for part, (rows, tile_rows), (x0, y0), (x1, y1) in zip(obj.pose.parts, _object_rows(camera, obj), box_lo, box_hi):
         size = float(np.abs(tile_rows).max(axis=1, initial=0.0).sum()) + rows.cap_hi + rows.cap_lo
         parts.append(PartSurface(
-            rows, (float(x0), float(y0), float(x1), float(y1)),
+            rows, (x0, y0, x1, y1),
             open_top_inside(camera, obj, part) if part.open_top else None,
             camera.above_floor_mm - obj.base - OPEN_TOP_FLOOR_MM,
             (tile_rows[0], tile_rows[1], tile_rows[2]), _SLACK * size))
