@@ -149,7 +149,7 @@ def main() -> None:
         print(f"  study scene {now:.1f} ms against {before:.1f} ms with ranks by the tops: "
               f"{now / before:.2f}x the time")
         print(f"  ranks {m['ranks']:.1f} ms against {m['visibility']:.1f} ms for the whole visibility of the overlaps: "
-              f"{m['visibility'] / max(m['ranks'], 1e-9):.2f}x faster (the same ranks)")
+              f"{m['ranks'] / max(m['visibility'], 1e-9):.2f}x its time (the same ranks)")
         print(f"  ranks {m['ranks']:.1f} ms against {m['every_pixel']:.1f} ms with every overlap pixel's depth: "
               f"{m['every_pixel'] / max(m['ranks'], 1e-9):.1f}x faster (the same ranks)")
         print(f"  a rendering {m['render']:.0f} ms: {m['render'] / max(m['ranks_of_rendered'], 1e-9):.0f}x "

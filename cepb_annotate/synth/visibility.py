@@ -10,7 +10,9 @@ they give the same ranks, pixel for pixel. The geometry-only path computes a dep
 where bounds cannot tell who shows: on a tile of 8 x 8 pixels an object's depth lies
 within bounds that follow from its faces' values at the tile's corners
 (:meth:`ObjectSurface.tile_bounds`), and a tile (or a pixel) where one object is nearer
-than every other's bound is that object's without a depth computed.
+than every other's bound is that object's without a depth computed. For the ranks alone
+(:func:`scene_ranks`, what the study reads) even fewer: a pair whose bounded pixel counts
+already say which of the two shows more needs no depth at all.
 
 **Surfaces.** A part of an object (:class:`~cepb_annotate.core.shape_table.Part`) is the
 convex hull of its layers. Its half-space form follows from the layers: for every edge
