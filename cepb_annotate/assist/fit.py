@@ -215,14 +215,40 @@ class Search:
                 best, val = cand, v
         return best, val
 
-    def evaluate(self, placement: Placement, score: float) -> Fit:
+    def alternatives(self, placement: Placement, share: float, count: int) -> list[Placement]:
+        """Other positions of ``placement``'s silhouette that score within ``share`` of the
+        region's area of it (distinct peaks of the correlation, a fifth of the silhouette's
+        size apart), best first: where a region that is a piece of its object leaves the
+        rest of the object equally well on either side."""
+        if count <= 0:
+            return []
         tpl, (ox, oy) = _template(self.camera, self.win, placement)
-        mask = np.zeros((self.win.height, self.win.width), bool)
-        th, tw = tpl.shape[:2]
-        x0, y0 = max(ox, 0), max(oy, 0)
-        x1, y1 = min(ox + tw, mask.shape[1]), min(oy + th, mask.shape[0])
-        if x1 > x0 and y1 > y0:
-            mask[y0:y1, x0:x1] = tpl[y0 - oy : y1 - oy, x0 - ox : x1 - ox] > 0
+        th, tw = tpl.shape
+        if self.w.shape[0] < th or self.w.shape[1] < tw:
+            return []
+        r = cv2.matchTemplate(self.w, tpl, cv2.TM_CCORR)
+        _, own = self.score(placement, reach=1)
+        floor = own - share * max(self.region_area, 1.0)
+        gap = max(2, int(round(0.2 * max(th, tw))))
+        peaks = (r >= cv2.dilate(r, np.ones((3, 3), np.uint8))) & (r >= floor)
+        ys, xs = np.nonzero(peaks)
+        order = np.argsort(-r[ys, xs])
+        taken: list[tuple[int, int]] = [(ox, oy)]
+        out: list[Placement] = []
+        for k in order:
+            x, y = int(xs[k]), int(ys[k])
+            if any(abs(x - a) < gap and abs(y - b) < gap for a, b in taken):
+                continue
+            taken.append((x, y))
+            cx, cy = placement.centre
+            moved = replace(placement, centre=(cx + (x - ox) / self.win.scale, cy + (y - oy) / self.win.scale))
+            out.append(self.score(moved, reach=1)[0])
+            if len(out) >= count:
+                break
+        return out
+
+    def evaluate(self, placement: Placement, score: float) -> Fit:
+        mask, (th, tw), total = _raster(self.camera, self.win, placement)
         shown = mask & ~self.in_front & self.inside
         # The region near the silhouette only: a piece of a neighbour the region took in
         # far from it says nothing about this fit.
@@ -233,8 +259,24 @@ class Search:
             shown &= ~self.alike | self.region  # covering a piece at the object's depth is no disagreement
         union = float((shown | region).sum())
         agreement = float((shown & region).sum()) / union if union else 0.0
-        total = float(tpl.sum())
         return Fit(placement, score - self.bonus, agreement, float(shown.sum()) / total if total else 0.0)
+
+
+def silhouette_mask(camera: Intrinsics, win: Window, placement: Placement) -> np.ndarray:
+    """The placement's silhouette on the working grid (h, w bool)."""
+    return _raster(camera, win, placement)[0]
+
+
+def _raster(camera: Intrinsics, win: Window, placement: Placement) -> tuple[np.ndarray, tuple[int, int], float]:
+    """The silhouette on the working grid, its bounding size and its whole area (also outside the grid)."""
+    tpl, (ox, oy) = _template(camera, win, placement)
+    mask = np.zeros((win.height, win.width), bool)
+    th, tw = tpl.shape[:2]
+    x0, y0 = max(ox, 0), max(oy, 0)
+    x1, y1 = min(ox + tw, mask.shape[1]), min(oy + th, mask.shape[0])
+    if x1 > x0 and y1 > y0:
+        mask[y0:y1, x0:x1] = tpl[y0 - oy : y1 - oy, x0 - ox : x1 - ox] > 0
+    return mask, (th, tw), float(tpl.sum())
 
 
 def turns(pose: Pose) -> list[float]:

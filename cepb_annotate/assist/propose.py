@@ -37,7 +37,7 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.assist.camera import Intrinsics, Placement, default_intrinsics, part_pixels, silhouette
-from cepb_annotate.assist.fit import KEEP, Fit, Search, turns
+from cepb_annotate.assist.fit import KEEP, Fit, Search, silhouette_mask, turns
 from cepb_annotate.assist.floor import FloorPlane, table_plane
 from cepb_annotate.assist.segment import Expected, Segmentation, visible_region
 from cepb_annotate.assist.window import Window, fill_work
@@ -59,6 +59,13 @@ MIN_AGREEMENT = 0.55
 """Below this agreement no silhouette is taken to fit: the visible-only fallback applies."""
 RETRY_AGREEMENT = 0.85
 """Without a depth region, a best agreement under this tries larger GrabCut seeds."""
+GUIDE_AGREEMENT = 0.3
+"""Without depth, a first fit agreeing at least this much guides a second segmentation."""
+GUIDE_PLACES = 2
+"""...from at most this many places of its silhouette (the best and a distinct other that
+scores..."""
+GUIDE_SHARE = 0.15
+"""...within this share of the region's area of the best)."""
 MOSTLY_HIDDEN = 0.35
 """A fit with less of itself visible than this is flagged: the pose is a guess."""
 OPEN_FLOOR_MM = 8.0
@@ -186,7 +193,8 @@ def propose(
     depth_window = win.depth(depth) if depth is not None and at_click is not None else None
     table_height = _heights(win, cam, depth_window, table) if depth_window is not None and table is not None else None
 
-    def attempt(seed_radius: float | None) -> tuple[Segmentation, list[Fit], list[Candidate]]:
+    def attempt(seed_radius: float | None,
+                guide: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Segmentation, list[Fit], list[Candidate]]:
         seg = visible_region(
             image,
             clicks=[(float(x), float(y)) for x, y in work_clicks],
@@ -200,6 +208,7 @@ def propose(
             seed_radius=seed_radius,
             table_height=table_height,
             sloped=tilt is not None,
+            guide=guide,
         )
         fits, candidates = _fit(seg, shape if fittable else None, cam, win, work_clicks, work_neg, dists, tilt,
                                 (cx, cy), (w, h))
@@ -215,6 +224,22 @@ def propose(
         for radius in (0.45 * expected.likely_width,):
             other = attempt(radius)
             if other[1] and (not fits or other[1][0].agreement > fits[0].agreement):
+                seg, fits, candidates = other
+    if depth_window is None and fittable and fits and fits[0].agreement >= GUIDE_AGREEMENT:
+        # Colour alone finds a piece of a printed object (its clicked colour), or stops at
+        # a shadow. The fitted silhouette, unforeshortened, outside what is in front, seeds
+        # GrabCut again as probably the object (its core within the first region
+        # certainly), so that the colour models learn all of the object's colours; the
+        # whole fit is run again, and taken when it agrees no worse. A piece often fits as
+        # well with the rest of the silhouette on another side: the next distinct place
+        # scoring nearly as well guides a segmentation too.
+        search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
+                        [(float(x), float(y)) for x, y in work_neg], seg.alike, outside=NO_DEPTH_OUTSIDE)
+        first_region = seg.region
+        for placed in [fits[0].placement, *search.alternatives(fits[0].placement, GUIDE_SHARE, GUIDE_PLACES - 1)]:
+            shown = silhouette_mask(cam, win, replace(placed, squash=(1.0, 1.0))) & ~seg.in_front
+            other = attempt(None, (shown, first_region))
+            if other[1] and other[1][0].agreement >= fits[0].agreement:
                 seg, fits, candidates = other
     visible_geom = _mask_geometry(seg.region, win)
     visible = geometry_to_outline(visible_geom, digits=2)

@@ -44,6 +44,11 @@ FINER_SPLIT = 0.7
 """...taken only when it is at most this share of the first (a split, not frayed edges)."""
 TABLE_CLEARANCE = 2.0
 """The table's plane is excluded only under a clicked surface this many tolerances above it."""
+GUIDE_CORE = 0.08
+"""With a fitted silhouette as GrabCut's guide: the silhouette eroded by this share of the
+object's smallest width, where the first region also lies, is certainly the object."""
+"""...and the band this share of that width outside the silhouette probably not (beyond
+it, certainly not)."""
 
 
 def edge_jump_mm(distance_mm: float, noise_mm: float = 0.0) -> float:
@@ -177,6 +182,7 @@ def visible_region(
     seed_radius: float | None = None,
     table_height: np.ndarray | None = None,
     sloped: bool = False,
+    guide: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Segmentation:
     """The visible region of the object under ``clicks`` (working coordinates).
 
@@ -191,7 +197,11 @@ def visible_region(
     (mm, NaN where unknown), when that plane was found: its pixels are not the object
     (:func:`on_table`); ``sloped``: the objects rest on a surface seen obliquely, so their
     tops slope towards the camera: the object's top is taken at the click, not at the
-    nearest of its surface."""
+    nearest of its surface; ``guide``: without a depth region, a first fit's silhouette
+    and the first region found (working grid): GrabCut starts from the silhouette as
+    probably the object instead of the disk, and its core where the first region lies as
+    certainly the object (the colour models then learn all of a printed object's colours,
+    not only the clicked one's)."""
     h, w = image.shape[:2]
     front = in_front.copy()
     top: float | None = None
@@ -241,8 +251,14 @@ def visible_region(
             front |= nearer
             behind = valid & (z > top + max_height_mm + margin)
     mask = np.full((h, w), cv2.GC_PR_BGD, np.uint8)
+    guided = np.zeros((h, w), bool)
     if region_prior is not None:
         mask[region_prior] = cv2.GC_PR_FGD
+    elif guide is not None and guide[0].any():
+        sil, first = guide
+        mask[sil] = cv2.GC_PR_FGD
+        core = sil & ~_grown(~sil, GUIDE_CORE * expected.min_extent)
+        guided = core & first
     else:
         _disk(mask, clicks, seed_radius if seed_radius is not None else 0.45 * expected.min_extent, cv2.GC_PR_FGD)
     mask[behind] = cv2.GC_BGD
@@ -256,6 +272,7 @@ def visible_region(
     if region_prior is not None:
         sure_b &= region_prior | ~cv2.dilate(region_prior.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     mask[sure_b] = cv2.GC_FGD
+    mask[guided & ~front & inside] = cv2.GC_FGD
     allowed = np.ones((h, w), bool)
     limit = region_prior if region_prior is not None else bound
     if limit is not None and depth is not None and top is not None:
@@ -316,6 +333,13 @@ def visible_region(
         touching = np.unique(labels[near_front & others])
         alike = np.isin(labels, touching[touching > 0])
     return Segmentation(region, front, top, region_prior is not None, alike)
+
+
+def _grown(mask: np.ndarray, radius: float) -> np.ndarray:
+    """``mask`` dilated by a disk of ``radius`` pixels (at least one)."""
+    r = max(1, int(round(radius)))
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    return cv2.dilate(mask.astype(np.uint8), disk).astype(bool)
 
 
 def _grabcut(image: np.ndarray, mask: np.ndarray, allowed: np.ndarray) -> np.ndarray:
