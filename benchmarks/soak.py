@@ -1017,7 +1017,11 @@ def run_tabs(ns: argparse.Namespace) -> int:
             done = 0
             step = 0
             budget = started + 60 * ns.minutes if getattr(ns, "minutes", None) else math.inf
+            hundreds = 0
             while done < edits:
+                if done // 100 > hundreds:  # after an add as after any other edit
+                    hundreds = done // 100
+                    print(f"  {done:,} edits, {step:,} steps ({time.perf_counter() - started:.0f} s)", flush=True)
                 if time.perf_counter() > budget:
                     print(f"  stopped after {ns.minutes:g} minutes (--minutes), at {done:,} edits", flush=True)
                     break
@@ -1117,8 +1121,6 @@ def run_tabs(ns: argparse.Namespace) -> int:
                     continue
                 if getattr(ns, "verbose", False):
                     print(f"  {done}: page {'AB'[n]} {op} ({time.perf_counter() - started:.1f} s)", flush=True)
-                if done % 100 == 0 and done:
-                    print(f"  {done:,} edits, {step:,} steps ({time.perf_counter() - started:.0f} s)", flush=True)
             # An outline still being drawn is not part of the comparison: cancel it as a user
             # would (Escape), and see the tab's draft gone.
             for n in range(2):
