@@ -27,7 +27,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from types import FrameType
 from typing import Any, Iterable, Sequence
 
 from cepb_annotate.commands._common import write_file
@@ -146,7 +148,7 @@ class _Interruptible:
     signal handlers cannot be set) nothing changes."""
 
     def __enter__(self) -> None:
-        self.previous: Any = None
+        self.previous: Callable[[int, FrameType | None], object] | int | None = None
         if threading.current_thread() is threading.main_thread():
             self.previous = signal.signal(signal.SIGTERM, _stop_on_sigterm)
 
