@@ -7,6 +7,7 @@ import contextlib
 import dataclasses
 import json
 import logging
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -314,6 +315,18 @@ class Click:
     ray_direction: tuple[float, float, float]
     client: Any
     modifier: str | None = None
+
+
+def wait_until(lock: Any, condition: Any, timeout_s: float = 5.0) -> None:
+    """Poll ``condition`` under the app's ``lock`` until it holds (the app applies some edits
+    from timers and callback threads); fail after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with lock:
+            if condition():
+                return
+        time.sleep(0.05)
+    raise AssertionError("the app did not react in time")
 
 
 @contextlib.contextmanager

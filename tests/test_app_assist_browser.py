@@ -15,6 +15,7 @@ import pytest
 
 import browser_harness as bh
 from assist_scenes import FLOOR_MM, HEIGHT, WIDTH, Placed, deepest, iou, render
+from test_app import wait_until
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -69,16 +70,6 @@ def env(tmp_path: Path, browser: Any) -> Iterator[Any]:
     assert ctx.external == [], "the page requested something outside 127.0.0.1"
 
 
-def _wait(lock: Any, condition: Any, timeout_s: float = 20.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        with lock:
-            if condition():
-                return
-        time.sleep(0.05)
-    raise AssertionError("the app did not react in time")
-
-
 def _shot(page: Any, name: str) -> None:
     page.bring_to_front()
     bh.close_notices(page)
@@ -99,18 +90,18 @@ def test_a_click_proposes_the_whole_outline_enter_keeps_it_and_undo_removes_it(e
     app, session, lock, server, page = env
     name = app.catalog.get(1).name
     page.keyboard.press("a")
-    _wait(lock, lambda: app.panels.assist.value is True)
+    wait_until(lock, lambda: app.panels.assist.value is True, timeout_s=20.0)
     bh.wait_for_text(page, "Assist on")
     time.sleep(5.0)  # past the time the view is kept after the key (viser flies the camera with A)
     box = bh.gui_input(page, "Find object")
     box.fill("cracker")
-    _wait(lock, lambda: session.draft == () and session.draft_object == 1)
+    wait_until(lock, lambda: session.draft == () and session.draft_object == 1, timeout_s=20.0)
     camera = bh.settled_camera(server)
     x, y = deepest(BOX.geometry.difference(COVER.geometry))
     sx, sy = bh.pixel_to_screen(camera, app.drawer.frame.to_world([(x * SCALE, y * SCALE)])[0],
                                 page.locator("canvas").first.bounding_box())
     page.mouse.click(sx, sy)
-    _wait(lock, lambda: len(session.run.instances) == 2)
+    wait_until(lock, lambda: len(session.run.instances) == 2, timeout_s=20.0)
     bh.wait_for_text(page, "Proposal")
     proposed = session.run.instances[1]
     assert proposed.catalog_id == 1 and proposed.depth > 1
@@ -123,12 +114,12 @@ def test_a_click_proposes_the_whole_outline_enter_keeps_it_and_undo_removes_it(e
     assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/assist/proposal'] != null")
     _shot(page, "01_proposal")
     page.keyboard.press("Enter")
-    _wait(lock, lambda: app.assist.pending is None)
+    wait_until(lock, lambda: app.assist.pending is None, timeout_s=20.0)
     assert len(session.run.instances) == 2
     page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/proposal'] == null", timeout=20_000)
     _shot(page, "02_accepted")
     page.keyboard.press("z")
-    _wait(lock, lambda: len(session.run.instances) == 1)
+    wait_until(lock, lambda: len(session.run.instances) == 1, timeout_s=20.0)
     _shot(page, "03_undone")
 
 
@@ -145,7 +136,7 @@ def test_pressing_a_leaves_the_view_where_it_was(env: Any) -> None:
     page.keyboard.down("a")
     time.sleep(0.4)  # held a moment, as a finger does
     page.keyboard.up("a")
-    _wait(lock, lambda: app.panels.assist.value is True)
+    wait_until(lock, lambda: app.panels.assist.value is True, timeout_s=20.0)
     time.sleep(3.0)  # within the time the view is kept: every move the tab reports is undone
     after = np.asarray(bh.settled_camera(server).position, float)
     assert np.allclose(before, after, atol=1e-3), (before, after)
@@ -166,11 +157,11 @@ def test_b_and_four_clicks_mark_the_box_floor_shown_in_cyan(env: Any) -> None:
         page.mouse.click(sx, sy)
         if k < 3:
             bh.wait_for_text(page, f"corner {k + 2} of 4")
-    _wait(lock, lambda: session.run.floor_corners is not None)
+    wait_until(lock, lambda: session.run.floor_corners is not None, timeout_s=20.0)
     got = np.asarray(session.run.floor_corners)
     assert np.abs(got - np.asarray(corners)).max() < 6  # a click lands within a few photo pixels
     page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/floor'] != null", timeout=20_000)
     _shot(page, "04_floor")
     page.keyboard.press("z")
-    _wait(lock, lambda: session.run.floor_corners is None)
+    wait_until(lock, lambda: session.run.floor_corners is None, timeout_s=20.0)
     page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/floor'] == null", timeout=20_000)

@@ -22,6 +22,7 @@ import pytest
 
 import browser_harness as bh
 from fixture_files import external
+from test_app import wait_until
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -98,13 +99,7 @@ class Env:
         self.wait(lambda: self.session.version != version)
 
     def wait(self, condition: Any, timeout_s: float = 10.0) -> None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            with self.lock:
-                if condition():
-                    return
-            time.sleep(0.05)
-        raise AssertionError("the app did not react in time")
+        wait_until(self.lock, condition, timeout_s)
 
     def occluded(self, page: Any, name: str) -> str:
         """The occluded column of one object in the page's objects table."""

@@ -4,7 +4,6 @@ messages, the fields under it, undo with its notice; and the grid's HTML."""
 from __future__ import annotations
 
 import re
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,7 @@ from cepb_annotate.formats.images import encode_png
 from cepb_annotate.formats.scene_file import read_scene_file
 from cepb_annotate.view import picking as view
 from cepb_annotate.view.scene import esc
-from test_app import Click, running_app
+from test_app import Click, running_app, wait_until
 
 CATALOG = load_catalog()
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
@@ -50,16 +49,6 @@ def _add(app: Any, phase: str, subset: str = "1") -> None:
     w.add_phase.value = PHASE_TEXT[phase]
     w.add_subset.value = subset
     app.guard(lambda e: app.phase_trials._add(e.client))(_event(app))
-
-
-def _wait(app: Any, condition: Any) -> None:
-    deadline = time.monotonic() + 5
-    while time.monotonic() < deadline:
-        with app.lock:
-            if condition():
-                return
-        time.sleep(0.05)
-    raise AssertionError("the app did not apply it in time")
 
 
 def test_the_phase_chooser_offers_every_phase_and_a_picking_trial_comes_with_its_grid(app: Any) -> None:
@@ -145,7 +134,7 @@ def test_the_attempts_time_and_note_and_the_trials_time_go_in_once_the_typing_pa
     app.phase_trials._typed("note", _event(app), "slipped")
     w.elapsed.value = "600"
     app.phase_trials._typed("elapsed", _event(app), "600")
-    _wait(app, lambda: s.phases.picking(0).attempts[k].note == "slipped" and s.phases.picking(0).elapsed_s == 600)
+    wait_until(app.lock, lambda: s.phases.picking(0).attempts[k].note == "slipped" and s.phases.picking(0).elapsed_s == 600)
     assert s.phases.picking(0).attempts[k].time_s == 42.5
     assert "600 s (the trial&#x27;s time), limit 4000 s" in w.numbers.content
     labels = [st.label for st in s._state.history(-1).undo_steps]
@@ -163,7 +152,7 @@ def test_configurations_named_in_the_tab_complete_the_grid(app: Any) -> None:
     app.phase_trials.show()
     w.conf_names.value = "upright, lying"
     app.phase_trials._typed("configurations", _event(app), "upright, lying")
-    _wait(app, lambda: s.scene_file.configurations.of(SOUP) == ("upright", "lying"))
+    wait_until(app.lock, lambda: s.scene_file.configurations.of(SOUP) == ("upright", "lying"))
     with app.lock:
         app.refresh(force=True)
     assert w.complete.label == "Complete the grid (10 missing)"

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import time
 from typing import Any
 
 import pytest
@@ -22,6 +21,7 @@ from cepb_annotate.submission.bundle import build_submission, missing_details, v
 from cepb_annotate.submission.summary import summary_markdown
 from cepb_annotate.view.scene import esc
 from export_scenes import CATALOG, DETAILS, make_run
+from test_app import wait_until
 
 OWN = {"clutter": {"video": "https://example.org/clutter.mp4", "time_overall_s": 410.5, "time_vision_s": 12},
        "sequential": {"video": "seq <take 2>.mp4"}}
@@ -197,16 +197,6 @@ def app() -> Any:
         yield a
 
 
-def _wait(app: Any, condition: Any) -> None:
-    deadline = time.monotonic() + 5
-    while time.monotonic() < deadline:
-        with app.lock:
-            if condition():
-                return
-        time.sleep(0.05)
-    raise AssertionError("the app did not apply it in time")
-
-
 def test_a_phases_video_typed_in_the_phases_tab_is_one_undo_step(app: Any) -> None:
     from test_app import Click
 
@@ -219,7 +209,7 @@ def test_a_phases_video_typed_in_the_phases_tab_is_one_undo_step(app: Any) -> No
     for typed in ("seq", "seq <b>take</b>.mp4"):
         w.fields["video"].value = typed
         app.phase_details.typed("video", event, typed)
-    _wait(app, lambda: s.scene_file.phase_details.of("sequential").get("video") == "seq <b>take</b>.mp4")
+    wait_until(app.lock, lambda: s.scene_file.phase_details.of("sequential").get("video") == "seq <b>take</b>.mp4")
     with app.lock:
         app.refresh()
         assert s.history_labels["undo"] == "Sequential video"
@@ -245,8 +235,8 @@ def test_a_phases_video_typed_in_the_phases_tab_is_one_undo_step(app: Any) -> No
     app.phase_details.typed("time_overall_s", event, "soon")
     w.fields["time_vision_s"].value = "12.5 s"
     app.phase_details.typed("time_vision_s", event, "12.5 s")
-    _wait(app, lambda: s.scene_file.phase_details.of("sequential").get("time_vision_s") == 12.5)
-    _wait(app, lambda: app.fake.notes[-1][0] != "Undone")
+    wait_until(app.lock, lambda: s.scene_file.phase_details.of("sequential").get("time_vision_s") == 12.5)
+    wait_until(app.lock, lambda: app.fake.notes[-1][0] != "Undone")
     assert app.fake.notes[-1][1] == "the time overall of the Sequential test is a number of seconds, got 'soon'"
     assert s.scene_file.phase_details.of("sequential") == {"time_vision_s": 12.5}  # the bad time went nowhere
 
