@@ -27,6 +27,7 @@ Scenes use seeds 9000 and up (the tests use others).
 
     python benchmarks/assist.py                   # 2 scenes per subset 1-4, 1 full scene
     python benchmarks/assist.py --scenes 1 --conditions depth
+    python benchmarks/assist.py --first 2 --scenes 4 --full 0 --one-click   # the held-out scenes
 """
 
 from __future__ import annotations
@@ -137,21 +138,23 @@ class Tally:
     seconds: list[float] = field(default_factory=list)
     vertices: list[int] = field(default_factory=list)
     visible_only: int = 0
+    rows: list[str] = field(default_factory=list)
+    """One line per object: condition, subset, scene, object, one-click IoU, seconds, visible-only."""
 
     def add(self, other: Tally) -> None:
-        for name in ("ious", "ious3", "frac_err", "gamma_err", "seconds", "vertices"):
+        for name in ("ious", "ious3", "frac_err", "gamma_err", "seconds", "vertices", "rows"):
             getattr(self, name).extend(getattr(other, name))
         self.visible_only += other.visible_only
 
 
-def run_scene(subset: object, index: int, condition: str, extra_clicks: bool) -> Tally:
+def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, seed: int = SEED) -> Tally:
     catalog = load_catalog()
     table = load_shape_table()
-    scene = generate_scene(subset, SEED, index, catalog=catalog)  # type: ignore[arg-type]
+    scene = generate_scene(subset, seed, index, catalog=catalog)  # type: ignore[arg-type]
     r = render_scene(scene)
-    rgb, depth = (degrade(r, SEED + index) if condition.startswith("degraded") else (r.rgb, r.depth_mm))
+    rgb, depth = (degrade(r, seed + index) if condition.startswith("degraded") else (r.rgb, r.depth_mm))
     use_depth = condition in ("depth", "degraded+depth")
-    floor = marked_floor(scene, rgb, table.box_for(subset), SEED + index) if condition.endswith("floor") else None
+    floor = marked_floor(scene, rgb, table.box_for(subset), seed + index) if condition.endswith("floor") else None
     truth = scene_run(scene, catalog)
     shape = r.visible.shape
     tally = Tally()
@@ -177,6 +180,7 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool) ->
         tally.seconds.append(p.seconds)
         tally.vertices.append(vertices_for(gt))
         tally.visible_only += p.visible_only
+        tally.rows.append(f"{condition}\t{subset}\t{index}\t{i}\t{score:.4f}\t{p.seconds:.3f}\t{int(p.visible_only)}")
         best = score
         if extra_clicks:
             for _ in range(2):
@@ -242,6 +246,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--conditions", default=",".join(CONDITIONS), help=f"comma-separated, of {', '.join(CONDITIONS)}")
     ap.add_argument("--one-click", action="store_true", help="skip the extra clicks (faster)")
     ap.add_argument("--subsets", default="1,2,3,4,full")
+    ap.add_argument("--seed", type=int, default=SEED, help=f"the scenes' seed (default {SEED})")
+    ap.add_argument("--first", type=int, default=0,
+                    help="the first scene's index in each subset (default 0; e.g. --first 2 --scenes 4: "
+                         "scenes 2-5, which the figures in docs/assist.md are not quoted on)")
+    ap.add_argument("--rows", type=argparse.FileType("a"), default=None,
+                    help="append one tab-separated line per object (condition, subset, scene, object, IoU, seconds, "
+                         "visible-only) to this file, to compare two runs object by object")
     args = ap.parse_args(argv)
     subsets: list[object] = [s if s == "full" else int(s) for s in args.subsets.split(",")]
     header = (f"{'subset':<10} {'n':>4} {'IoU p50':>7} {'p10':>7} {'>=0.9':>7} {'<=3 clk':>7} {'|dx| p50':>8} "
@@ -252,10 +263,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         overall = Tally()
         for subset in subsets:
             t = Tally()
-            for index in range(args.full if subset == "full" else args.scenes):
-                t.add(run_scene(subset, index, condition, not args.one_click))
+            count = args.full if subset == "full" else args.scenes
+            for index in range(args.first, args.first + count):
+                t.add(run_scene(subset, index, condition, not args.one_click, args.seed))
             overall.add(t)
             print(line(str(subset), t), flush=True)
+            if args.rows is not None:
+                args.rows.write("".join(row + "\n" for row in t.rows))
+                args.rows.flush()
         print(line("overall", overall), flush=True)
     return 0
 
