@@ -23,21 +23,31 @@ has more noise and more holes):
   (the true outline simplified until its IoU with itself drops to 0.9: the fewest
   clicks a careful annotator would place).
 
-Scenes use seeds 9000 and up (the tests use others).
+Scenes use seeds 9000 and up (the tests use others). The figures in ``docs/assist.md``
+are quoted on scenes 0-1 of subsets 1-4 and scene 0 of the full set (the default); each
+change is also checked on scenes they are not quoted on ("held-out": scenes 2-5 of
+subsets 1-4, ``--first 2 --scenes 4 --full 0``). ``--dump`` writes one row per object
+(CSV, or JSON when the name ends in ``.json``): the scene, the object, the one-click
+IoU, the visible region's IoU with the true visible one, and a category of failure
+(:func:`category`).
 
     python benchmarks/assist.py                   # 2 scenes per subset 1-4, 1 full scene
     python benchmarks/assist.py --scenes 1 --conditions depth
-    python benchmarks/assist.py --first 2 --scenes 4 --full 0 --one-click   # the held-out scenes
+    python benchmarks/assist.py --first 2 --scenes 4 --full 0 --one-click \
+        --conditions depth,degraded+depth --dump held-out.csv   # the held-out scenes
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import json
 import statistics
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -129,6 +139,53 @@ def vertices_for(geom: BaseGeometry, target: float = 0.9) -> int:
     return best
 
 
+@dataclass(frozen=True)
+class Row:
+    """One object's one-click proposal, for diagnosis (``--dump``)."""
+
+    condition: str
+    subset: str
+    scene: int
+    index: int
+    """The object's index in the scene."""
+    object: str
+    catalog_id: int
+    iou: float
+    visible_iou: float
+    """The visible region found against the true visible region (what is outlined in front
+    left out of both)."""
+    found_share: float
+    """Of the true visible region, the share the region found holds."""
+    extra_share: float
+    """Of the region found, the share outside the true visible region."""
+    front_share: float
+    """Of the true visible region the region missed, the share under outlines accepted in front."""
+    visible_share: float
+    """The object's true visible area over its whole silhouette's."""
+    pose: str
+    visible_only: bool
+    seconds: float
+    category: str
+
+
+def category(score: float, visible_only: bool, found: float, extra: float, front: float) -> str:
+    """Why a one-click proposal is under 0.9 (``ok`` when it is not): ``visible-only`` (no
+    silhouette taken), ``leak`` (a fifth or more of the region found is not the object:
+    it takes in a neighbour or the table), ``small-front`` / ``small`` (the region holds
+    under 85 % of the true visible region; ``-front`` when most of what it misses lies
+    under an outline accepted in front: an error that propagated), ``fit`` (a good
+    region, a poor fit)."""
+    if score >= 0.9:
+        return "ok"
+    if visible_only:
+        return "visible-only"
+    if extra >= 0.2:
+        return "leak"
+    if found < 0.85:
+        return "small-front" if front >= 0.5 else "small"
+    return "fit"
+
+
 @dataclass
 class Tally:
     ious: list[float] = field(default_factory=list)
@@ -138,8 +195,7 @@ class Tally:
     seconds: list[float] = field(default_factory=list)
     vertices: list[int] = field(default_factory=list)
     visible_only: int = 0
-    rows: list[str] = field(default_factory=list)
-    """One line per object: condition, subset, scene, object, one-click IoU, seconds, visible-only."""
+    rows: list[Row] = field(default_factory=list)
 
     def add(self, other: Tally) -> None:
         for name in ("ious", "ious3", "frac_err", "gamma_err", "seconds", "vertices", "rows"):
@@ -180,7 +236,8 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, se
         tally.seconds.append(p.seconds)
         tally.vertices.append(vertices_for(gt))
         tally.visible_only += p.visible_only
-        tally.rows.append(f"{condition}\t{subset}\t{index}\t{i}\t{score:.4f}\t{p.seconds:.3f}\t{int(p.visible_only)}")
+        tally.rows.append(_row(condition, subset, index, i, catalog.get(scene.objects[i].catalog_id).name,
+                               scene.objects[i].catalog_id, score, p, vis, gt, _front(accepted, shape)))
         best = score
         if extra_clicks:
             for _ in range(2):
@@ -218,6 +275,34 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, se
     return tally
 
 
+def _row(condition: str, subset: object, index: int, obj: int, name: str, catalog_id: int, score: float, p: object,
+         vis: np.ndarray, gt: BaseGeometry, front: np.ndarray) -> Row:
+    found = raster(outline_to_geometry(p.visible), vis.shape) & ~front  # type: ignore[attr-defined]
+    true = vis & ~front
+    inter, union = float((found & true).sum()), float((found | true).sum())
+    missed = vis & ~found
+    return Row(condition, str(subset), index, obj, name, catalog_id, round(score, 4), round(inter / union if union else 0.0, 4),
+               round(inter / max(float(true.sum()), 1.0), 4), round(float((found & ~true).sum()) / max(float(found.sum()), 1.0), 4),
+               round(float((missed & front).sum()) / max(float(missed.sum()), 1.0), 4),
+               round(float(vis.sum()) / max(gt.area, 1.0), 4), p.pose or "", bool(p.visible_only),  # type: ignore[attr-defined]
+               float(p.seconds), category(score, bool(p.visible_only),  # type: ignore[attr-defined]
+                                          inter / max(float(true.sum()), 1.0),
+                                          float((found & ~true).sum()) / max(float(found.sum()), 1.0),
+                                          float((missed & front).sum()) / max(float(missed.sum()), 1.0)))
+
+
+def write_rows(path: Path, rows: Sequence[Row]) -> None:
+    """The per-object rows as CSV, or as JSON when ``path`` ends in ``.json``."""
+    if path.suffix == ".json":
+        path.write_text(json.dumps([asdict(r) for r in rows], indent=1))
+        return
+    with path.open("w", newline="") as f:
+        out = csv.DictWriter(f, fieldnames=list(Row.__dataclass_fields__))
+        out.writeheader()
+        for r in rows:
+            out.writerow(asdict(r))
+
+
 def _front(outlines: Sequence[Outline], shape: tuple[int, int]) -> np.ndarray:
     out = np.zeros(shape, bool)
     for o in outlines:
@@ -250,6 +335,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--first", type=int, default=0,
                     help="the first scene's index in each subset (default 0; e.g. --first 2 --scenes 4: "
                          "scenes 2-5, which the figures in docs/assist.md are not quoted on)")
+    ap.add_argument("--dump", type=Path, help="write one row per object and condition, with the visible region's "
+                    "IoU and a category of failure (CSV; JSON for .json)")
     ap.add_argument("--rows", type=argparse.FileType("a"), default=None,
                     help="append one tab-separated line per object (condition, subset, scene, object, IoU, seconds, "
                          "visible-only) to this file, to compare two runs object by object")
@@ -257,6 +344,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     subsets: list[object] = [s if s == "full" else int(s) for s in args.subsets.split(",")]
     header = (f"{'subset':<10} {'n':>4} {'IoU p50':>7} {'p10':>7} {'>=0.9':>7} {'<=3 clk':>7} {'|dx| p50':>8} "
               f"{'|dγ| p50':>8} {'t p50':>6} {'t p95':>6} {'verts':>6} {'vis.':>5}")
+    rows: list[Row] = []
     for condition in args.conditions.split(","):
         print(f"\n== {condition} ==")
         print(header)
@@ -267,11 +355,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             for index in range(args.first, args.first + count):
                 t.add(run_scene(subset, index, condition, not args.one_click, args.seed))
             overall.add(t)
-            print(line(str(subset), t), flush=True)
+            if count:
+                print(line(str(subset), t), flush=True)
             if args.rows is not None:
-                args.rows.write("".join(row + "\n" for row in t.rows))
+                args.rows.write("".join(f"{r.condition}\t{r.subset}\t{r.scene}\t{r.index}\t{r.iou:.4f}\t{r.seconds:.3f}\t"
+                                        f"{int(r.visible_only)}\n" for r in t.rows))
                 args.rows.flush()
         print(line("overall", overall), flush=True)
+        rows.extend(overall.rows)
+        if overall.rows:
+            visible = [r.visible_iou for r in overall.rows]
+            cats = {c: sum(r.category == c for r in overall.rows) for c in dict.fromkeys(r.category for r in overall.rows)}
+            print(f"visible region IoU p50 {statistics.median(visible):.3f}; under 0.9: "
+                  + ", ".join(f"{c} {n}" for c, n in sorted(cats.items()) if c != "ok"), flush=True)
+    if args.dump is not None:
+        write_rows(args.dump, rows)
     return 0
 
 
