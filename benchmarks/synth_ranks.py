@@ -5,16 +5,17 @@ the tops.
     python benchmarks/synth_ranks.py [--scenes 40] [--full-scenes 8] [--renders 3] [--identity 1000]
 
 Per scene (CPU time of this process, one core) it measures the throw, the silhouettes,
-the study's ranks (:attr:`SynthScene.ranks`, :func:`scene_ranks`: depths only where the
-ranks depend on them), the whole visibility of the overlaps (:func:`scene_visibility`:
-who is seen at every overlap pixel, what a scene file reports), the occlusion geometry,
-and a full rendering, and prints, measured in the same run:
+the study's ranks (:attr:`SynthScene.ranks`, :func:`scene_ranks`: the compiled z-buffer
+over the overlaps, depths only where bounds leave more than one object), the whole
+visibility of the overlaps (:func:`scene_visibility`: the same z-buffer with who is seen
+at every overlap pixel and the masks, what a scene file reports), the occlusion
+geometry, and a full rendering, and prints, measured in the same run:
 
 * the study's cost per scene now (throw + silhouettes + ranks + occlusion) over its cost
   when the ranks followed the tops (throw + silhouettes + occlusion: the study before the
   ranks came from the z-buffer);
-* the study's ranks over the whole visibility of the overlaps (what settling only the
-  pairs the bounds leave open saves);
+* the study's ranks over the whole visibility of the overlaps (what leaving out the
+  label image and the masks saves);
 * the ranks over the same z-buffer with every overlap pixel's depth computed (what the
   tile bounds save);
 * a rendering over the geometry-only ranks (what the study saves by not rendering).
@@ -22,7 +23,10 @@ and a full rendering, and prints, measured in the same run:
 All paths give the same ranks (tests/test_synth.py checks it on a sample, pixel by
 pixel against the rendered photo); the run stops if a timed scene's ranks differ from
 the every-pixel z-buffer's, and ``--identity N`` then compares the study's ranks with
-the whole visibility's on N more scenes of subsets 1-4 and the full set.
+the every-pixel z-buffer's (no bounds) and the whole visibility's on N more scenes of
+subsets 1-4 and the full set.
+
+The kernels are compiled (or loaded from numba's cache) before anything is timed.
 """
 
 from __future__ import annotations
@@ -115,8 +119,8 @@ def measure(subset, scenes: int, renders: int) -> dict[str, float]:
 
 
 def identity(scenes: int) -> int:
-    """The study's ranks against the whole visibility's on scenes of every subset (seed 1,
-    so none is a timed one); returns how many were compared."""
+    """The study's ranks against the every-pixel z-buffer's and the whole visibility's on
+    scenes of every subset (seed 1, so none is a timed one); returns how many were compared."""
     catalog = load_catalog()
     plan = [(s, scenes * 6 // 25) for s in (1, 2, 3, 4)]
     plan.append(("full", scenes - sum(k for _, k in plan)))
@@ -124,6 +128,8 @@ def identity(scenes: int) -> int:
         for i in range(k):
             scene = generate_scene(subset, 1, i, catalog=catalog)
             study = scene.ranks
+            if study != every_pixel_ranks(scene):
+                raise SystemExit(f"scene {i} of subset {subset}, seed 1: the study's ranks differ from every pixel's z-buffer")
             if study != scene.visibility.ranks:
                 raise SystemExit(f"scene {i} of subset {subset}, seed 1: the study's ranks differ from the visibility's")
     return scenes
@@ -138,7 +144,8 @@ def main() -> None:
                         help="scenes of subsets 1-4 (24 %% each) and the full set (the rest) on which to compare "
                         "the study's ranks with the whole visibility's (default 0)")
     args = parser.parse_args()
-    _ = generate_scene(1, 0, 0, catalog=load_catalog()).ranks  # warm the caches (shape table, half-spaces)
+    warm = generate_scene(1, 0, 0, catalog=load_catalog())  # warm the caches (shape table, half-spaces, kernels)
+    _ = warm.ranks, warm.visibility, every_pixel_ranks(warm)
     for subset, n in ((1, args.scenes), ("full", args.full_scenes)):
         m = measure(subset, n, min(args.renders, n))
         before = m["throw"] + m["silhouettes"] + m["occlusion"]
@@ -155,7 +162,8 @@ def main() -> None:
         print(f"  a rendering {m['render']:.0f} ms: {m['render'] / max(m['ranks_of_rendered'], 1e-9):.0f}x "
               f"the geometry-only ranks of the same scenes")
     if args.identity:
-        print(f"the study's ranks are the whole visibility's on {identity(args.identity)} more scenes of every subset")
+        print(f"the study's ranks are the every-pixel z-buffer's and the whole visibility's on "
+              f"{identity(args.identity)} more scenes of every subset")
 
 
 if __name__ == "__main__":

@@ -25,7 +25,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "cepb_annotate"
 LAYERS: dict[str, tuple[set[str], set[str]]] = {
     "core": (set(), {"numpy", "shapely", "yaml"}),
     "formats": ({"core"}, {"numpy", "shapely", "pycocotools", "cv2", "PIL", "jsonschema", "yaml"}),
-    "synth": ({"core", "formats"}, {"numpy", "shapely", "cv2", "PIL"}),
+    # numba: the z-buffer's kernels (synth/zbuffer.py), compiled once and cached
+    "synth": ({"core", "formats"}, {"numpy", "shapely", "cv2", "PIL", "numba"}),
     # pure like the core (arrays in, outlines out, no I/O), but it needs OpenCV (GrabCut,
     # template matching, contours), which the core never loads
     "assist": ({"core"}, {"numpy", "shapely", "cv2"}),

@@ -238,42 +238,98 @@ SAMPLE = [(1, 0, i) for i in range(24)] + [(2, 0, i) for i in range(8)] + [(3, 2
 
 
 def test_study_ranks_are_the_full_z_buffers_on_a_sample_of_scenes():
-    """The study's ranks (:func:`visibility.scene_ranks`, which settles only the pairs its
-    bounds leave open) against the z-buffer of every overlap pixel
-    (:func:`visibility.scene_visibility`, whose counts the rendered photo's equal: the tests
-    above) on 53 scenes of every subset, three of them with a cycle to break."""
+    """The study's ranks (:func:`visibility.scene_ranks`: the compiled z-buffer over the
+    overlaps, depths only where the bounds leave more than one object) against the
+    z-buffer of every silhouette pixel's depth, no bounds (:func:`_full_z_buffer`), and
+    against the whole visibility (:func:`visibility.scene_visibility`, whose counts the
+    rendered photo's equal: the tests above) on 53 scenes of every subset, three of them
+    with a cycle to break."""
     cycles = 0
     for subset, seed, index in SAMPLE:
         scene = generate_scene(subset, seed, index, catalog=CATALOG)
         study = scene.ranks
         assert "visibility" not in scene.__dict__  # the study's path, not the full z-buffer's
+        _, counts = _full_z_buffer(scene)
+        assert study == ranks_from_counts(counts, top_order(scene.objects))[0], (subset, seed, index)
         assert study == scene.visibility.ranks, (subset, seed, index)
+        assert np.array_equal(scene.visibility.counts, counts), (subset, seed, index)
         cycles += bool(scene.visibility.broken)
     assert cycles >= 3
 
 
+def _masks_of_spans(spans: np.ndarray, n: int, shape: tuple[int, int]) -> list[np.ndarray]:
+    masks = [np.zeros(shape, bool) for _ in range(n)]
+    for row, obj, c0, c1 in spans:
+        masks[obj][row, c0:c1] = True
+    return masks
+
+
+@pytest.mark.parametrize("subset, seed", [(1, 0), (2, 5), (4, 3), ("full", 2)], ids=["subset-1", "subset-2", "subset-4", "full"])
+def test_the_z_buffers_spans_are_the_rasterisers_pixels(subset, seed):
+    """The compiled z-buffer reads the silhouettes as spans of rows; they are the
+    pixels :func:`visibility.raster_mask` (the one rasteriser) gives, bit for bit, and no
+    span is listed twice."""
+    cam = Camera(above_floor_mm=800.0 if subset == "full" else 600.0)
+    shape = (cam.height, cam.width)
+    for index in range(3):
+        scene = generate_scene(subset, seed, index, catalog=CATALOG)
+        windows = [visibility.geometry_window(g, shape) for g in scene.silhouettes]
+        spans = visibility.silhouette_spans(scene.silhouettes, windows)
+        for geom, mask in zip(scene.silhouettes, _masks_of_spans(spans, len(windows), shape)):
+            assert np.array_equal(mask, visibility.raster_mask(geom, shape))
+        assert len(np.unique(spans, axis=0)) == len(spans)
+
+
+EDGE_CASES = {
+    "hole": shapely.Polygon([(2, 2), (30, 2), (30, 20), (2, 20)], [[(10, 5), (20, 5), (20, 15), (10, 15)]]),
+    "overlapping-parts": shapely.MultiPolygon([shapely.box(1, 1, 12, 9), shapely.box(6, 4, 20, 16)]),
+    "edges-on-pixel-centres": shapely.box(1.5, 1.5, 7.5, 9.5),
+    "thin-sliver": shapely.Polygon([(0, 0), (40, 0.6), (40, 0.7)]),
+    "collection-with-a-line": shapely.GeometryCollection([shapely.box(3, 3, 9, 9), shapely.LineString([(0, 0), (20, 20)])]),
+    "clipped-by-the-photo": shapely.box(-5, -5, 14, 12).intersection(shapely.box(0, 0, 16, 10)),
+    "empty": shapely.Polygon(),
+}
+
+
+@pytest.mark.parametrize("name", list(EDGE_CASES))
+def test_the_z_buffers_spans_follow_the_pixel_centre_rule_on_edge_cases(name):
+    shape = (10, 16)
+    geom = EDGE_CASES[name]
+    windows = [visibility.geometry_window(geom, shape), visibility.geometry_window(shapely.box(2, 2, 5, 5), shape)]
+    spans = visibility.silhouette_spans([geom, shapely.box(2, 2, 5, 5)], windows)
+    mine, other = _masks_of_spans(spans, 2, shape)
+    assert np.array_equal(mine, visibility.raster_mask(geom, shape))
+    assert np.array_equal(other, visibility.raster_mask(shapely.box(2, 2, 5, 5), shape))
+
+
 def _full_z_buffer(scene) -> tuple[np.ndarray, np.ndarray]:
-    """Every silhouette pixel's depth computed (no bounds, no shortcuts), nearest wins,
-    a later drop winning a tie: (label image, pair counts over the overlaps)."""
+    """Every overlap pixel's depth of every object covering it computed (no bounds, no
+    shortcuts), nearest wins, a later drop winning a tie: (label image over the
+    overlaps, pair counts)."""
     cam = scene.setup.camera
     shape = (cam.height, cam.width)
-    masks = [visibility.raster_mask(g, shape) for g in scene.silhouettes]
+    windows = [visibility.geometry_window(g, shape) for g in scene.silhouettes]
+    pixels = []
+    cover = np.zeros(shape, np.int64)
+    for g, (r0, r1, c0, c1) in zip(scene.silhouettes, windows):
+        rows, cols = np.nonzero(visibility.raster_mask(g, shape, (r0, r1, c0, c1)))
+        pixels.append((rows + r0, cols + c0))
+        cover[rows + r0, cols + c0] += 1
     best = np.full(shape, np.inf)
     label = np.full(shape, -1)
-    for i, (obj, mask) in enumerate(zip(scene.objects, masks)):
-        rows, cols = np.nonzero(mask)
+    for i, (obj, (rows, cols)) in enumerate(zip(scene.objects, pixels)):
+        shared = cover[rows, cols] >= 2
+        rows, cols = rows[shared], cols[shared]
         d = visibility.object_depth(cam, obj, cols, rows)
         win = d <= best[rows, cols]
         best[rows[win], cols[win]] = d[win]
         label[rows[win], cols[win]] = i
-    n = len(masks)
-    overlap = np.sum(masks, axis=0) >= 2
+    n = len(pixels)
     counts = np.zeros((n, n), np.int64)
-    for i in range(n):
-        for j in range(n):
-            if i != j:
-                counts[i, j] = int((masks[i] & masks[j] & (label == i)).sum())
-    return np.where(overlap, label, -1), counts
+    for j, (rows, cols) in enumerate(pixels):  # counts[i, j]: pixels of j's silhouette where i is seen
+        seen = label[rows, cols][cover[rows, cols] >= 2]
+        counts[:, j] = np.bincount(seen[seen != j], minlength=n)
+    return np.where(cover >= 2, label, -1), counts
 
 
 @pytest.mark.parametrize("subset, seed, index", [(4, 6, 0), (4, 1, 2), (3, 5, 1), (2, 0, 3), (1, 8901, 0), (2, 4, 1)],
