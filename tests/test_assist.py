@@ -398,3 +398,44 @@ def test_with_depth_the_table_is_not_the_object_where_the_object_meets_it_smooth
     p = propose(photo, shape=TABLE.shape(13), clicks=[(150.0, 110.0)], depth=depth, camera=CAMERA)
     assert iou(outline_to_geometry(p.visible), bowl.geometry) >= 0.8
     assert iou(outline_to_geometry(p.outline), bowl.geometry) >= 0.9
+
+
+def test_with_depth_a_clear_object_with_half_its_readings_missing_is_found_whole(monkeypatch) -> None:
+    # A wine glass lying on the floor, nearly the floor's colour (colour has little to go
+    # by), and the sensor reads only half of its pixels (glass scatters the projector's
+    # pattern): the holes lie along the depth surface's edges everywhere and, unless they
+    # are taken as the surface they interrupt, cut it into crumbs.
+    import cepb_annotate.assist.segment as segment
+
+    glass = Placed(32, "lying", (160, 120), 25, FLOOR_MM, (150, 150, 150))
+    photo, _ = render([glass])
+    depth = _quiet_depth([glass])
+    mask = np.zeros((HEIGHT, WIDTH), np.uint8)
+    fill(mask, glass.geometry, 1)
+    depth[mask.astype(bool) & (np.random.default_rng(5).random(depth.shape) < 0.5)] = 0
+    p = _propose(photo, depth, glass)
+    assert iou(outline_to_geometry(p.visible), glass.geometry) >= 0.7
+    assert p.pose == "lying" and iou(outline_to_geometry(p.outline), glass.geometry) >= 0.9
+    # Without the holes (and the surface's rim) joined, the region is a piece: the test means something.
+    monkeypatch.setattr(segment, "RIM_STEPS", 0)
+    q = _propose(photo, depth, glass)
+    assert iou(outline_to_geometry(q.outline), glass.geometry) < 0.8
+
+
+def test_with_depth_a_neighbour_a_few_mm_lower_is_not_the_objects_side(monkeypatch) -> None:
+    # The higher of two touching boxes of one colour, 7 mm apart in height: the lower
+    # box's top lies within the depths the higher box's sides could show at, but it faces
+    # the camera (flat), and a side seen from the camera slopes steeply.
+    import cepb_annotate.assist.segment as segment
+
+    low, high = _side_by_side(7.0)
+    photo, _ = render([high, low])
+    depth = _quiet_depth([high, low])
+    p = _propose(photo, depth, high)
+    assert outline_to_geometry(p.visible).intersection(low.geometry).area < 0.06 * low.geometry.area
+    assert iou(outline_to_geometry(p.outline), high.geometry) >= 0.95
+    # Every pixel taken as steep (the sides looked for at those depths whatever their slope):
+    # the region takes a strip of the lower box.
+    monkeypatch.setattr(segment, "steep", lambda depth, valid, pixel_mm, noise_mm: np.ones(depth.shape, bool))
+    q = _propose(photo, depth, high)
+    assert outline_to_geometry(q.visible).intersection(low.geometry).area > 0.08 * low.geometry.area

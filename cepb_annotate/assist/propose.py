@@ -209,6 +209,7 @@ def propose(
             table_height=table_height,
             sloped=tilt is not None,
             guide=guide,
+            pixel_mm=at_click / (cam.fx * win.scale) if depth_window is not None and at_click is not None else None,
         )
         fits, candidates = _fit(seg, shape if fittable else None, cam, win, work_clicks, work_neg, dists, tilt,
                                 (cx, cy), (w, h))

@@ -44,6 +44,11 @@ FINER_SPLIT = 0.7
 """...taken only when it is at most this share of the first (a split, not frayed edges)."""
 TABLE_CLEARANCE = 2.0
 """The table's plane is excluded only under a clicked surface this many tolerances above it."""
+RIM_STEPS = 48
+"""A depth surface takes back the pixels along its edges, and its thin parts, that
+continue it, at most this many working pixels away (half the working scale's object)."""
+RIM_SHARE = 0.5
+"""...through neighbours whose depths differ by less than this share of the edge's step."""
 GUIDE_CORE = 0.08
 """With a fitted silhouette as GrabCut's guide: the silhouette eroded by this share of the
 object's smallest width, where the first region also lies, is certainly the object."""
@@ -147,6 +152,75 @@ def smooth_pixels(depth: np.ndarray, valid: np.ndarray, jump: float) -> np.ndarr
     return valid & ((hi - big) < jump) & ((big - lo) < jump)
 
 
+_NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
+
+
+def _shifted(a: np.ndarray, dy: int, dx: int, fill: float | bool) -> np.ndarray:
+    """``a`` moved so that ``out[i, j] = a[i + dy, j + dx]`` (``fill`` past the border)."""
+    h, w = a.shape
+    out = np.full_like(a, fill)
+    out[max(-dy, 0) : h - max(dy, 0), max(-dx, 0) : w - max(dx, 0)] = a[max(dy, 0) : h + min(dy, 0),
+                                                                        max(dx, 0) : w + min(dx, 0)]
+    return out
+
+
+def with_rim(surface: np.ndarray, depth: np.ndarray, valid: np.ndarray, jump: float, allowed: np.ndarray,
+             steps: int | None = None) -> np.ndarray:
+    """``surface`` with the pixels along its depth edges, and the thin parts, that continue it.
+
+    :func:`smooth_pixels` leaves out both sides of a depth edge: a pixel next to a step
+    is on an edge whatever side it lies on. But an edge lies *between* two pixels: the
+    one on the object's side continues the object's surface, the one beyond continues
+    what lies beyond. So the ``allowed`` pixels (those :func:`smooth_pixels` left out)
+    are joined to the surface through neighbours whose depths differ by less than
+    :data:`RIM_SHARE` of ``jump`` (stricter than the edge itself: the working grid's
+    resampling spreads a step over about two pixels, and half a step must not pass), as
+    far as they continue it (at most ``steps`` pixels): the rim all round, and parts
+    of the object too thin to hold a pixel whose every neighbour continues it (a
+    spoon's handle, a scissors' blade, a screwdriver's shaft, a few working pixels
+    wide). Pixels with no reading next to a reading of the surface join it too (a hole
+    tells nothing), but never lead on. ``steps`` defaults to :data:`RIM_STEPS`."""
+    limit = RIM_SHARE * jump
+    # links[k]: the pixel may join from its neighbour in direction k (a reading there, and
+    # none here or one that continues it).
+    links = []
+    for dy, dx in _NEIGHBOURS:
+        links.append(_shifted(valid, dy, dx, False) & (~valid | (np.abs(depth - _shifted(depth, dy, dx, 0.0)) < limit)))
+    out = surface.copy()
+    free = allowed & ~surface
+    for _ in range(RIM_STEPS if steps is None else steps):
+        add = np.zeros_like(out)
+        for (dy, dx), link in zip(_NEIGHBOURS, links, strict=True):
+            add |= _shifted(out, dy, dx, False) & link
+        add &= free & ~out
+        if not add.any():
+            break
+        out |= add
+    return out
+
+
+SIDE_SLOPE = 0.3
+"""An object's side seen from the camera: the surface's depth changes by at least this many
+mm per mm across the photo (45 degrees or steeper to the camera's view)."""
+
+
+def steep(depth: np.ndarray, valid: np.ndarray, pixel_mm: float, noise_mm: float) -> np.ndarray:
+    """The pixels where the measured surface slopes by :data:`SIDE_SLOPE` or more (or that
+    have no reading, or a neighbour without one: depth holes gather on steep sides).
+
+    The slope along each axis is the smaller of the differences to the two neighbours
+    (a pixel of a flat surface beside a step is flat on its other side: the step is not
+    its slope), the larger of the two axes', in mm per working pixel of ``pixel_mm``.
+    Where the depth's noise between neighbours (``noise_mm``) could make a flat surface
+    look that steep, every pixel counts as steep."""
+    z = np.where(valid, depth, 0.0).astype(np.float32)
+    known = cv2.erode(valid.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    sx = np.minimum(np.abs(_shifted(z, 0, 1, 0.0) - z), np.abs(z - _shifted(z, 0, -1, 0.0)))
+    sy = np.minimum(np.abs(_shifted(z, 1, 0, 0.0) - z), np.abs(z - _shifted(z, -1, 0, 0.0)))
+    need = max(SIDE_SLOPE * pixel_mm, 3.0 * noise_mm)
+    return ~known | (np.maximum(sx, sy) >= need)
+
+
 def on_table(height: np.ndarray, valid: np.ndarray, clicks: list[tuple[float, float]], distance: float,
              noise_mm: float) -> tuple[np.ndarray, bool]:
     """The pixels on the surface the objects rest on (the table's or the box floor's plane
@@ -183,6 +257,7 @@ def visible_region(
     table_height: np.ndarray | None = None,
     sloped: bool = False,
     guide: tuple[np.ndarray, np.ndarray] | None = None,
+    pixel_mm: float | None = None,
 ) -> Segmentation:
     """The visible region of the object under ``clicks`` (working coordinates).
 
@@ -201,7 +276,9 @@ def visible_region(
     and the first region found (working grid): GrabCut starts from the silhouette as
     probably the object instead of the disk, and its core where the first region lies as
     certainly the object (the colour models then learn all of a printed object's colours,
-    not only the clicked one's)."""
+    not only the clicked one's); ``pixel_mm``: with depth, the width of a working pixel in
+    mm at the click's distance: the object's sides are looked for only where the surface
+    slopes steeply (:func:`steep`)."""
     h, w = image.shape[:2]
     front = in_front.copy()
     top: float | None = None
@@ -224,7 +301,9 @@ def visible_region(
             # The surface between depth edges; too large for the object (it runs on into
             # a neighbour as high over a small step), again with finer steps.
             for mult in (1.0, *FINER_JUMPS):
-                surface = _component_at(smooth_pixels(z, valid, max(jump * mult, 3.0 * noise)) & usable, clicks)
+                step = max(jump * mult, 3.0 * noise)
+                smooth = smooth_pixels(z, valid, step)
+                surface = _component_at(smooth & usable, clicks)
                 area = float(surface.sum())
                 if bound is None:
                     bound = surface
@@ -233,7 +312,9 @@ def visible_region(
                 # A finer step counts only where it splits the surface (not where it
                 # merely frays its edges).
                 if area <= expected.max_area * 1.3 and (mult == 1.0 or area <= FINER_SPLIT * float(bound.sum())):
-                    region_prior = surface
+                    # The sizes are judged without the rim (as :func:`smooth_pixels` finds
+                    # the surface); the region has it.
+                    region_prior = with_rim(surface, z, valid, step, usable & ~smooth)
                     break
             if region_prior is not None and not sloped:
                 vals = z[region_prior & valid]
@@ -285,6 +366,13 @@ def visible_region(
         r = max(2, int(round(min(0.5 * expected.min_extent, expected.side_reach + 2.0))))
         band = cv2.dilate(limit.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
         side = band.astype(bool) & valid & (z > top - open_depth_mm) & (z < top + 0.85 * max_height_mm)
+        if pixel_mm is not None:
+            # An object's sides, seen from the camera, slope steeply away from it: a
+            # surface beside it and lower that faces the camera (a neighbour's top a few
+            # mm lower, the floor) is not its side. (Nearer than its top: the rim and
+            # inner walls of an open top, which may slope gently, as a bowl's.)
+            lower = z > top + edge_jump_mm(top)
+            side &= ~lower | steep(z, valid, pixel_mm, neighbour_noise(z, valid))
         allowed = grown | side
     if region_prior is not None and depth is not None and top is not None:
         # The slopes joined to the region are probably the object too (a cup's rim
@@ -303,9 +391,14 @@ def visible_region(
         # height costs the fit little, a missing piece of the object a lot.
         out |= region_prior
     out &= ~front & inside
-    # Small specks and pinholes: an opening then a closing of one pixel.
+    # Small specks and pinholes: an opening then a closing of one pixel. The opening
+    # removes lines one or two pixels wide: only from what colour added, never from what
+    # depth found (the thin parts of an object are as continuous in depth as its body).
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
-    cleaned = cv2.morphologyEx(cv2.morphologyEx(out.astype(np.uint8), cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
+    opened = cv2.morphologyEx(out.astype(np.uint8), cv2.MORPH_OPEN, k).astype(bool)
+    if region_prior is not None:
+        opened |= out & region_prior
+    cleaned = cv2.morphologyEx(opened.astype(np.uint8), cv2.MORPH_CLOSE, k)
     region = _component_at(cleaned.astype(bool) & ~front, clicks)
     if not region.any():
         region = _component_at(out, clicks)
