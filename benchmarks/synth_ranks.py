@@ -40,9 +40,11 @@ from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.occlusion import occluded_fractions
 from cepb_annotate.synth.generator import SynthScene, generate_scene, scene_outlines
 from cepb_annotate.synth.render import render_scene
+from cepb_annotate.synth.shapes import SHAPES
 from cepb_annotate.synth.visibility import (
     geometry_window,
     object_depth,
+    pose_half_spaces,
     raster_mask,
     ranks_from_counts,
     scene_visibility,
@@ -144,7 +146,12 @@ def main() -> None:
                         help="scenes of subsets 1-4 (24 %% each) and the full set (the rest) on which to compare "
                         "the study's ranks with the whole visibility's (default 0)")
     args = parser.parse_args()
-    warm = generate_scene(1, 0, 0, catalog=load_catalog())  # warm the caches (shape table, half-spaces, kernels)
+    # Warm the caches: the shape table, every pose's half-spaces (a study computes them once
+    # per process, not per scene) and the compiled kernels.
+    for shape in SHAPES.values():
+        for pose in shape.poses:
+            pose_half_spaces(pose)
+    warm = generate_scene(1, 0, 0, catalog=load_catalog())
     _ = warm.ranks, warm.visibility, every_pixel_ranks(warm)
     for subset, n in ((1, args.scenes), ("full", args.full_scenes)):
         m = measure(subset, n, min(args.renders, n))

@@ -82,14 +82,26 @@ def raster_masks(geoms: Sequence[BaseGeometry], windows: Sequence[Window]) -> tu
     return tuple(geometry_masks(geoms, [(c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)) for r0, r1, c0, c1 in windows]))
 
 
-def geometry_window(geom: BaseGeometry, shape: tuple[int, int]) -> Window:
-    """The rows and columns whose pixel centres can lie inside ``geom`` (clipped to the photo)."""
+def geometry_windows(geoms: Sequence[BaseGeometry], shape: tuple[int, int]) -> tuple[Window, ...]:
+    """:func:`geometry_window` of several geometries, in one call."""
     h, w = shape
-    if geom.is_empty:
-        return (0, 0, 0, 0)
-    x0, y0, x1, y1 = geom.bounds
-    return (min(max(int(math.floor(y0)), 0), h), min(max(int(math.ceil(y1)) + 1, 0), h),
-            min(max(int(math.floor(x0)), 0), w), min(max(int(math.ceil(x1)) + 1, 0), w))
+    if not len(geoms):
+        return ()
+    bounds = shapely.bounds(np.asarray(geoms, dtype=object))  # NaN for an empty geometry
+    empty = np.isnan(bounds).any(axis=1)
+    bounds[empty] = 0.0
+    lo, hi = np.floor(bounds[:, :2]), np.ceil(bounds[:, 2:]) + 1
+    r0, r1 = np.clip(lo[:, 1], 0, h), np.clip(hi[:, 1], 0, h)
+    c0, c1 = np.clip(lo[:, 0], 0, w), np.clip(hi[:, 0], 0, w)
+    out = np.column_stack((r0, r1, c0, c1)).astype(np.int64)
+    out[empty] = 0
+    return tuple((a, b, c, d) for a, b, c, d in out.tolist())
+
+
+def geometry_window(geom: BaseGeometry, shape: tuple[int, int]) -> Window:
+    """The rows and columns whose pixel centres can lie inside ``geom`` (clipped to the photo):
+    from the floor of its least to the ceiling of its largest coordinate, one more."""
+    return geometry_windows([geom], shape)[0]
 
 
 # --- surfaces --------------------------------------------------------------------------
@@ -486,11 +498,9 @@ def ranks_from_counts(counts: np.ndarray, tiebreak: Sequence[Any]) -> tuple[tupl
     fewest pixels (ties: the smaller pair of indices). Objects free in the graph are
     ordered by ``tiebreak`` (smaller first). Returns (ranks, removed edges)."""
     n = len(counts)
-    edges: dict[int, set[int]] = {a: set() for a in range(n)}
-    for a in range(n):
-        for b in range(n):
-            if counts[a, b] > counts[b, a]:
-                edges[a].add(b)
+    counts = np.asarray(counts)
+    ahead = counts > counts.T
+    edges: dict[int, set[int]] = {a: set(np.nonzero(ahead[a])[0].tolist()) for a in range(n)}
     broken: list[tuple[int, int]] = []
     while (cycle := _find_cycle(edges, n)) is not None:
         ring = list(zip(cycle, cycle[1:] + cycle[:1]))
@@ -545,7 +555,7 @@ def _zbuffer(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Seque
     if n > zbuffer.MAX_OBJECTS:
         raise ValueError(f"a scene of at most {zbuffer.MAX_OBJECTS} objects, got {n}")
     shape = (camera.height, camera.width)
-    windows = tuple(geometry_window(g, shape) for g in silhouettes)
+    windows = geometry_windows(silhouettes, shape)
     used = [w for w in windows if w[0] < w[1] and w[2] < w[3]]
     if not used:
         return None

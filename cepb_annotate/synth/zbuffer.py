@@ -389,6 +389,9 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
     tile = -1
     cand = np.empty(n, np.int64)
     members = np.empty(n, np.int64)
+    m = 0  # the objects of the last overlap pixel are members[:m]
+    run_seen = 0  # a run of its pixels where run_seen is seen, not counted yet
+    run_n = 0
     for band_top in range(0, height, TILE_PX):
         band_rows = min(TILE_PX, height - band_top)
         c_min = width
@@ -407,7 +410,6 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
             tile += 1
             last = np.uint64(0)  # the objects of the last overlap pixel, and what the bounds said there:
             fixed = -1  # the object seen (-1: the depths of cand[:left_n] tell)
-            m = 0
             left_n = 0
             for r in range(band_rows):
                 for c in range(tc0, tc0 + TILE_PX):
@@ -415,6 +417,10 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
                     if bits == 0 or (bits & (bits - np.uint64(1))) == 0:
                         continue  # no object, or one
                     if bits != last:  # the bounds depend on the objects and the tile only
+                        for j in range(m):  # the run of pixels with the last objects and the same one seen
+                            if members[j] != run_seen:
+                                counts[run_seen, members[j]] += run_n
+                        run_n = 0
                         last = bits
                         # the objects here, and the least and next least of their largest depths
                         m = 0
@@ -482,11 +488,17 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
                                 best = d
                                 seen = i
                     overlap_px += 1
-                    for j in range(m):
-                        i = members[j]
-                        if i != seen:
-                            counts[seen, i] += 1
+                    if seen != run_seen:
+                        for j in range(m):
+                            if members[j] != run_seen:
+                                counts[run_seen, members[j]] += run_n
+                        run_n = 0
+                        run_seen = seen
+                    run_n += 1
                     if want_label:
                         label[band_top + r, c] = seen
         band[:band_rows, max(c_min, 0):max(c_max, 0)] = 0
+    for j in range(m):
+        if members[j] != run_seen:
+            counts[run_seen, members[j]] += run_n
     return counts, overlap_px, label
