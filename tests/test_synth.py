@@ -505,6 +505,20 @@ def test_generator_is_pure_core():
     assert json.loads(out.stdout) == []
 
 
+def test_numba_loads_only_when_a_z_buffer_is_computed():
+    """Loading numba takes a few tenths of a second: ``score`` (which reads the study's
+    statistics) and throwing a scene do without it; the first depth ranks load it."""
+    code = ("import sys, cepb_annotate.commands.score, cepb_annotate.synth.study\n"
+            "from cepb_annotate.core.catalog import load_catalog\n"
+            "from cepb_annotate.synth.generator import generate_scene\n"
+            "scene = generate_scene(1, 0, 0, catalog=load_catalog())\n"
+            "before = 'numba' in sys.modules\n"
+            "scene.ranks\n"
+            "print(before, 'numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"]
+
+
 def test_synth_command_writes_photo_depth_and_ground_truth(tmp_path, capsys):
     assert cli.main(["synth", "--subset", "2", "--seed", "5", "-o", str(tmp_path)]) == 0
     stem = tmp_path / "subset2_seed5_000"

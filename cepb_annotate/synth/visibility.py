@@ -51,7 +51,6 @@ from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.core.raster import geometry_mask, geometry_masks
 from cepb_annotate.core.shape_table import Part, Pose
-from cepb_annotate.synth import zbuffer
 
 if TYPE_CHECKING:  # the generator imports this module
     from cepb_annotate.synth.generator import Camera, PlacedObject
@@ -228,8 +227,17 @@ def open_top_inside(camera: Camera, obj: PlacedObject, part: Part) -> np.ndarray
 
 
 
-TILE_PX = zbuffer.TILE_PX
+TILE_PX = 8
 """Side of the square pixel tiles on which :meth:`ObjectSurface.tile_bounds` bounds an object's depth."""
+SLACK = 1e-9
+"""Relative slack of those bounds: far beyond the rounding of the per-pixel arithmetic, far
+below anything geometric, so a bound never cuts off a depth :meth:`ObjectSurface.depth` computes."""
+MAX_OBJECTS = 64
+"""Objects per scene the z-buffer takes (one bit each per pixel; the catalog has 40)."""
+
+# The kernels (cepb_annotate.synth.zbuffer) are imported where they are called: loading
+# numba takes a few tenths of a second, which commands that only read the study's
+# statistics (score) need not pay.
 
 
 @dataclass(frozen=True)
@@ -324,7 +332,7 @@ def surfaces(camera: Camera, objects: Sequence[PlacedObject]) -> Surfaces:
     part_f[:, 2:4], part_f[:, 4:6] = box_lo, box_hi
     part_f[:, 6] = np.repeat([top - o.base - OPEN_TOP_FLOOR_MM for o in objects], n_parts)
     with np.errstate(invalid="ignore"):
-        part_f[:, 7] = zbuffer.SLACK * (size.sum(axis=0) + cap_hi + cap_lo)
+        part_f[:, 7] = SLACK * (size.sum(axis=0) + cap_hi + cap_lo)
     rims = []
     v = 0
     for p, (obj, part) in enumerate((o, part) for o in objects for part in o.pose.parts):
@@ -362,6 +370,8 @@ class ObjectSurface:
         centres ``(cols + 0.5, rows + 0.5)`` of its silhouette: the nearest of its parts
         the ray enters (a container's inside where it shows), a ray the parts miss by
         rounding reading the base (:func:`cepb_annotate.synth.zbuffer.object_depth_px`)."""
+        from cepb_annotate.synth import zbuffer
+
         return zbuffer.object_depth_px(self.index, np.asarray(cols, np.int64).ravel(),
                                        np.asarray(rows, np.int64).ravel(), *self.packed.tables())
 
@@ -369,8 +379,10 @@ class ObjectSurface:
         """Bounds ``(lo, hi)`` on every depth :meth:`depth` gives at the pixels of the tiles
         whose first pixel is ``(tx, ty)`` (``size`` pixels a side, :data:`TILE_PX` unless
         said; :func:`cepb_annotate.synth.zbuffer.tile_bounds`)."""
+        from cepb_annotate.synth import zbuffer
+
         return zbuffer.tile_bounds_many(self.index, np.asarray(tx, np.int64).ravel(), np.asarray(ty, np.int64).ravel(),
-                                        size, *self.packed.tables())
+                                        size, SLACK, *self.packed.tables())
 
 
 def object_surface(camera: Camera, obj: PlacedObject) -> ObjectSurface:
@@ -536,6 +548,8 @@ def top_order(objects: Sequence[PlacedObject]) -> list[tuple[float, int]]:
 def silhouette_spans(silhouettes: Sequence[BaseGeometry], windows: Sequence[Window]) -> np.ndarray:
     """The silhouettes' pixels (the pixel-centre rule of :func:`raster_mask`, the same
     pixels) as spans ``row, object, c_start, c_end`` (:func:`cepb_annotate.synth.zbuffer.silhouette_spans`)."""
+    from cepb_annotate.synth import zbuffer
+
     parts, geom_of = shapely.get_parts(np.asarray(silhouettes, dtype=object), return_index=True)
     keep = (shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)  # polygons
     parts, geom_of = parts[keep], geom_of[keep]
@@ -551,9 +565,11 @@ def _zbuffer(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Seque
              want_label: bool) -> tuple[np.ndarray, int, np.ndarray, tuple[Window, ...], int, int] | None:
     """(counts, overlap pixels, label, windows, top, left) of the scene's overlaps (None: no
     silhouette in the photo)."""
+    from cepb_annotate.synth import zbuffer
+
     n = len(objects)
-    if n > zbuffer.MAX_OBJECTS:
-        raise ValueError(f"a scene of at most {zbuffer.MAX_OBJECTS} objects, got {n}")
+    if n > MAX_OBJECTS:
+        raise ValueError(f"a scene of at most {MAX_OBJECTS} objects, got {n}")
     shape = (camera.height, camera.width)
     windows = geometry_windows(silhouettes, shape)
     used = [w for w in windows if w[0] < w[1] and w[2] < w[3]]
@@ -562,7 +578,7 @@ def _zbuffer(camera: Camera, objects: Sequence[PlacedObject], silhouettes: Seque
     top, left = min(w[0] for w in used), min(w[2] for w in used)
     height, width = max(w[1] for w in used) - top, max(w[3] for w in used) - left
     spans = silhouette_spans(silhouettes, windows)
-    counts, overlap_px, label = zbuffer.overlap_zbuffer(spans, n, top, left, height, width,
+    counts, overlap_px, label = zbuffer.overlap_zbuffer(spans, n, top, left, height, width, TILE_PX, SLACK,
                                                        *surfaces(camera, objects).tables(), want_label)
     return counts, int(overlap_px), label, windows, top, left
 

@@ -33,14 +33,6 @@ import math
 import numba
 import numpy as np
 
-SLACK = 1e-9
-"""Relative slack of the tile bounds: far beyond the rounding of the per-pixel arithmetic, far
-below anything geometric, so a bound never cuts off a depth :func:`object_depth_px` computes."""
-TILE_PX = 8
-"""Side of the square pixel tiles on which :func:`tile_bounds` bounds an object's depth."""
-MAX_OBJECTS = 64
-"""Objects per scene :func:`overlap_zbuffer` takes (one bit each per pixel; the catalog has 40)."""
-
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
@@ -158,11 +150,12 @@ def _rim_tile_sides(p: int, x0: float, x1: float, y0: float, y1: float, part_i: 
 
 
 @_jit
-def tile_bounds(i: int, tx: int, ty: int, size: int, cam: np.ndarray, near: np.ndarray, far: np.ndarray,
-                obj_parts: np.ndarray, part_f: np.ndarray, part_i: np.ndarray, rows: np.ndarray,
+def tile_bounds(i: int, tx: int, ty: int, size: int, slack: float, cam: np.ndarray, near: np.ndarray,
+                far: np.ndarray, obj_parts: np.ndarray, part_f: np.ndarray, part_i: np.ndarray, rows: np.ndarray,
                 rim: np.ndarray) -> tuple[float, float]:
     """Bounds ``(lo, hi)`` on every depth :func:`object_depth_px` gives for object ``i`` at
-    the pixels of the ``size x size`` tile whose first pixel is ``(tx, ty)``.
+    the pixels of the ``size x size`` tile whose first pixel is ``(tx, ty)``, with a
+    relative ``slack`` (far beyond the rounding of the per-pixel arithmetic).
 
     Each of a part's q bounds is the extreme of affine functions of the ray, and an affine
     function's range on a tile is that of the tile's corners: so the range of the entry
@@ -215,8 +208,8 @@ def tile_bounds(i: int, tx: int, ty: int, size: int, cam: np.ndarray, near: np.n
             qlo_hi = max(cap_lo, m_most)
         hit = within and qhi_lo > qlo_hi + margin
         miss = qhi_hi < qlo_lo - margin
-        d_lo = (1.0 / qhi_hi if qhi_hi > 0 else 0.0) * (1 - SLACK)
-        d_hi = (1.0 / qhi_lo if qhi_lo > 0 else np.inf) * (1 + SLACK)
+        d_lo = (1.0 / qhi_hi if qhi_hi > 0 else 0.0) * (1 - slack)
+        d_hi = (1.0 / qhi_lo if qhi_lo > 0 else np.inf) * (1 + slack)
         if part_i[p, 5] > part_i[p, 4]:
             # The inside shows where the ray hits and the pixel is within the rim's polygon.
             rim_in, rim_out = _rim_tile_sides(p, x0, x1, y0, y1, part_i, rim)
@@ -240,14 +233,16 @@ def tile_bounds(i: int, tx: int, ty: int, size: int, cam: np.ndarray, near: np.n
 
 
 @_jit
-def tile_bounds_many(i: int, tx: np.ndarray, ty: np.ndarray, size: int, cam: np.ndarray, near: np.ndarray,
+def tile_bounds_many(i: int, tx: np.ndarray, ty: np.ndarray, size: int, slack: float, cam: np.ndarray,
+                     near: np.ndarray,
                      far: np.ndarray, obj_parts: np.ndarray, part_f: np.ndarray, part_i: np.ndarray,
                      rows: np.ndarray, rim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`tile_bounds` of several tiles."""
     lo = np.empty(len(tx))
     hi = np.empty(len(tx))
     for k in range(len(tx)):
-        lo[k], hi[k] = tile_bounds(i, tx[k], ty[k], size, cam, near, far, obj_parts, part_f, part_i, rows, rim)
+        lo[k], hi[k] = tile_bounds(i, tx[k], ty[k], size, slack, cam, near, far, obj_parts, part_f, part_i, rows,
+                                   rim)
     return lo, hi
 
 
@@ -349,7 +344,8 @@ def _bit_index(low: np.uint64) -> int:
 
 
 @_jit
-def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int, width: int, cam: np.ndarray,
+def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int, width: int, tile_px: int,
+                    slack: float, cam: np.ndarray,
                     near: np.ndarray, far: np.ndarray, obj_parts: np.ndarray, part_f: np.ndarray,
                     part_i: np.ndarray, rows: np.ndarray, rim: np.ndarray,
                     want_label: bool) -> tuple[np.ndarray, int, np.ndarray]:
@@ -360,8 +356,9 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
     At each such pixel the object seen is the nearest of those whose silhouette covers
     it, a later object winning a tie (as in the rendered photo). A depth is computed
     only where bounds cannot tell: first each object's depth range (its top and base),
-    then its :func:`tile_bounds` on the pixel's tile; an object whose least depth is
-    beyond another's largest cannot be the one seen.
+    then its :func:`tile_bounds` on the pixel's ``tile_px`` tile (with ``slack``); an
+    object whose least depth is beyond another's largest cannot be the one seen. At most
+    64 objects (one bit each per pixel).
 
     Returns ``counts[a, b]`` (overlap pixels of a and b where a is seen), the overlap
     pixels, and (``want_label``) who is seen at each overlap pixel of the window (-1
@@ -381,8 +378,8 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
         r = spans[k, 0] - top
         order[fill[r]] = k
         fill[r] += 1
-    tiles_x = (width + TILE_PX - 1) // TILE_PX
-    band = np.zeros((TILE_PX, tiles_x * TILE_PX), np.uint64)
+    tiles_x = (width + tile_px - 1) // tile_px
+    band = np.zeros((tile_px, tiles_x * tile_px), np.uint64)
     tile_lo = np.empty(n)
     tile_hi = np.empty(n)
     known_on = np.full(n, -1, np.int64)  # the tile each object's tile_lo, tile_hi are of
@@ -392,8 +389,8 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
     m = 0  # the objects of the last overlap pixel are members[:m]
     run_seen = 0  # a run of its pixels where run_seen is seen, not counted yet
     run_n = 0
-    for band_top in range(0, height, TILE_PX):
-        band_rows = min(TILE_PX, height - band_top)
+    for band_top in range(0, height, tile_px):
+        band_rows = min(tile_px, height - band_top)
         c_min = width
         c_max = 0
         for r in range(band_rows):
@@ -405,14 +402,14 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
                 c_max = max(c_max, b)
                 for c in range(a, b):
                     band[r, c] |= bit
-        for t in range(c_min // TILE_PX, (c_max + TILE_PX - 1) // TILE_PX):
-            tc0 = t * TILE_PX
+        for t in range(c_min // tile_px, (c_max + tile_px - 1) // tile_px):
+            tc0 = t * tile_px
             tile += 1
             last = np.uint64(0)  # the objects of the last overlap pixel, and what the bounds said there:
             fixed = -1  # the object seen (-1: the depths of cand[:left_n] tell)
             left_n = 0
             for r in range(band_rows):
-                for c in range(tc0, tc0 + TILE_PX):
+                for c in range(tc0, tc0 + tile_px):
                     bits = band[r, c]
                     if bits == 0 or (bits & (bits - np.uint64(1))) == 0:
                         continue  # no object, or one
@@ -453,9 +450,9 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
                             for j in range(m):
                                 i = members[j]
                                 if known_on[i] != tile:
-                                    tile_lo[i], tile_hi[i] = tile_bounds(i, left + tc0, top + band_top, TILE_PX, cam,
-                                                                         near, far, obj_parts, part_f, part_i, rows,
-                                                                         rim)
+                                    tile_lo[i], tile_hi[i] = tile_bounds(i, left + tc0, top + band_top, tile_px,
+                                                                         slack, cam, near, far, obj_parts, part_f,
+                                                                         part_i, rows, rim)
                                     known_on[i] = tile
                                 h = tile_hi[i]
                                 if h < first:
