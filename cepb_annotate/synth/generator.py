@@ -242,7 +242,7 @@ class SynthScene:
         """Depth rank per object (1 = front-most), from what the photo shows where the
         silhouettes overlap; objects free of that order keep the order of their tops
         (:func:`~cepb_annotate.synth.visibility.scene_ranks` unless the whole visibility
-        is already known: the same ranks, with depths computed only where they depend on them)."""
+        is already known: the same z-buffer and ranks, without the label image and the masks)."""
         if "visibility" in self.__dict__:
             return self.visibility.ranks
         return scene_ranks(self.setup.camera, self.objects, self.silhouettes)

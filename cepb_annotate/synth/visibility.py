@@ -158,7 +158,7 @@ class PoseSpaces:
     alpha: np.ndarray
     beta: np.ndarray
     key: np.ndarray
-    """``3 x`` the row's part (what :func:`_object_rows` sorts by)."""
+    """``3 x`` the row's part (what :func:`surfaces` sorts by)."""
     z_lo: tuple[float, ...]
     z_hi: tuple[float, ...]
 
