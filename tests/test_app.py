@@ -701,3 +701,58 @@ def test_an_outline_left_on_a_trial_another_tab_switched_from_comes_back_by_undo
     _in(app, other, lambda: app.session.undo())
     with app.lock, app.session.viewing(b.cursor) as s:
         assert s.draft == ((20.0, 20.0), (80.0, 20.0)) and s.draft_object == 8
+
+
+def _press(app: Any, handle: Any, client: Any) -> None:
+    """A click on (or a change of) a widget in ``client``'s tab, as its websocket delivers it."""
+    for callback in list(handle._impl.update_cb):
+        callback(Click((0, 0, 1), (0, 0, -1), client))
+
+
+def test_the_stage_3_buttons_and_override_act_on_and_show_each_tabs_own_selection() -> None:
+    from cepb_annotate.session.session import Session
+
+    soup = Instance("1", "Tomato Soup can", (SQUARE,), depth=1, catalog_id=3)
+    mug = Instance("2", "Mug", ((((200.0, 10.0), (300.0, 10.0), (300.0, 110.0)),),), depth=2, catalog_id=8)
+    run = Run(Image(1, "t.jpg", 400, 300), instances=(soup, mug), subset=1, stage="sequential", sequence=(8, 3),
+              sequence_overrides={"1": "the mug was stuck"})
+    with running_app(Session(SceneFile(runs=(run,)), catalog=CATALOG)) as app:
+        other = _second_tab(app)
+        a, b = tab(app), tab(app, other)
+        _in(app, app.fake, lambda: app.session.select("1"))
+        _in(app, other, lambda: app.session.select("2"))
+        assert a.widgets.sequence.override.value == "the mug was stuck" and b.widgets.sequence.override.value == ""
+        assert not a.widgets.sequence.place_next.disabled and not b.widgets.sequence.place_next.disabled
+        _press(app, b.widgets.sequence.place_next, other)  # B places its selection, the mug
+        _press(app, a.widgets.sequence.place_next, app.fake)  # A its own, the soup can
+        assert app.session.run.placed_order == ("2", "1")
+        # A types an override for its soup can while B selects nothing: it goes to the soup can.
+        a.widgets.sequence.override.value = "asked for"
+        _press(app, a.widgets.sequence.override, app.fake)
+        _in(app, other, lambda: app.session.select(None))
+        wait_until(app.lock, lambda: app.session.run.sequence_overrides.get("1") == "asked for")
+        assert "2" not in app.session.run.sequence_overrides
+        assert b.widgets.sequence.place_next.disabled and b.widgets.sequence.override.disabled
+        assert a.widgets.sequence.override.value == "asked for"
+
+
+def test_a_scene_update_due_when_the_app_closes_never_reaches_the_stopped_server(app: Any) -> None:
+    """A timer that fired while the app was being closed waited for the lock and then drew
+    on a stopped server (viser warned of a message queued on a closed connection): closing
+    stops every timer, and one already waiting for the lock does nothing once it has it."""
+    from cepb_annotate.app import shell
+
+    drawn_after: list[bool] = []
+    app.draw_scene = lambda: drawn_after.append(True)
+    with app.lock:
+        app.session.add_hidden(3)
+        app.refresh()  # the scene update is due SCENE_DELAY later, from a timer
+        deadline = time.monotonic() + 5
+        while app._scene_timer is not None and not app._scene_timer.finished.is_set() and time.monotonic() < deadline:
+            time.sleep(0.01)  # the timer has fired: it now waits for the lock held here
+        timer = app._scene_timer
+        app.close()
+    assert timer is not None
+    timer.join(timeout=5)  # it gets the lock now, and finds the app closed
+    assert not timer.is_alive() and drawn_after == []  # it ended without drawing
+    assert app.later(shell.SCENE_DELAY, lambda: drawn_after.append(True)) is None  # none starts once closed

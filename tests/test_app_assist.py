@@ -14,7 +14,7 @@ from cepb_annotate.core.model import Image, Run, SceneFile
 from cepb_annotate.core.outlines import outline_to_geometry
 from cepb_annotate.formats.images import encode_png
 from cepb_annotate.view import text as app_text
-from test_app import Click, running_app, tab
+from test_app import Click, _second_tab, running_app, tab
 
 CATALOG = load_catalog()
 BOX = Placed(1, "flat", (150, 120), 20, FLOOR_MM, (200, 40, 40))
@@ -32,32 +32,47 @@ def app() -> Any:
         yield a
 
 
-def click(app: Any, x: float, y: float, handler: str = "on_click") -> None:
-    cam = np.asarray(app.fake.camera.position)
+def click(app: Any, x: float, y: float, handler: str = "on_click", client: Any = None) -> None:
+    client = client if client is not None else app.fake
+    cam = np.asarray(client.camera.position)
     target = app.drawer.frame.to_world([(x, y)])[0]
-    app.guard(getattr(app.pointer, handler))(Click(tuple(cam), tuple(target - cam), app.fake))
+    app.guard(getattr(app.pointer, handler))(Click(tuple(cam), tuple(target - cam), client))
 
 
-def key(app: Any, name: str) -> None:
-    """Press a key: run the command registered for it, as the browser's hotkey does."""
-    fn = {"Enter": app._enter, "Escape": lambda e: app._escape(), "A": lambda e: app.assist.switch(),
-          "P": lambda e: app.assist.next_pose(), "T": lambda e: app.assist.turn(),
-          "B": lambda e: app.assist.mark_floor()}[name]
-    app.guard(fn)(Click((0, 0, 1), (0, 0, -1), app.fake))
+def key(app: Any, name: str, client: Any = None) -> None:
+    """Press a key in a tab (default: ``app.fake``'s): run the command registered for it, as
+    the browser's hotkey does."""
+    fn = {"Enter": app._enter, "Escape": app._escape, "A": lambda e: app.assist.switch(app._tab(e)),
+          "P": app._p_key, "T": lambda e: app.assist.turn(app._tab(e)),
+          "B": lambda e: app.assist.mark_floor(app._tab(e))}[name]
+    app.guard(fn)(Click((0, 0, 1), (0, 0, -1), client if client is not None else app.fake))
+
+
+def proposal(app: Any, client: Any = None) -> Any:
+    """The assist's proposal a tab shows (its details; None: none)."""
+    with app.lock:
+        return app.assist.live(tab(app, client))
+
+
+def drawn(app: Any, part: str, client: Any = None) -> Any:
+    """A tab's own assist node as last drawn: ``proposal`` or ``floor`` (the floor being marked)."""
+    app._draw_scene_later()  # the scene is drawn from a timer: draw it now
+    with app.lock:
+        return getattr(tab(app, client).drawer, f"_{part}").node
 
 
 def test_one_click_proposes_enter_accepts_as_one_undo_step(app: Any) -> None:
     s = app.session
     key(app, "A")
-    assert app.panels.assist.value is True
+    assert tab(app).widgets.assist.value is True
     tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, *deepest(BOX.geometry))
     (inst,) = s.run.instances
     assert inst.catalog_id == 1 and iou(outline_to_geometry(inst.outline), BOX.geometry) >= 0.9
-    assert "Proposal" in app.panels.assist_status.content and "Enter" in app.panels.assist_status.content
+    status = tab(app).widgets.assist_status.content
+    assert "Proposal" in status and "Enter" in status
     assert inst.uid in s.fractions  # the numbers include it while it is proposed
-    with app.lock:  # the scene is redrawn from a timer too
-        assert app.assist._drawn is not None  # drawn in the proposal's style
+    assert drawn(app, "proposal") is not None  # drawn in the proposal's style
     # P shows another pose, T turns it; still one object.
     before = inst.outline
     key(app, "P")
@@ -66,8 +81,7 @@ def test_one_click_proposes_enter_accepts_as_one_undo_step(app: Any) -> None:
     key(app, "P")
     key(app, "P")  # back to the first pose (three poses), turned back
     key(app, "Enter")
-    with app.lock:
-        assert app.assist.pending is None and app.assist._drawn is None and s.draft_object is None
+    assert proposal(app) is None and drawn(app, "proposal") is None and s.draft_object is None
     assert len(s.run.instances) == 1
     s.undo()  # the proposal and all its changes were one step
     assert s.run.instances == () and "assisted" not in (s.history_labels["undo"] or "")
@@ -80,7 +94,8 @@ def test_escape_discards_and_plain_clicks_still_draw_without_the_mode(app: Any) 
     click(app, *deepest(BOX.geometry))
     assert len(s.run.instances) == 1
     key(app, "Escape")
-    assert s.run.instances == () and app.assist.pending is None
+    assert s.run.instances == () and proposal(app) is None
+    assert "undo" not in s.history_labels or s.history_labels["undo"] is None  # nothing left behind
     key(app, "A")  # off: a click adds an outline point again
     tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, 30, 30)
@@ -94,7 +109,7 @@ def test_a_second_click_refines_and_a_click_off_the_photo_object_says_why(app: A
     x, y = deepest(BOX.geometry)
     click(app, x, y)
     click(app, x - 25, y + 10)  # a second point on the object refines the same proposal
-    assert len(s.run.instances) == 1 and len(app.assist.pending.clicks) == 2
+    assert len(s.run.instances) == 1 and len(proposal(app).clicks) == 2
     assert iou(outline_to_geometry(s.run.instances[0].outline), BOX.geometry) >= 0.9
     key(app, "Enter")
     assert s.history_labels["undo"] is not None and len(s.run.instances) == 1
@@ -106,9 +121,9 @@ def test_the_trials_depth_image_is_used_when_the_app_has_one(app: Any) -> None:
     key(app, "A")
     tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, *deepest(BOX.geometry))
-    proposal = app.assist.pending.proposal
-    assert not any("no depth image" in w for w in proposal.warnings)
-    assert proposal.px_per_mm == pytest.approx(227.5 / FLOOR_MM, rel=0.03)
+    proposed = proposal(app).proposal
+    assert not any("no depth image" in w for w in proposed.warnings)
+    assert proposed.px_per_mm == pytest.approx(227.5 / FLOOR_MM, rel=0.03)
     assert iou(outline_to_geometry(app.session.run.instances[0].outline), BOX.geometry) >= 0.93
 
 
@@ -123,7 +138,7 @@ def test_enter_on_a_proposal_clears_the_object_filter_for_the_next_object(app: A
     assert s.draft_object == 1 and len(own.widgets.object.options) == 2
     click(app, *deepest(BOX.geometry))
     key(app, "Enter")
-    assert len(s.run.instances) == 1 and app.assist.pending is None
+    assert len(s.run.instances) == 1 and proposal(app) is None
     # The filter is empty and the list whole again: the next object can be typed at once.
     assert own.widgets.find.value == ""
     assert len(own.widgets.object.options) > 10
@@ -140,25 +155,23 @@ def _box_floor() -> list[tuple[float, float]]:
 def test_the_floor_corners_are_marked_kept_drawn_undone_and_give_the_scale(app: Any) -> None:
     s = app.session
     key(app, "B")
-    assert "corner 1 of 4" in app.panels.assist_status.content
+    assert "corner 1 of 4" in tab(app).widgets.assist_status.content
     corners = _box_floor()
     for x, y in corners[:3]:
         click(app, x, y)
-    assert "corner 4 of 4" in app.panels.assist_status.content and s.run.floor_corners is None
-    with app.lock:
-        assert app.assist._floor_drawn is not None  # the corners so far are shown
+    assert "corner 4 of 4" in tab(app).widgets.assist_status.content and s.run.floor_corners is None
+    assert drawn(app, "floor") is not None  # the corners so far are shown, in the tab that marks them
     click(app, *corners[3])
     assert s.run.floor_corners is not None
     assert np.allclose(s.run.floor_corners, corners, atol=0.05)
-    assert app.assist.marking is None and s.history_labels["undo"] == "floor corners"
-    with app.lock:
-        assert app.assist._floor_drawn is not None
+    assert tab(app).cursor.floor is None and s.history_labels["undo"] == "floor corners"
+    assert drawn(app, "floor") is None and app.drawer._floor.node is not None  # the trial's floor, shared
     # A proposal without depth takes its scale from the floor.
     key(app, "A")
     tab(app).choose(app_text.choice_label(app._choices, 1))
     click(app, *deepest(BOX.geometry))
-    proposal = app.assist.pending.proposal
-    assert proposal.scale_source == "floor" and not any("estimated" in w for w in proposal.warnings)
+    proposed = proposal(app).proposal
+    assert proposed.scale_source == "floor" and not any("estimated" in w for w in proposed.warnings)
     assert iou(outline_to_geometry(s.run.instances[0].outline), BOX.geometry) >= 0.9
     key(app, "Enter")
     s.undo()  # the proposal
@@ -166,7 +179,7 @@ def test_the_floor_corners_are_marked_kept_drawn_undone_and_give_the_scale(app: 
     assert s.run.floor_corners is None
     app._draw_scene_later()
     with app.lock:
-        assert app.assist._floor_drawn is None
+        assert app.drawer._floor.node is None
 
 
 def test_marking_the_floor_is_stopped_by_escape_and_bad_corners_are_refused(app: Any) -> None:
@@ -174,11 +187,98 @@ def test_marking_the_floor_is_stopped_by_escape_and_bad_corners_are_refused(app:
     key(app, "B")
     click(app, 40, 40)
     key(app, "Escape")
-    assert app.assist.marking is None and s.run.floor_corners is None
+    assert tab(app).cursor.floor is None and s.run.floor_corners is None
     click(app, 50, 50)  # an ordinary click again (no outline started, says how to start)
-    assert app.assist.marking is None
+    assert tab(app).cursor.floor is None
     key(app, "B")
     for x, y in ((10, 10), (200, 10), (290, 100), (100, 100)):  # no rectangle looks so
         click(app, x, y)
-    assert s.run.floor_corners is None and app.assist.marking is None
+    assert s.run.floor_corners is None and tab(app).cursor.floor is None
     assert app.fake.notes[-1][0] == "Not possible"
+
+
+# --- two tabs: the proposal, its keys and the floor marking are the tab's own ----------------
+
+
+def _other(app: Any) -> Any:
+    return _second_tab(app)
+
+
+def test_a_proposal_shows_and_is_kept_only_in_the_tab_that_made_it(app: Any) -> None:
+    s, other = app.session, _other(app)
+    a, b = tab(app), tab(app, other)
+    key(app, "A")
+    assert a.widgets.assist.value is True and b.widgets.assist.value is False  # the mode is the tab's
+    a.choose(app_text.choice_label(app._choices, 1))
+    click(app, *deepest(BOX.geometry))
+    (inst,) = s.run.instances
+    assert proposal(app) is not None and proposal(app, other) is None
+    assert "Proposal" in a.widgets.assist_status.content and "Proposal" not in b.widgets.assist_status.content
+    assert drawn(app, "proposal") is not None and drawn(app, "proposal", other) is None
+    assert b.widgets.marker.content == ""  # B selected nothing
+    assert f"data-uid='{inst.uid}'" in app.panels.objects_table.content  # counted, and listed for both
+    # B's Enter, Esc and P do nothing to A's proposal (B has no outline, no selection: each says so).
+    for name in ("Enter", "Escape", "P"):
+        key(app, name, other)
+    assert [title for title, _ in other.notes] == ["Not possible"] * 3
+    assert proposal(app) is not None and s.run.instance(inst.uid).outline == inst.outline
+    # A click in B (Assist off there) selects the proposed object as any other: it does not refine it.
+    click(app, *deepest(BOX.geometry), client=other)
+    assert b.cursor.selected == inst.uid and len(proposal(app).clicks) == 1
+    key(app, "Enter")  # A keeps it: an ordinary object for both, one undo step
+    assert proposal(app) is None and drawn(app, "proposal") is None
+    assert len(s.run.instances) == 1
+    app.guard(lambda e: app._undo(e.client))(Click((0, 0, 1), (0, 0, -1), other))  # Z in B
+    assert s.run.instances == ()
+
+
+def test_escape_after_another_tabs_edit_deletes_the_proposal_and_keeps_that_edit(app: Any) -> None:
+    s, other = app.session, _other(app)
+    a, b = tab(app), tab(app, other)
+    key(app, "A")
+    a.choose(app_text.choice_label(app._choices, 1))
+    click(app, *deepest(BOX.geometry))
+    app.guard(lambda e: (b.choose(app_text.choice_label(app._choices, 4)), b.add_hidden()))(
+        Click((0, 0, 1), (0, 0, -1), other))  # B adds a hidden sugar box meanwhile
+    assert len(s.run.instances) == 2
+    key(app, "Escape")  # A's proposal goes; B's object (a later edit) stays
+    assert [i.catalog_id for i in s.run.instances] == [4] and proposal(app) is None
+    assert s.history_labels["undo"] is not None and "delete" in s.history_labels["undo"]
+
+
+def test_a_proposal_ends_when_another_tab_shows_another_trial_and_its_object_stays(app: Any) -> None:
+    from cepb_annotate.app import files as app_files
+
+    s, other = app.session, _other(app)
+    a = tab(app)
+    key(app, "A")
+    a.choose(app_text.choice_label(app._choices, 1))
+    click(app, *deepest(BOX.geometry))
+    uid = s.run.instances[0].uid
+    app_files.open_example(app, Click((0, 0, 1), (0, 0, -1), other))  # B: a new trial, shown to every tab
+    app.guard(lambda e: app.session.switch_run(0))(Click((0, 0, 1), (0, 0, -1), other))
+    assert proposal(app) is None and a.cursor.proposal is None  # dropped with the trial A left
+    assert [i.uid for i in s.run.instances] == [uid]  # the outline is kept, an ordinary object
+
+
+def test_marking_the_floor_in_one_tab_leaves_the_other_tab_clicking_as_before(app: Any) -> None:
+    s, other = app.session, _other(app)
+    a, b = tab(app), tab(app, other)
+    key(app, "B")
+    corners = _box_floor()
+    for x, y in corners[:2]:
+        click(app, x, y)
+    assert "corner 3 of 4" in a.widgets.assist_status.content and b.widgets.assist_status.content == ""
+    assert drawn(app, "floor") is not None and drawn(app, "floor", other) is None
+    # B outlines as usual: its clicks are outline points, not corners of A's floor.
+    app.guard(lambda e: b.choose(app_text.choice_label(app._choices, 4)))(Click((0, 0, 1), (0, 0, -1), other))
+    click(app, 30, 30, client=other)
+    assert b.cursor.draft == ((30.0, 30.0),) and a.cursor.floor is not None and len(a.cursor.floor) == 2
+    key(app, "Escape", other)  # B's Escape cancels B's outline, not A's marking
+    assert b.cursor.draft is None and len(a.cursor.floor) == 2
+    for x, y in corners[2:]:
+        click(app, x, y)
+    assert s.run.floor_corners is not None and a.cursor.floor is None  # kept with the trial: shared
+    app._draw_scene_later()
+    with app.lock:
+        assert app.drawer._floor.node is not None

@@ -5,6 +5,7 @@ Screenshots of each step go to ``tests/artifacts/``."""
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from pathlib import Path
@@ -33,8 +34,10 @@ def _scaled(geom: Any) -> Any:
     return shapely.affinity.scale(geom, SCALE, SCALE, origin=(0, 0))
 
 
-@pytest.fixture
-def env(tmp_path: Path, browser: Any) -> Iterator[Any]:
+@contextlib.contextmanager
+def _started(tmp_path: Path, browser: Any) -> Iterator[Any]:
+    """The app on the constructed photo (the sugar box outlined, the cracker box not), a
+    browser context and one page on it; the context is yielded to open more pages."""
     import cv2
 
     from cepb_annotate.app.files import DetailsMemory
@@ -62,12 +65,33 @@ def env(tmp_path: Path, browser: Any) -> Iterator[Any]:
         page = bh.open_app(ctx.context, f"http://127.0.0.1:{server.get_port()}/")
         time.sleep(1.0)
         bh.close_notices(page)
-        yield app, session, lock, server, page
+        yield app, session, lock, server, page, ctx
     finally:
         ctx.close()
         app.close()
         server.stop()
     assert ctx.external == [], "the page requested something outside 127.0.0.1"
+
+
+@pytest.fixture
+def env(tmp_path: Path, browser: Any) -> Iterator[Any]:
+    with _started(tmp_path, browser) as (app, session, lock, server, page, _ctx):
+        yield app, session, lock, server, page
+
+
+@pytest.fixture
+def two(tmp_path: Path, browser: Any) -> Iterator[Any]:
+    """As ``env``, with a second page on the same server: ``(app, session, lock, server, pages)``,
+    each page with its viser client id (the first page's tab, then the second's)."""
+    with _started(tmp_path, browser) as (app, session, lock, server, page, ctx):
+        first = set(server.get_clients())
+        second = bh.open_app(ctx.context, f"http://127.0.0.1:{server.get_port()}/")
+        wait_until(lock, lambda: len(set(server.get_clients()) - first) == 1 and len(app.tabs) == 2, timeout_s=20.0)
+        (new,) = set(server.get_clients()) - first
+        (old,) = first
+        time.sleep(1.0)  # the software-rendering notice comes a moment after the canvas
+        bh.close_notices(second)
+        yield app, session, lock, server, ((page, old), (second, new))
 
 
 def _shot(page: Any, name: str) -> None:
@@ -90,7 +114,7 @@ def test_a_click_proposes_the_whole_outline_enter_keeps_it_and_undo_removes_it(e
     app, session, lock, server, page = env
     name = app.catalog.get(1).name
     page.keyboard.press("a")
-    wait_until(lock, lambda: app.panels.assist.value is True, timeout_s=20.0)
+    wait_until(lock, lambda: next(iter(app.tabs.values())).widgets.assist.value is True, timeout_s=20.0)
     bh.wait_for_text(page, "Assist on")
     time.sleep(5.0)  # past the time the view is kept after the key (viser flies the camera with A)
     box = bh.gui_input(page, "Find object")
@@ -111,12 +135,12 @@ def test_a_click_proposes_the_whole_outline_enter_keeps_it_and_undo_removes_it(e
     page.wait_for_function("n => document.body.innerText.includes(n)", arg=name, timeout=20_000)
     shown = _occluded(page, name)
     assert shown is not None and shown != "0 %"
-    assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/assist/proposal'] != null")
+    assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/tab/proposal'] != null")
     _shot(page, "01_proposal")
     page.keyboard.press("Enter")
-    wait_until(lock, lambda: app.assist.pending is None, timeout_s=20.0)
+    wait_until(lock, lambda: all(t.cursor.proposal is None for t in app.tabs.values()), timeout_s=20.0)
     assert len(session.run.instances) == 2
-    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/proposal'] == null", timeout=20_000)
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/tab/proposal'] == null", timeout=20_000)
     _shot(page, "02_accepted")
     page.keyboard.press("z")
     wait_until(lock, lambda: len(session.run.instances) == 1, timeout_s=20.0)
@@ -136,7 +160,7 @@ def test_pressing_a_leaves_the_view_where_it_was(env: Any) -> None:
     page.keyboard.down("a")
     time.sleep(0.4)  # held a moment, as a finger does
     page.keyboard.up("a")
-    wait_until(lock, lambda: app.panels.assist.value is True, timeout_s=20.0)
+    wait_until(lock, lambda: next(iter(app.tabs.values())).widgets.assist.value is True, timeout_s=20.0)
     time.sleep(3.0)  # within the time the view is kept: every move the tab reports is undone
     after = np.asarray(bh.settled_camera(server).position, float)
     assert np.allclose(before, after, atol=1e-3), (before, after)
@@ -160,8 +184,75 @@ def test_b_and_four_clicks_mark_the_box_floor_shown_in_cyan(env: Any) -> None:
     wait_until(lock, lambda: session.run.floor_corners is not None, timeout_s=20.0)
     got = np.asarray(session.run.floor_corners)
     assert np.abs(got - np.asarray(corners)).max() < 6  # a click lands within a few photo pixels
-    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/floor'] != null", timeout=20_000)
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/floor'] != null", timeout=20_000)
     _shot(page, "04_floor")
     page.keyboard.press("z")
     wait_until(lock, lambda: session.run.floor_corners is None, timeout_s=20.0)
-    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/assist/floor'] == null", timeout=20_000)
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/floor'] == null", timeout=20_000)
+
+
+_ROW_JS = ("[...document.querySelectorAll('tr')].some(r => r.querySelectorAll('td').length === 6 "
+           "&& r.querySelectorAll('td')[1].innerText.trim() === n)")
+"""Whether the page's objects table has a row of the object named ``n``."""
+
+
+def _click_photo(app: Any, server: Any, page: Any, client_id: int, x: float, y: float) -> None:
+    """A click at photo pixel (x, y) of the constructed photo (its own pixels, before scaling) in one page."""
+    camera = bh.settled_camera(server, client_id)
+    sx, sy = bh.pixel_to_screen(camera, app.drawer.frame.to_world([(x * SCALE, y * SCALE)])[0],
+                                page.locator("canvas").first.bounding_box())
+    page.mouse.click(sx, sy)
+
+
+def _key(page: Any, name: str) -> None:
+    """A key pressed in a page, with nothing focused there (a focused field would take it)."""
+    page.bring_to_front()
+    page.evaluate("() => document.activeElement && document.activeElement.blur()")
+    page.keyboard.press(name)
+
+
+def test_two_pages_a_proposal_and_a_floor_marking_stay_in_the_page_that_made_them(two: Any) -> None:
+    app, session, lock, server, ((page, a_id), (other, b_id)) = two
+    a, b = app.tabs[a_id], app.tabs[b_id]
+    name = app.catalog.get(1).name
+    _key(page, "a")
+    wait_until(lock, lambda: a.widgets.assist.value is True, timeout_s=20.0)
+    bh.wait_for_text(page, "Assist on")
+    assert b.widgets.assist.value is False  # the mode is the page's own
+    time.sleep(5.0)  # past the time the view is kept after the key (viser flies the camera with A)
+    bh.gui_input(page, "Find object").fill("cracker")
+    wait_until(lock, lambda: a.cursor.draft_object == 1, timeout_s=20.0)
+    _click_photo(app, server, page, a_id, *deepest(BOX.geometry.difference(COVER.geometry)))
+    wait_until(lock, lambda: len(session.run.instances) == 2 and a.cursor.proposal is not None, timeout_s=30.0)
+    bh.wait_for_text(page, "Proposal")
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/tab/proposal'] != null", timeout=20_000)
+    # The other page lists the proposed object (counted for both) but shows no proposal, and its keys leave it alone.
+    other.wait_for_function("n => document.body.innerText.includes(n)", arg=name, timeout=20_000)
+    other.wait_for_function(f"n => {_ROW_JS}", arg=name, timeout=20_000)  # a row of its objects table
+    assert "Proposal" not in other.inner_text("body")
+    assert other.evaluate("() => window.__viserMutable.nodeRefFromName['/tab/proposal'] == null")
+    _key(other, "Escape")
+    bh.wait_for_text(other, "no outline is being drawn")  # the other page's Escape: its own (empty) outline
+    bh.close_notices(other)
+    other.wait_for_function("() => !document.body.innerText.includes('no outline is being drawn')", timeout=20_000)
+    _key(other, "Enter")
+    bh.wait_for_text(other, "no outline is being drawn")  # its Enter, likewise: nothing to close there
+    assert a.cursor.proposal is not None and len(session.run.instances) == 2
+    # The other page marks the floor: the first page is not put into marking.
+    bh.close_notices(other)
+    _key(other, "b")
+    bh.wait_for_text(other, "corner 1 of 4")
+    assert a.cursor.floor is None and "corner 1 of 4" not in page.inner_text("body")
+    _shot(other, "05_two_pages_second_marks_the_floor")
+    _key(other, "Escape")
+    wait_until(lock, lambda: b.cursor.floor is None, timeout_s=20.0)
+    assert a.cursor.proposal is not None
+    _shot(page, "06_two_pages_first_shows_its_proposal")
+    # The first page keeps its proposal: an ordinary object for both, one undo step (Z in the other page).
+    _key(page, "Enter")
+    wait_until(lock, lambda: a.cursor.proposal is None, timeout_s=20.0)
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/tab/proposal'] == null", timeout=20_000)
+    assert len(session.run.instances) == 2
+    _key(other, "z")
+    wait_until(lock, lambda: len(session.run.instances) == 1, timeout_s=20.0)
+    page.wait_for_function(f"n => !({_ROW_JS})", arg=name, timeout=20_000)  # gone from the first page's table too

@@ -279,13 +279,13 @@ def test_the_assist_labels_a_vision_photo_in_one_click_and_enter_keeps_it() -> N
         assert _row(a, k + 1)[1:4] == ["(not labelled)", "upright", "—"]
         with a.lock:
             tab(a).choose(app_text.choice_label(a._choices, truth.catalog_id))
-            a.assist.switch()
+            a.assist.switch(tab(a))
         centre = outline_to_geometry(truth.outline).centroid
         cam = np.asarray(a.fake.camera.position)
         target = a.drawer.frame.to_world([(centre.x, centre.y)])[0]
         a.guard(a.pointer.on_click)(Click(tuple(cam), tuple(target - cam), a.fake))
         with a.lock:
-            assert a.assist.accept()
+            assert a.assist.accept(tab(a))
             a.refresh()
         view = session.scene_file.vision_trials[0].views[k]
         assert view.instance is not None and view.instance.catalog_id == truth.catalog_id

@@ -17,7 +17,7 @@ from cepb_annotate.core.scoring import score_run
 from cepb_annotate.formats.scene_file import read_scene_file
 from cepb_annotate.session.session import Session
 from cepb_annotate.view.sequence import sequence_html
-from test_app import Click, running_app
+from test_app import Click, running_app, tab
 
 CATALOG = load_catalog()
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
@@ -115,21 +115,26 @@ def test_the_run_tab_shows_the_samples_check_and_imports_a_list(app: Any) -> Non
 
 
 def test_the_override_typed_goes_to_the_object_selected_when_it_was_typed(app: Any) -> None:
-    w = app.sequence.w
+    own = tab(app)
+    w = own.widgets.sequence  # the tab's own: it acts on the tab's selection
     event = Click((0, 0, 1), (0, 0, -1), app.fake)
     with app.lock:
         app.session.select("8")  # the soup can, placed out of order
         app.refresh()
     assert not w.override.disabled and w.override.value == ""
     w.override.value = "the banana had rolled under the box"
-    app.sequence._typed("override", event, w.override.value)
+    own.type_override(event)
+    with app.lock:
+        app.session.select("3")  # selected after the typing: the override stays the soup can's
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline and "8" not in app.session.run.sequence_overrides:
         time.sleep(0.05)
     with app.lock:
         assert app.session.run.sequence_overrides["8"] == "the banana had rolled under the box"
-        assert "kept: the banana had rolled under the box" in w.check.content
+        assert "kept: the banana had rolled under the box" in app.sequence.w.check.content
     with app.lock:  # a button press without a selection is refused
         app.session.select(None)
-    app.guard(lambda e: app.sequence._selected())(event)
-    assert app.fake.notes[-1][0] == "Not possible" and "select the object first" in app.fake.notes[-1][1]
+        app.refresh()
+    assert w.place_next.disabled
+    app.guard(lambda e: own.session().sequence.place_next(own.need_selected()))(event)
+    assert app.fake.notes[-1][0] == "Not possible" and "select an object first" in app.fake.notes[-1][1]

@@ -557,3 +557,41 @@ def test_every_warning_names_an_object_the_same_way() -> None:
 
 def square_outline(x0: float, y0: float, size: float = 30.0):
     return ((square(x0, y0, size),),)
+
+
+# --- one editor's proposal and floor marking, and the one rule that drops them ---------------
+
+
+def test_a_proposal_and_a_floor_marking_are_one_editors_and_end_with_their_trial_or_object():
+    from cepb_annotate.session.session import Cursor
+
+    s = empty_session()
+    a, b = Cursor(), Cursor()
+    s.use(a)
+    uid = s.propose_outline(CHEEZIT, ((square(0, 0),),), uid=None, step=("assist", 1))
+    s.mark_floor()
+    s.add_floor_corner(10, 10)
+    with s.viewing(b):
+        assert s.proposal is None and s.floor_marking is None  # the other editor's are empty
+        assert s.keep_proposal() is False and s.withdraw_proposal(("assist", 1)) is False
+        s.undo()  # the other editor undoes the proposal: its object is gone...
+    s.use(a)
+    assert s.proposal is None and s.run.instances == ()  # ...so it is no longer proposed
+    assert s.floor_marking == ((10.0, 10.0),)  # the marking belongs to the trial, still shown
+    s.add_run(Image(2, "b.jpg", 100, 100))
+    assert s.floor_marking is None  # another trial: what belonged to the one before goes
+    s.switch_run(0)
+    uid = s.propose_outline(CHEEZIT, ((square(0, 0),),), uid=None, step=("assist", 2))
+    s.propose_outline(CHEEZIT, ((square(5, 0),),), uid=uid, step=("assist", 2))  # a refinement: the same step
+    with s.viewing(b):
+        s.add_hidden(SOUP)  # another editor's edit comes after it
+    s.use(a)
+    assert s.withdraw_proposal(("assist", 2)) is True  # not the last edit: deleted, the soup can stays
+    assert [i.catalog_id for i in s.run.instances] == [SOUP] and s.proposal is None
+    s.undo()
+    assert [i.catalog_id for i in s.run.instances] == [CHEEZIT, SOUP]
+    uid = s.propose_outline(MUSTARD, ((square(300, 0),),), uid=None, step=("assist", 3))
+    assert s.withdraw_proposal(("assist", 3)) is True  # the last edit: undone, nothing left behind
+    assert [i.catalog_id for i in s.run.instances] == [CHEEZIT, SOUP] and s.history_labels["redo"] is not None
+    uid = s.propose_outline(MUSTARD, ((square(300, 0),),), uid=None, step=("assist", 4))
+    assert s.keep_proposal() is True and s.proposal is None and s.run.instance(uid).catalog_id == MUSTARD

@@ -1,10 +1,11 @@
 """Scene nodes of the browser app: the photo, object fills/outlines/labels, handles, the draft.
 
 :class:`SceneDrawer` draws what every tab shares on ``server.scene`` (the photo, the
-fills, the outlines, the labels); :class:`TabDrawer` draws what is one tab's own on its
-``client.scene`` (its selected outline, white and wider, over the shared one; its
-vertex handles; the outline it is drawing; the selected object's label when the shared
-layout left it out). :class:`SceneDrawer` keeps one set of viser nodes per object and, on every redraw,
+fills, the outlines, the labels, the box floor marked on the trial); :class:`TabDrawer`
+draws what is one tab's own on its ``client.scene`` (its selected outline, white and
+wider, over the shared one; its vertex handles; the outline it is drawing; the selected
+object's label when the shared layout left it out; the assist's proposal it shows and
+the floor corners it is marking). :class:`SceneDrawer` keeps one set of viser nodes per object and, on every redraw,
 updates only the properties that changed (a vertex drag changes the dragged outline and
 the colours and labels of the objects it overlaps, nothing else). The numbers and
 arrays come from :func:`cepb_annotate.view.scene.scene_drawing`; this module only places them
@@ -53,6 +54,11 @@ Z_TOP = 0.01
 HANDLE_RADIUS = 0.0045 * WORLD_LONG_SIDE
 """Vertex handle size in world units (the photo's long side is WORLD_LONG_SIDE)."""
 PLACEHOLDER_GREY = 200
+PROPOSAL_COLOR = (255, 140, 0)
+"""The edge of the assist's proposal on show (thick, orange, over everything)."""
+FLOOR_COLOR = (0, 200, 230)
+"""The box's floor: a cyan quadrilateral with a cross at each corner."""
+Z_PROPOSAL, Z_FLOOR = 0.02, 0.015
 PHOTO_CACHE = 4
 """Decoded photos kept for switching between trials."""
 
@@ -75,6 +81,7 @@ class SceneDrawer:
         self._outline_state: dict[str, object] = {}
         self._labels: dict[str, viser.LabelHandle] = {}
         self._label_state: dict[str, tuple[str, tuple[float, float], bool]] = {}
+        self._floor: Redrawn[viser.LineSegmentsHandle] = Redrawn()
 
     def _forget_objects(self) -> None:
         """Remove every object node (a new photo: the world size may have changed)."""
@@ -177,6 +184,18 @@ class SceneDrawer:
                 label.text, label.position, label.visible = placed.text, at, placed.shown
             self._label_state[placed.uid] = state
 
+    def floor(self, corners: Sequence[tuple[float, float]] | None) -> None:
+        """The box floor marked on the trial (a cyan quadrilateral; None: not marked)."""
+        f = self.frame
+        key = None if not corners else (tuple(corners), f)
+
+        def make() -> viser.LineSegmentsHandle:
+            return self.server.scene.add_line_segments(
+                "/floor", floor_segments(f, corners or (), closed=True), colors=FLOOR_COLOR, thickness=3.0,
+                thickness_units="screen")
+
+        self._floor.show(key, make)
+
     def label_of(self, uid: str) -> tuple[str, tuple[float, float], bool] | None:
         """(text, photo pixel, shown) of an object's shared label as last placed."""
         return self._label_state.get(uid)
@@ -240,8 +259,38 @@ class TabDrawer:
         self._draft_line: Redrawn[viser.LineSegmentsHandle] = Redrawn()
         self._draft_closing: Redrawn[viser.LineSegmentsHandle] = Redrawn()
         self._draft_points: Redrawn[viser.BatchedMeshHandle] = Redrawn()
+        self._proposal: Redrawn[viser.LineSegmentsHandle] = Redrawn()
+        self._floor: Redrawn[viser.LineSegmentsHandle] = Redrawn()
         self._disk = disk_mesh(HANDLE_RADIUS)
         self._small_disk = disk_mesh(HANDLE_RADIUS * 0.7)
+
+    # --- the assist: the proposal on show, the floor being marked ------------------------
+
+    def proposal(self, outline: Outline | None) -> None:
+        """The edge of the assist's proposal this tab shows, thick and orange (None: none)."""
+        f = self.shared.frame
+        key = None if not outline else (outline, f)
+
+        def make() -> viser.LineSegmentsHandle:
+            segs = [np.stack([pts, np.roll(pts, -1, axis=0)], axis=1)
+                    for part in outline or () for ring in part for pts in [np.asarray(ring, float)]]
+            world = f.to_world(np.concatenate(segs).reshape(-1, 2), Z_PROPOSAL).reshape(-1, 2, 3)
+            return self.scene.add_line_segments("/tab/proposal", world, colors=PROPOSAL_COLOR, thickness=5.0,
+                                                thickness_units="screen")
+
+        self._proposal.show(key, make)
+
+    def floor_marking(self, corners: Sequence[tuple[float, float]] | None) -> None:
+        """The floor corners this tab has marked so far, joined in order (None or none: nothing)."""
+        f = self.shared.frame
+        key = None if not corners else (tuple(corners), f)
+
+        def make() -> viser.LineSegmentsHandle:
+            return self.scene.add_line_segments(
+                "/tab/floor", floor_segments(f, corners or (), closed=False), colors=FLOOR_COLOR, thickness=3.0,
+                thickness_units="screen")
+
+        self._floor.show(key, make)
 
     # --- the selected object --------------------------------------------------------------
 
@@ -344,6 +393,20 @@ class TabDrawer:
         else:
             self._draft_closing.clear()
         self._draft_points.show((np.asarray(d.points).tobytes(), d.color, f), points)
+
+
+def floor_segments(frame: PhotoFrame, corners: Sequence[tuple[float, float]], *, closed: bool) -> np.ndarray:
+    """The box floor's lines in the world (N x 2 x 3): the corners joined in order (and the
+    last to the first when ``closed``), and a cross at each corner."""
+    pts = np.asarray(corners, float).reshape(-1, 2)
+    segs = []
+    if len(pts) >= 2:
+        ends = np.roll(pts, -1, axis=0) if closed else pts[1:]
+        segs.append(np.stack([pts[: len(ends)], ends], axis=1))
+    r = max(frame.width, frame.height) / 80.0
+    for d in ((r, r), (r, -r)):
+        segs.append(np.stack([pts - d, pts + d], axis=1))
+    return frame.to_world(np.concatenate(segs).reshape(-1, 2), Z_FLOOR).reshape(-1, 2, 3)
 
 
 def fill_picture(instances: Sequence[InstanceDrawing], outlines: Mapping[str, Outline], width: int, height: int,

@@ -8,6 +8,7 @@ The parts get the shell as an :class:`AppHost` and use nothing else of it, so a 
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Mapping
 from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING, Any, Literal, Protocol, TypeVar
@@ -88,6 +89,10 @@ class AppHost(Protocol):
 
     def schedule_scene(self) -> None:
         """Draw the scene soon."""
+
+    def later(self, delay: float, fn: Callable[..., object], *args: object) -> threading.Timer | None:
+        """Call ``fn(*args)`` after ``delay`` seconds under the lock, unless the app has closed by then."""
+        ...
 
     def after_typing(self, field: str, event: viser.GuiEvent[Any], apply: Callable[[], object]) -> None:
         """Run ``apply`` (under the lock, as a guarded callback) once the typing in ``field`` pauses."""

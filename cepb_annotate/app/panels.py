@@ -22,7 +22,7 @@ from cepb_annotate.app import thumbnails
 from cepb_annotate.app.widgets import set_options, set_value
 from cepb_annotate.app.files import parse_seconds_or_none
 from cepb_annotate.app.phases import PhasesPanel
-from cepb_annotate.app.sequence_panel import SequenceWidgets
+from cepb_annotate.app.sequence_panel import SelectionSequenceWidgets, SequenceWidgets
 from cepb_annotate.app.vision_panel import VisionWidgets
 from cepb_annotate.app.order_panel import OrderWidgets
 from cepb_annotate.view import scene, text
@@ -107,12 +107,10 @@ class Panels:
         tabs = gui.add_tab_group()
 
         with tabs.add_tab("Annotate", icon=None) as self.annotate_tab:
-            # (each tab's object chooser and outline buttons go here: TabWidgets)
-            self.assist = gui.add_checkbox("Assist (A): a click outlines the chosen object", False,
-                                           hint="One click proposes the object's whole outline (see Help)")
+            # (each tab's object chooser, outline buttons and Assist switch go here: TabWidgets)
             self.floor = gui.add_button_group("Box floor corners", ("Mark (B)", "Clear"))
-            """The clear box's inner floor, four clicks: the assist's scale without a depth image."""
-            self.assist_status = gui.add_markdown("")
+            """The clear box's inner floor, four clicks: the assist's scale without a depth image
+            (marking is the tab's own; its status line follows: TabWidgets)."""
             with gui.add_folder("Selected object") as self.selected_folder:
                 pass  # each tab's own selection: TabWidgets
             self.history = gui.add_button_group("History", ("Undo (Z)", "Redo (Y)"))
@@ -294,13 +292,14 @@ class Panels:
 class TabWidgets:
     """One tab's own widgets (on its ``client.gui``), each placed among the shared widgets
     of :class:`Panels`: what shows and acts on the tab's selection, chosen object and
-    outline being drawn."""
+    outline being drawn, its Assist mode and status, and the Stage 3 folder's parts that
+    act on the selected object."""
 
     def __init__(self, gui: viser.GuiApi, shared: Panels, *, object_options: tuple[str, ...]) -> None:
         self.rows_channel = shared.rows_channel
         # Right under the standing warnings, above the tab group.
         self.status = gui.add_markdown("", order=shared.alerts.order + 0.5)
-        at = shared.assist.order - 1.0  # first in the Annotate tab, before the shared Assist switch
+        at = shared.floor.order - 1.0  # first in the Annotate tab, before the shared floor buttons
         with shared.annotate_tab:
             self.find = gui.add_text("Find object", "", hint="Type part of a name or an id to filter the list",
                                      order=at + 0.1)
@@ -313,6 +312,10 @@ class TabWidgets:
             self.cancel_outline = gui.add_button("Cancel outline (Esc)", color="gray", order=at + 0.6)
             self.add_hidden = gui.add_button("Add hidden object", color="gray", order=at + 0.7,
                                              hint="The chosen object is in the box but cannot be seen at all")
+            # The tab's own Assist mode, and the line saying what its proposal or floor marking is.
+            self.assist = gui.add_checkbox("Assist (A): a click outlines the chosen object", False, order=at + 0.8,
+                                           hint="One click proposes the object's whole outline (see Help)")
+            self.assist_status = gui.add_markdown("", order=shared.floor.order + 0.5)
             # Destructive, and rarely used: last in the tab, away from the frequent controls (Z undoes it).
             self.delete = gui.add_button("Delete the selected object (Del)", color="red",
                                          hint="Removes the object and its outcome; Z undoes it",
@@ -324,16 +327,22 @@ class TabWidgets:
                                                hint="Which catalog object the selected outline is")
             # The selected object's rows in the shared objects table and depth list, marked for this tab.
             self.marker = gui.add_html("", order=4.0)
+        with shared.sequence.folder:
+            self.sequence = SelectionSequenceWidgets(gui, shared.sequence)
         with shared.depth_tab:
             self.rank = gui.add_number("Rank", 1, min=1, step=1, order=shared.depth_moves.order + 0.3)
             self.set_rank = gui.add_button("Set rank of the selected object", color="gray",
                                            order=shared.depth_moves.order + 0.6)
 
     def show(self, session: Session, catalog: Catalog, choices: Mapping[str, int], *,
-             photo_problem: str | None = None) -> None:
-        """Put the tab's own state into its widgets (lock held, the session viewed by this tab)."""
+             photo_problem: str | None = None, assist_status: str = "") -> None:
+        """Put the tab's own state into its widgets (lock held, the session viewed by this
+        tab); ``assist_status`` is its Assist line (:meth:`~cepb_annotate.app.assist.AssistMode.status`)."""
         p, s = self, session
         p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem), STATUS_LINES)
+        if p.assist_status.content != assist_status:
+            p.assist_status.content = assist_status
+        p.sequence.show(s)
         p.selected.content = fixed_height(text.selected_markdown(s), SELECTED_LINES)
         inst = s.selected_instance if s.has_trial else None
         marker = scene.selection_style(inst.uid) if inst is not None else ""

@@ -15,7 +15,6 @@ from __future__ import annotations
 import itertools
 import logging
 import math
-import threading
 
 import numpy as np
 import viser
@@ -58,9 +57,7 @@ class Pointer:
         # The canvas settles its size a moment after connecting (the panel docks),
         # and may send no further camera message: look again shortly.
         for delay in (0.5, 1.5):
-            timer = threading.Timer(delay, self._refit_if_untouched, args=(client,))
-            timer.daemon = True
-            timer.start()
+            self.app.later(delay, self._refit_if_untouched, client)
 
     # --- the camera ---------------------------------------------------------------------
 
@@ -103,11 +100,11 @@ class Pointer:
             return
         tab = self.app.tab_of(event.client)
         s, tol = tab.session(), self._tolerance(event.client)
-        if self.app.assist.wants_floor_click():
-            self.app.assist.floor_click(*p)
+        if self.app.assist.wants_floor_click(tab):
+            self.app.assist.floor_click(tab, *p)
             return
-        if self.app.assist.wants_click():
-            self.app.assist.click(*p)
+        if self.app.assist.wants_click(tab):
+            self.app.assist.click(tab, *p)
             return
         if s.draft is not None:
             if s.draft_closes_at(*p, tolerance=tol):
@@ -136,8 +133,8 @@ class Pointer:
         p = self._pixel(event)
         tab = self.app.tab_of(event.client)
         s = tab.session()
-        if p is not None and self.app.assist.pending is not None:
-            self.app.assist.click(*p, negative=True)  # a point that is not the proposal's object
+        if p is not None and self.app.assist.live(tab) is not None:
+            self.app.assist.click(tab, *p, negative=True)  # a point that is not the proposal's object
             return
         if p is None or s.draft is not None:
             return

@@ -118,7 +118,7 @@ class AnnotateApp:
         """Editing states for the next tabs to open: the session's own first (a restored
         session's outline in progress), then those of closed tabs."""
         self.order = OrderSuggester(self, self.panels.order, self.panels.order_range)
-        self.assist = AssistMode(self, self.panels.assist, self.panels.assist_status, depth_of=self.order.depth_of)
+        self.assist = AssistMode(self, depth_of=self.order.depth_of)
         self.vision = VisionMode(self, self.panels.vision)
         self.phase_trials = PhaseTrialEditor(self, self.panels.phases.trials)
         self.sequence = SequencePanel(self, self.panels.sequence)
@@ -138,6 +138,9 @@ class AnnotateApp:
         self._typed_at: dict[str, float] = {}
         """When each text field last had a key press (see :data:`LABEL_QUIET`)."""
         self._labels_timer: threading.Timer | None = None
+        self._timers: set[threading.Timer] = set()
+        """Every timer started by :meth:`later` that may not have run yet (:meth:`close` stops them)."""
+        self._closed = False
         self.pointer.wire()
         server.on_client_connect(self._connected)
         server.on_client_disconnect(self._disconnected)
@@ -154,14 +157,36 @@ class AnnotateApp:
             self.draw_scene()
 
     def close(self) -> None:
-        """Apply text still being typed; cancel a scene or panel update still due (call
-        before stopping the server)."""
+        """Apply text still being typed, then stop every timer: a scene or panel update
+        still due is dropped, and one that already fired and waits for the lock does
+        nothing once it gets it (:meth:`later`). Call before stopping the server: nothing
+        is sent to it afterwards."""
         with self.lock:
             self._apply_typing()
-            for timer in (self._scene_timer, self._labels_timer):
-                if timer is not None:
-                    timer.cancel()
+            self._closed = True
+            for timer in self._timers:
+                timer.cancel()
+            self._timers.clear()
             self._scene_timer = self._labels_timer = None
+
+    def later(self, delay: float, fn: Callable[..., object], *args: object) -> threading.Timer | None:
+        """Call ``fn(*args)`` on a timer thread after ``delay`` seconds, under the lock,
+        unless the app has closed by then (None: it has already)."""
+        if self._closed:
+            return None
+
+        def run(*given: object) -> None:
+            with self.lock:
+                self._timers.discard(timer)
+                if not self._closed:
+                    fn(*given)
+
+        timer = threading.Timer(delay, run, args=args)
+        timer.daemon = True
+        with self.lock:
+            self._timers.add(timer)
+        timer.start()
+        return timer
 
     # --- plumbing -----------------------------------------------------------------------
 
@@ -221,6 +246,7 @@ class AnnotateApp:
         with self.lock:
             tab = self.tabs.pop(client.client_id, None)
             if tab is not None:
+                tab.cursor.proposal = None  # its details closed with the tab: an ordinary object now
                 self._spare = [tab.cursor, *self._spare][:SPARE_CURSORS]
 
     @property
@@ -272,8 +298,7 @@ class AnnotateApp:
         def uploaded(handle: viser.GuiUploadButtonHandle, fn: Callable[[Event], object]) -> None:
             handle.on_upload(self.guard(fn, locked=False))  # parsing runs outside the lock
 
-        changed(p.assist, lambda e: self.assist.show_status())
-        clicked(p.floor, lambda e: self.assist.mark_floor() if p.floor.value.startswith("Mark")
+        clicked(p.floor, lambda e: self.assist.mark_floor(self._tab(e)) if p.floor.value.startswith("Mark")
                 else self.assist.clear_floor())
         clicked(p.history, lambda e: self._undo(e.client) if p.history.value.startswith("Undo") else self._redo(e.client))
         clicked(p.depth_moves, lambda e: self.session.move_depth(self._need_selected(), p.depth_moves.value.lower()))
@@ -302,12 +327,12 @@ class AnnotateApp:
             ("New outline", "N", None, lambda e: self.session.begin_outline()),
             ("Close outline", "C", None, lambda e: self._tab(e).close_draft()),
             ("Close outline (Enter)", "enter", None, lambda e: self._enter(e)),
-            ("Cancel outline", "escape", None, lambda e: self._escape()),
-            ("Assist on/off", "A", None, lambda e: self.assist.switch(e.client)),
-            ("Mark the box's floor corners", "B", None, lambda e: self.assist.mark_floor()),
+            ("Cancel outline", "escape", None, lambda e: self._escape(e)),
+            ("Assist on/off", "A", None, lambda e: self.assist.switch(self._tab(e))),
+            ("Mark the box's floor corners", "B", None, lambda e: self.assist.mark_floor(self._tab(e))),
             # P: the next pose while Assist shows a proposal, else the selected object's outcome "placed".
             ("Next pose of the proposal, or outcome: placed", "P", None, lambda e: self._p_key(e)),
-            ("Turn the proposal by 90 degrees", "T", None, lambda e: self.assist.turn()),
+            ("Turn the proposal by 90 degrees", "T", None, lambda e: self.assist.turn(self._tab(e))),
             ("Remove last point", "backspace", None, lambda e: self._tab(e).delete_key()),
             ("Delete point or object", "delete", None, lambda e: self._tab(e).delete_key()),
             ("Undo", "Z", None, lambda e: self._undo(e.client)),
@@ -361,15 +386,16 @@ class AnnotateApp:
         """Enter accepts the assist's proposal, else closes the outline (either way the
         object filter is cleared for the next object)."""
         tab = self._tab(event)
-        if self.assist.accept():
+        if self.assist.accept(tab):
             tab.clear_find()
         else:
             tab.close_draft()
 
-    def _escape(self) -> None:
-        """Escape stops marking the floor, else discards the assist's proposal, else cancels the outline."""
-        if not self.assist.stop_marking() and not self.assist.discard():
-            self.session.cancel_draft()
+    def _escape(self, event: viser.CommandEvent) -> None:
+        """Escape stops the tab's floor marking, else discards its proposal, else cancels its outline."""
+        tab = self._tab(event)
+        if not self.assist.stop_marking(tab) and not self.assist.discard(tab):
+            tab.session().cancel_draft()
 
     # --- undo that says what it did -------------------------------------------------------
 
@@ -418,8 +444,8 @@ class AnnotateApp:
 
     def _p_key(self, event: viser.CommandEvent) -> None:
         """P: Assist's next pose while a proposal is on show; otherwise the outcome "placed"."""
-        if self.assist.pending is not None:
-            self.assist.next_pose()
+        if self.assist.live(self._tab(event)) is not None:
+            self.assist.next_pose(self._tab(event))
         else:
             self._outcome_key("placed", event)
 
@@ -487,10 +513,9 @@ class AnnotateApp:
                 self._typing.pop(field, None)
                 apply()
 
-            timer = threading.Timer(TYPING_PAUSE, self.guard(run), args=(event,))
-            timer.daemon = True
-            self._typing[field] = timer
-            timer.start()
+            timer = self.later(TYPING_PAUSE, self.guard(run), event)
+            if timer is not None:
+                self._typing[field] = timer
 
 
     # --- drawing ----------------------------------------------------------------------
@@ -524,9 +549,7 @@ class AnnotateApp:
         """Draw the scene soon (once, however many edits come before)."""
         if self._scene_timer is None:
             delay = max(SCENE_DELAY, self._scene_drawn_at + SCENE_INTERVAL - time.monotonic())
-            self._scene_timer = threading.Timer(delay, self._draw_scene_later)
-            self._scene_timer.daemon = True
-            self._scene_timer.start()
+            self._scene_timer = self.later(delay, self._draw_scene_later)
 
     def _relabel_later(self, delay: float) -> None:
         """Redraw the panels once the fields typed into are quiet (their labels were kept)."""
@@ -541,9 +564,7 @@ class AnnotateApp:
             except Exception:  # a bug: logged, and the next edit redraws
                 log.exception("error while redrawing the panels")
 
-        self._labels_timer = threading.Timer(delay + 0.05, run)
-        self._labels_timer.daemon = True
-        self._labels_timer.start()
+        self._labels_timer = self.later(delay + 0.05, run)
 
     def _draw_scene_later(self) -> None:
         try:
@@ -564,10 +585,11 @@ class AnnotateApp:
                 self._shared_instances = drawing.instances
                 self.drawer.objects(drawing.instances, {i.uid: i.outline for i in s.run.instances},
                                     dragging=self.dragging)
-                self.assist.draw()
+                self.drawer.floor(s.run.floor_corners if s.vision_photo is None else None)
             else:
                 self._shared_instances = ()
                 self.drawer.objects((), {})
+                self.drawer.floor(None)
             self.order.draw()
             self.vision.draw()
             for tab in self.tabs.values():

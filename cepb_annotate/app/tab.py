@@ -3,8 +3,9 @@
 Every open tab shows and edits the same session (the scene file, the trials, the undo
 history; see :mod:`cepb_annotate.app.shell`), but what one person is doing stays in
 their tab: :class:`Tab` holds the tab's
-:class:`~cepb_annotate.session.state.Cursor` (its selection, the object it chose and
-the outline it is drawing), its widgets (:class:`~cepb_annotate.app.panels.TabWidgets`
+:class:`~cepb_annotate.session.state.Cursor` (its selection, the object it chose, the
+outline it is drawing, the assist's proposal it shows and the floor corners it is
+marking), the proposal's details (:class:`~cepb_annotate.app.assist.Pending`), its widgets (:class:`~cepb_annotate.app.panels.TabWidgets`
 on ``client.gui``), its scene nodes (:class:`~cepb_annotate.app.draw.TabDrawer` on
 ``client.scene``), the vertex it last touched and its camera fit. It uses the shell only
 through :class:`~cepb_annotate.app.host.AppHost`; each of its session calls is made as
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 import viser
 
+from cepb_annotate.app.assist import Pending
 from cepb_annotate.app.draw import TabDrawer
 from cepb_annotate.app.host import AppHost
 from cepb_annotate.app.panels import CHOOSE, TabWidgets, set_options, set_value
@@ -69,6 +71,8 @@ class Tab:
         """The camera position of the last fit (the user has not moved it since)."""
         self.last_pick: tuple[float, float] | None = None
         """Where the last click that selected was: a click there again picks the next outline."""
+        self.proposal: Pending | None = None
+        """The details of the assist's proposal this tab shows (its cursor names the object)."""
         self._wire()
 
     def session(self) -> Session:
@@ -93,13 +97,32 @@ class Tab:
         )
         for button, action in buttons:
             button.on_click(app.guard(functools.partial(_call, action)))
+        on_change(app, w.assist, lambda e: self.show(photo_problem=app.drawer.photo_problem))
+        q = w.sequence
+        q.place_next.on_click(app.guard(lambda e: self.session().sequence.place_next(self.need_selected())))
+        q.unplace.on_click(app.guard(lambda e: self.session().sequence.unplace(self.need_selected())))
+        on_change(app, q.override, self.type_override, locked=False)
+
+    def type_override(self, event: Event) -> None:
+        """The override typed for the tab's selected object goes in once the typing pauses."""
+        with self.app.editing(self.client) as s:  # the object selected when the key was pressed
+            uid = s.selected
+        value = self.widgets.sequence.override.value
+
+        def apply() -> None:
+            if uid is None:
+                raise CepbError("select the object the override is for first")
+            self.app.session.sequence.set_override(uid, value)
+
+        self.app.after_typing(f"sequence override {self.client.client_id}", event, apply)
 
     # --- what the tab shows ------------------------------------------------------------
 
     def show(self, *, photo_problem: str | None) -> None:
         """Fill the tab's widgets (lock held)."""
         with self.app.session.viewing(self.cursor) as s:
-            self.widgets.show(s, self.app.catalog, self.app.choices, photo_problem=photo_problem)
+            self.widgets.show(s, self.app.catalog, self.app.choices, photo_problem=photo_problem,
+                              assist_status=self.app.assist.status(self))
 
     def draw(self, shared: tuple[InstanceDrawing, ...]) -> None:
         """Draw the tab's own nodes over the shared drawing ``shared`` (lock held)."""
@@ -110,12 +133,17 @@ class Tab:
                 d.label(None)
                 d.handles(None, None)
                 d.draft(None)
+                d.proposal(None)
+                d.floor_marking(None)
                 return
             uid = s.selected
             d.selected(next((i for i in shared if i.uid == uid), None))
             d.label(uid)
             d.handles(scene.vertex_handles_of(s.run, uid), self.active_vertex())
             d.draft(scene.draft_drawing(s.draft) if s.draft is not None else None)
+            proposed = s.run.instance(s.proposal) if s.proposal is not None else None
+            d.proposal(proposed.outline if proposed is not None else None)
+            d.floor_marking(s.floor_marking)
 
     def active_vertex(self) -> tuple[int, int, int] | None:
         """(part, ring, index) of the selected object's vertex last touched, for the handles."""

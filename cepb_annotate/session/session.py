@@ -9,7 +9,9 @@ Editing model (``docs/editing.md`` says the same for users):
 
 * **Trials.** The session edits one :class:`~cepb_annotate.core.model.SceneFile`; ``current``
   indexes its runs. Every edit applies to the current trial.
-* **Editors.** The selection, the outline being drawn and the object chosen for it belong
+* **Editors.** The selection, the outline being drawn and the object chosen for it, the
+  assist's proposal shown (``propose_outline``, ``keep_proposal``, ``withdraw_proposal``)
+  and the box floor corners being marked (``mark_floor``, ``add_floor_corner``) belong
   to one editor, a :class:`~cepb_annotate.session.state.Cursor` (each browser tab has
   its own): :meth:`Session.use` says whose edits come next, :meth:`Session.viewing`
   reads the state as one editor sees it. The scene file, the current trial and the undo
@@ -186,6 +188,16 @@ class Session:
     def draft_object(self) -> int | None:
         """The catalog id of the object being (or to be) outlined."""
         return self._state.draft_object
+
+    @property
+    def proposal(self) -> str | None:
+        """The uid of the assist's proposal the editor in use shows (None: none)."""
+        return self._state.cursor.proposal
+
+    @property
+    def floor_marking(self) -> tuple[Point, ...] | None:
+        """The floor corners the editor in use has marked so far (None: not marking)."""
+        return self._state.cursor.floor
 
     @property
     def version(self) -> int:
@@ -420,7 +432,36 @@ class Session:
         else:
             run = s.with_instance(s.instance(uid), outline=cleaned)
         s.edit(f"assisted outline of {obj.name}", run=run, draft=None, selected=uid, drag_id=step)
+        s.cursor.proposal = uid
         return uid
+
+    def keep_proposal(self) -> bool:
+        """The proposal on show becomes an ordinary outline (its undo step stays as it is),
+        and the object list asks for the next object. False when none is on show."""
+        s = self._state
+        if s.cursor.proposal is None:
+            return False
+        s.cursor.proposal = None
+        s.draft_object = None
+        s.bump()
+        return True
+
+    def withdraw_proposal(self, step: Hashable) -> bool:
+        """Remove the proposal on show (``step``: the step id its edits were made with):
+        its own step is undone when it is still the trial's last edit, leaving nothing
+        behind; otherwise (another tab edited since) the object is deleted, one undo step.
+        False when none is on show."""
+        s = self._state
+        uid = s.cursor.proposal
+        if uid is None:
+            return False
+        s.cursor.proposal = None
+        steps = s.history().undo_steps
+        if s.focus == "runs" and steps and steps[-1].drag_id == step:
+            s.undo()
+        else:
+            self.delete_instance(uid)
+        return True
 
     def cancel_draft(self) -> None:
         """Stop drawing: an undo step when the outline had points (undo brings them back)."""
@@ -431,6 +472,35 @@ class Session:
         else:
             s.draft = None
             s.bump()
+
+    # --- the box floor being marked ----------------------------------------------------------
+
+    def mark_floor(self) -> None:
+        """Start marking the box floor's corners on the trial's photo (this editor's, not an edit)."""
+        self._need_final_trial("box floor")
+        s = self._state
+        if not s.has_run:
+            raise EditError("open a photo first: the floor's corners are marked on it")
+        s.cursor.floor = ()
+        s.bump()
+
+    def add_floor_corner(self, x: float, y: float) -> tuple[Point, ...]:
+        """One more corner of the floor being marked; returns the corners so far."""
+        s = self._state
+        if s.cursor.floor is None:
+            raise EditError("the floor is not being marked: press B first")
+        s.cursor.floor = (*s.cursor.floor, (float(x), float(y)))
+        s.bump()
+        return s.cursor.floor
+
+    def stop_marking_floor(self) -> bool:
+        """Stop marking the floor, keeping nothing; False when it was not being marked."""
+        s = self._state
+        if s.cursor.floor is None:
+            return False
+        s.cursor.floor = None
+        s.bump()
+        return True
 
     # --- selection and hits ------------------------------------------------------------------
 
@@ -661,7 +731,7 @@ class Session:
         s = self._state
         if s.has_run and s.draft is not None:
             self.cancel_draft()
-        s.selected = None
+        s.cursor.leave()
 
     def _show_trial(self, index: int) -> None:
         self._state.current = index

@@ -3,7 +3,9 @@
 :class:`EditState` holds the scene file, the current trial, the undo history of every
 trial, the uid and image-id floors, a version number that grows with every change, and
 the :class:`Cursor` in use: one editor's own selection, outline being drawn and its
-object (each browser tab has its own; the scene file is shared). An edit is made by
+object, the assist's proposal it shows and the box floor it is marking (each browser
+tab has its own; the scene file is shared). What a cursor holds of the trial shown is
+dropped by one rule, :meth:`Cursor.tidy`. An edit is made by
 :meth:`EditState.edit` (one undo step; a change to nothing records none) and undone or
 redone by :meth:`EditState.undo` / :meth:`EditState.redo`; changes that are not undo
 steps (selecting, switching or adding trials) set the fields and call
@@ -19,7 +21,7 @@ the one the last edit went to (a run edit, or switching trials, gives it back to
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Hashable, Iterable
+from collections.abc import Callable, Hashable, Iterable
 from typing import Any, Final, Literal
 
 from cepb_annotate.core import editing
@@ -54,7 +56,8 @@ Focus = Literal["runs", "phases"]
 @dataclasses.dataclass(eq=False)
 class Cursor:
     """One editor's own editing state (a browser tab's): what it selected, the outline it
-    is drawing and the object it chose. The scene file is shared; these are not."""
+    is drawing and the object it chose, the assist's proposal it shows and the box floor
+    corners it is marking. The scene file is shared; these are not."""
 
     selected: str | None = None
     """The uid of the selected object."""
@@ -64,6 +67,35 @@ class Cursor:
     """The catalog id of the object the next outline is of."""
     trial: tuple[int, int] | None = None
     """(opening, image id) of the trial the selection and the outline belong to."""
+    proposal: str | None = None
+    """The uid of the object this editor shows as the assist's proposal (None: none is).
+    The object itself is in the trial like any other; only this editor may keep or discard it."""
+    floor: tuple[Point, ...] | None = None
+    """The box floor's corners marked so far (None: not marking)."""
+
+    def leave(self) -> None:
+        """Another trial is shown: what belonged to the one before goes (the selection,
+        the outline, the proposal, the floor marking); the object chosen stays."""
+        self.selected = self.draft = self.proposal = self.floor = None
+
+    def tidy(self, here: tuple[int, int] | None, present: Callable[[str], bool]) -> Snapshot | None:
+        """The one rule for an editor's state of the trial shown, brought up to date with
+        the shared scene: on another trial (``here``) everything of the one before goes
+        (:meth:`leave`); otherwise a selected or proposed object that is gone (``present``
+        says which uids the trial shown holds) is no longer selected or proposed. Returns
+        the editing state dropped with its outline when that outline had points."""
+        if self.trial != here:
+            left = None
+            if self.draft:
+                left = Snapshot(selected=self.selected, draft=self.draft, draft_object=self.draft_object)
+            self.leave()
+            self.trial = here
+            return left
+        if self.selected is not None and (here is None or not present(self.selected)):
+            self.selected = None
+        if self.proposal is not None and (here is None or not present(self.proposal)):
+            self.proposal = None
+        return None
 
 
 class _Keep:
@@ -91,7 +123,8 @@ class EditState:
         """Start afresh on a scene file: first trial, nothing selected, no history."""
         self.scene_file = scene_file
         self.openings += 1
-        self.selected = self.draft = self.draft_object = None
+        self.cursor.leave()
+        self.draft_object = None
         self._vision = None
         self.current = 0
         self._vision_run: tuple[VisionTrial, int, Run] | None = None
@@ -165,16 +198,11 @@ class EditState:
         and the editing state that was dropped when it held an outline with points (the
         caller records its cancelling there, so that an undo on that trial brings it back)."""
         self.cursor = cursor
-        here = self.here()
-        left = None
-        if cursor.trial != here:
-            old = cursor.trial
-            if cursor.draft and old is not None and old[0] == self.openings:
-                left = (old[1], Snapshot(selected=cursor.selected, draft=cursor.draft, draft_object=cursor.draft_object))
-            cursor.selected, cursor.draft, cursor.trial = None, None, here
-        elif cursor.selected is not None and (here is None or self.find(cursor.selected) is None):
-            cursor.selected = None
-        return left
+        old = cursor.trial
+        left = cursor.tidy(self.here(), lambda uid: self.find(uid) is not None)
+        if left is not None and old is not None and old[0] == self.openings:
+            return old[1], left
+        return None
 
     # --- reading ------------------------------------------------------------------------
 
@@ -360,8 +388,7 @@ class EditState:
         self.current = next((k for k, r in enumerate(runs) if r.image.id == here), 0)
         if not snap.of_phases:  # a step of the phases leaves the runs' selection and outline alone
             self.selected, self.draft, self.draft_object = snap.selected, snap.draft, snap.draft_object
-        if self.selected is not None and (not self.has_run or self.find(self.selected) is None):
-            self.selected = None
+        self.cursor.tidy(self.here(), lambda uid: self.find(uid) is not None)
         self.bump()
 
     @staticmethod
