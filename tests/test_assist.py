@@ -439,3 +439,26 @@ def test_with_depth_a_neighbour_a_few_mm_lower_is_not_the_objects_side(monkeypat
     monkeypatch.setattr(segment, "steep", lambda depth, valid, pixel_mm, noise_mm: np.ones(depth.shape, bool))
     q = _propose(photo, depth, high)
     assert outline_to_geometry(q.visible).intersection(low.geometry).area > 0.08 * low.geometry.area
+
+
+def test_with_depth_a_thin_part_continuing_the_surface_is_kept(monkeypatch) -> None:
+    # A screwdriver lying on top of the pile (150 mm above the floor), the floor's colour
+    # nowhere near its own: its shaft is about three working pixels wide, so no pixel of
+    # it has all its neighbours on it (each touches the step down to the floor) and the
+    # surface depth finds holds the handle only, unless the pixels that continue it are
+    # taken back.
+    import cepb_annotate.assist.segment as segment
+
+    driver = Placed(23, "flat", (160, 120), 20, FLOOR_MM - 150, (200, 200, 60))
+    photo, _ = render([driver])
+    depth = _quiet_depth([driver])
+    p = _propose(photo, depth, driver)
+    assert iou(outline_to_geometry(p.visible), driver.geometry) >= 0.88
+    assert iou(outline_to_geometry(p.outline), driver.geometry) >= 0.9
+    rough, noisy = degrade(photo, depth)
+    q = _propose(rough, noisy, driver)
+    assert iou(outline_to_geometry(q.visible), driver.geometry) >= 0.78
+    # Without the rim the shaft is lost: the test means something.
+    monkeypatch.setattr(segment, "RIM_STEPS", 0)
+    r = _propose(photo, depth, driver)
+    assert iou(outline_to_geometry(r.visible), driver.geometry) < 0.8
