@@ -166,8 +166,9 @@ def main() -> None:
               f"{m['ranks'] / max(m['visibility'], 1e-9):.2f}x its time (the same ranks)")
         print(f"  ranks {m['ranks']:.1f} ms against {m['every_pixel']:.1f} ms with every overlap pixel's depth: "
               f"{m['every_pixel'] / max(m['ranks'], 1e-9):.1f}x faster (the same ranks)")
-        print(f"  a rendering {m['render']:.0f} ms: {m['render'] / max(m['ranks_of_rendered'], 1e-9):.0f}x "
-              f"the geometry-only ranks of the same scenes")
+        if min(args.renders, n):
+            print(f"  a rendering {m['render']:.0f} ms: {m['render'] / max(m['ranks_of_rendered'], 1e-9):.0f}x "
+                  f"the geometry-only ranks of the same scenes")
     if args.identity:
         print(f"the study's ranks are the every-pixel z-buffer's and the whole visibility's on "
               f"{identity(args.identity)} more scenes of every subset")
