@@ -282,3 +282,23 @@ def test_marking_the_floor_in_one_tab_leaves_the_other_tab_clicking_as_before(ap
     app._draw_scene_later()
     with app.lock:
         assert app.drawer._floor.node is not None
+
+
+def test_the_tabs_status_line_says_what_a_click_does_while_marking_and_proposing(app: Any) -> None:
+    """The line at the top says what the next click does: a corner while the floor is
+    marked, a proposal with Assist on, a refinement (and the keys) while a proposal is on
+    show; only in that tab."""
+    other = _second_tab(app)
+    a, b = tab(app), tab(app, other)
+    key(app, "B")
+    click(app, 40, 40)
+    assert "corner 2 of 4" in a.widgets.status.content and "floor" not in b.widgets.status.content
+    key(app, "Escape")
+    key(app, "A")
+    app.guard(lambda e: a.choose(app_text.choice_label(app._choices, 1)))(Click((0, 0, 1), (0, 0, -1), app.fake))
+    assert "click the **Cheez-it Cracker box** on the photo" in a.widgets.status.content  # not "3 more points"
+    click(app, *deepest(BOX.geometry))
+    assert "Proposed outline of **Cheez-it Cracker box**" in a.widgets.status.content
+    assert "Proposed" not in b.widgets.status.content
+    key(app, "Enter")
+    assert "Proposed" not in a.widgets.status.content and "Selected **Cheez-it" in a.widgets.status.content

@@ -170,3 +170,36 @@ def test_a_killed_server_restarts_with_every_phase_intact(tmp_path: Path, memory
     assert restored.scene_file.runs == scene.runs
     views = [v for t in scene.vision_trials for v in t.views]
     assert all(restored.photo(v.image.id) == (here / v.image.file_name).read_bytes() for v in views)
+
+
+@pytest.mark.slow
+def test_sigterm_stops_the_server_as_ctrl_c_does_with_a_last_save(tmp_path: Path) -> None:
+    """``kill`` (or a service manager stopping it) is an orderly stop: the server says it
+    stops, saves, and exits 0, rather than dying halfway through an edit."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    env = dict(os.environ, XDG_STATE_HOME=str(tmp_path / "state"), XDG_CONFIG_HOME=str(tmp_path / "config"),
+               PYTHONUNBUFFERED="1")
+    session = tmp_path / "s.session.json"
+    proc = subprocess.Popen([sys.executable, "-m", "cepb_annotate", "serve", "--session", str(session), "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    out = []
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            out.append(line)
+            if "is running" in line:
+                break
+        proc.send_signal(signal.SIGTERM)
+        rest, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    text = "".join(out) + rest
+    assert proc.returncode == 0, text
+    assert "Stopping..." in text and f"Saved {session}" in text, text
+    assert session.exists()

@@ -339,7 +339,8 @@ class TabWidgets:
         """Put the tab's own state into its widgets (lock held, the session viewed by this
         tab); ``assist_status`` is its Assist line (:meth:`~cepb_annotate.app.assist.AssistMode.status`)."""
         p, s = self, session
-        p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem), STATUS_LINES)
+        p.status.content = fixed_height(text.status_markdown(s, catalog, photo_problem=photo_problem,
+                                                             assist=bool(p.assist.value)), STATUS_LINES)
         if p.assist_status.content != assist_status:
             p.assist_status.content = assist_status
         p.sequence.show(s)

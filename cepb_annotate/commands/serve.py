@@ -11,9 +11,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
+from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from cepb_annotate.session import autosave
@@ -156,6 +159,10 @@ def run(args: argparse.Namespace) -> int:
     saver = autosave.Autosaver(session, lock).start()
     server = start_server(args.host, args.port)
     app = None
+    # SIGTERM (kill, a service manager, a closed terminal's shell) stops the server as
+    # Ctrl-C does: typed text applied and a last save, not an exit halfway through an edit.
+    main = threading.current_thread() is threading.main_thread()  # only there can a handler be set
+    previous = signal.signal(signal.SIGTERM, _stop_like_ctrl_c) if main else None
     try:
         app = AnnotateApp(server, session, catalog=catalog, details=details, lock=lock)
         host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
@@ -182,4 +189,10 @@ def run(args: argparse.Namespace) -> int:
         saver.stop()
         if session.path is not None and not session.dirty:
             print(f"Saved {session.path}", file=sys.stderr)
+        if main and previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 0
+
+
+def _stop_like_ctrl_c(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt

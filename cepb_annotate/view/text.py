@@ -97,15 +97,26 @@ def choice_label(choices: Mapping[str, int], object_id: int | None) -> str | Non
     return next((label for label, i in choices.items() if i == object_id), None)
 
 
-def status_markdown(session: Session, catalog: Catalog, *, photo_problem: str | None = None) -> str:
-    """One line saying what a click does now."""
+def status_markdown(session: Session, catalog: Catalog, *, photo_problem: str | None = None,
+                    assist: bool = False) -> str:
+    """One line saying what a click does now (``assist``: the editor's Assist mode is on)."""
     s = session
     if not s.has_trial:
         if s.scene_file.vision_trials:
             return "**Click a configuration in the Vision tab** (or press **J**) to show its photo."
         return "**Open a photo or a scene file** (Files tab) to start."
     parts = []
-    if s.draft is not None:
+    proposed = s.run.instance(s.proposal) if s.proposal is not None else None
+    if s.floor_marking is not None:
+        parts.append(f"Marking the **box's floor**: click corner {len(s.floor_marking) + 1} of 4 of its inner floor "
+                     "on the photo, in order around it. **Esc** stops.")
+    elif proposed is not None:
+        parts.append(f"Proposed outline of **{esc(proposed.label)}**: **Enter** keeps it, **Esc** discards it; a click "
+                     "on the object refines it (shift-click: a point that is not the object); **P** / **T** change its pose.")
+    elif assist and s.draft == () and s.draft_object is not None:
+        parts.append(f"**Assist:** click the **{esc(catalog.get(s.draft_object).name)}** on the photo, well inside "
+                     "what shows of it: its whole outline is proposed. **Esc** cancels.")
+    elif s.draft is not None:
         name = catalog.get(s.draft_object).name if s.draft_object is not None else "?"
         n = len(s.draft)
         hint = ("click the first point, or press **C**, to close" if n >= 3
