@@ -302,3 +302,19 @@ def test_the_tabs_status_line_says_what_a_click_does_while_marking_and_proposing
     assert "Proposed" not in b.widgets.status.content
     key(app, "Enter")
     assert "Proposed" not in a.widgets.status.content and "Selected **Cheez-it" in a.widgets.status.content
+
+
+def test_after_escape_a_click_with_assist_on_selects_as_the_status_line_says(app: Any) -> None:
+    """Esc cancels the chosen object's (empty) outline: a click then selects what it hits,
+    as the status line says, rather than proposing the object chosen before."""
+    s = app.session
+    key(app, "A")
+    app.guard(lambda e: tab(app).choose(app_text.choice_label(app._choices, 1)))(Click((0, 0, 1), (0, 0, -1), app.fake))
+    click(app, *deepest(BOX.geometry))
+    key(app, "Enter")
+    (inst,) = s.run.instances
+    app.guard(lambda e: tab(app).choose(app_text.choice_label(app._choices, 4)))(Click((0, 0, 1), (0, 0, -1), app.fake))
+    key(app, "Escape")  # the sugar box's outline is not started after all
+    assert "Assist:" not in tab(app).widgets.status.content
+    click(app, *deepest(BOX.geometry))
+    assert len(s.run.instances) == 1 and proposal(app) is None and s.selected == inst.uid

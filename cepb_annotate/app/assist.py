@@ -225,7 +225,7 @@ class AssistMode:
         if self.live(tab) is not None:
             return True
         s = tab.session()
-        return s.has_trial and s.draft_object is not None and not s.draft
+        return s.has_trial and s.draft_object is not None and s.draft == ()  # None: the outline was cancelled
 
     # --- actions ----------------------------------------------------------------------
 
