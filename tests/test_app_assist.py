@@ -318,3 +318,19 @@ def test_after_escape_a_click_with_assist_on_selects_as_the_status_line_says(app
     assert "Assist:" not in tab(app).widgets.status.content
     click(app, *deepest(BOX.geometry))
     assert len(s.run.instances) == 1 and proposal(app) is None and s.selected == inst.uid
+
+
+def test_a_closed_tabs_proposal_stays_as_an_ordinary_object(app: Any) -> None:
+    """The tab that showed a proposal closes (or reloads): the outline is kept, never lost,
+    and the tab that opens next (given the closed tab's editing state) shows no proposal."""
+    s = app.session
+    key(app, "A")
+    app.guard(lambda e: tab(app).choose(app_text.choice_label(app._choices, 1)))(Click((0, 0, 1), (0, 0, -1), app.fake))
+    click(app, *deepest(BOX.geometry))
+    (inst,) = s.run.instances
+    app._disconnected(app.fake)
+    reopened = _second_tab(app)
+    assert proposal(app, reopened) is None and tab(app, reopened).cursor.selected == inst.uid
+    assert [i.uid for i in s.run.instances] == [inst.uid]
+    key(app, "Escape", reopened)  # nothing to discard there: the object stays
+    assert [i.uid for i in s.run.instances] == [inst.uid]
