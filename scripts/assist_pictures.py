@@ -1,6 +1,9 @@
 """Make ``docs/images/assist_cases.png``: what the assist proposes on one synthetic scene.
 
-    python scripts/assist_pictures.py [--subset 3] [--index 0] [--no-depth] [--out PATH]
+    python scripts/assist_pictures.py [--subset 3] [--index 0] [--no-depth] [--floor] [--degraded] [--out PATH]
+
+``--floor``: without depth, the box's floor corners marked as the benchmark's user marks
+them; ``--degraded``: the benchmark's degraded copy of the photo (and of the depth image).
 
 The benchmark's simulated user (``benchmarks/assist.py``: front to back, one click per
 object at the centre of its visible part, every accepted outline in front) on one scene;
@@ -21,7 +24,7 @@ import shapely
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from assist import SEED, deepest_point, iou  # noqa: E402
+from assist import SEED, degrade, deepest_point, iou, marked_floor  # noqa: E402
 
 from cepb_annotate.assist.propose import propose, scale_from_accepted  # noqa: E402
 from cepb_annotate.core.catalog import load_catalog  # noqa: E402
@@ -45,12 +48,17 @@ def main() -> int:
     ap.add_argument("--subset", default="3")
     ap.add_argument("--index", type=int, default=0)
     ap.add_argument("--no-depth", action="store_true")
+    ap.add_argument("--floor", action="store_true", help="without depth, with the box's floor corners marked")
+    ap.add_argument("--degraded", action="store_true", help="the benchmark's degraded copy")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "images" / "assist_cases.png")
     args = ap.parse_args()
     subset = args.subset if args.subset == "full" else int(args.subset)
     catalog, table = load_catalog(), load_shape_table()
     scene = generate_scene(subset, SEED, args.index, catalog=catalog)  # type: ignore[arg-type]
     r = render_scene(scene)
+    rgb, depth = degrade(r, SEED + args.index) if args.degraded else (r.rgb, r.depth_mm)
+    no_depth = args.no_depth or args.floor
+    floor = marked_floor(scene, rgb, table.box_for(subset), SEED + args.index) if args.floor else None
     truth = scene_run(scene, catalog)
     accepted, scales, tiles = [], [], []
     for i in sorted(range(len(scene.objects)), key=lambda i: scene.ranks[i]):
@@ -58,14 +66,15 @@ def main() -> int:
         if truth.instances[i].hidden or vis.sum() < 30:
             continue
         click = deepest_point(vis)
-        p = propose(r.rgb, shape=table.shape(scene.objects[i].catalog_id), clicks=[click], in_front=list(accepted),
-                    depth=None if args.no_depth else r.depth_mm, scale=scale_from_accepted(scales) if args.no_depth else None)
+        p = propose(rgb, shape=table.shape(scene.objects[i].catalog_id), clicks=[click], in_front=list(accepted),
+                    depth=None if no_depth else depth, scale=scale_from_accepted(scales) if no_depth else None,
+                    floor=floor)
         accepted.append(p.outline)
         if p.px_per_mm:
             scales.append(p.px_per_mm)
         got, gt = outline_to_geometry(p.outline), scene.silhouettes[i]
         score = iou(got, gt)
-        img = r.rgb.copy()
+        img = rgb.copy()
         _draw(img, gt, (255, 255, 255), 3)
         _draw(img, outline_to_geometry(p.visible), (60, 220, 60), 1)
         _draw(img, got, (255, 140, 0), 2)

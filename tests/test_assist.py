@@ -13,6 +13,7 @@ import shapely
 
 from assist_scenes import CAMERA, FLOOR_MM, HEIGHT, WIDTH, Placed, deepest, degrade, fill, iou, render
 from cepb_annotate.assist.camera import default_intrinsics, parse_intrinsics
+from cepb_annotate.assist.fit import contour_field, edge_field
 from cepb_annotate.assist.propose import propose, scale_from_accepted, with_candidate
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.outlines import outline_to_geometry
@@ -332,7 +333,7 @@ def test_with_depth_a_small_step_splits_a_surface_too_large_for_the_object() -> 
         assert iou(outline_to_geometry(p.outline), target.geometry) >= 0.9
 
 
-def test_with_depth_a_printed_object_is_kept_whole() -> None:
+def test_with_depth_a_printed_object_is_kept_whole(monkeypatch) -> None:
     # A box printed in two colours (its left half yellow, its right half blue): colour
     # alone takes the clicked half, the depth surface holds both.
     box = Placed(1, "flat", (160, 120), 15, FLOOR_MM, (200, 40, 40))
@@ -347,7 +348,11 @@ def test_with_depth_a_printed_object_is_kept_whole() -> None:
     p = propose(photo, shape=TABLE.shape(1), clicks=[click], depth=depth, camera=CAMERA)
     assert iou(outline_to_geometry(p.visible), box.geometry) >= 0.9
     assert iou(outline_to_geometry(p.outline), box.geometry) >= 0.9
-    # Without depth only the clicked colour is found: the test means something.
+    # Without depth, GrabCut on its own (no fitted silhouette guiding it) finds the
+    # clicked colour only: the test means something.
+    import cepb_annotate.assist.propose as propose_module
+
+    monkeypatch.setattr(propose_module, "GUIDE_AGREEMENT", 2.0)
     truth = CAMERA.fx / box.base_mm
     q = propose(photo, shape=TABLE.shape(1), clicks=[click], camera=CAMERA, scale=(truth / 1.1, truth * 1.1))
     assert outline_to_geometry(q.visible).intersection(box.geometry.difference(left)).area < 0.5 * left.area
@@ -380,6 +385,70 @@ def test_without_depth_the_fitted_silhouette_guides_a_second_segmentation(monkey
     q = propose(photo, shape=TABLE.shape(1), clicks=[click], camera=CAMERA)
     assert iou(outline_to_geometry(q.visible), box.geometry) < 0.6
     assert iou(outline_to_geometry(q.outline), box.geometry) < 0.7
+
+
+def test_without_depth_edges_extend_the_fit_past_a_stripe_of_another_colour(monkeypatch) -> None:
+    # The cracker box yellow over 70 % of its length, a blue stripe over the rest, the
+    # click on the yellow: GrabCut takes the yellow only, and a smaller, foreshortened
+    # box fits that region about as well as the whole box. Along the whole box's contour
+    # the photo has edges (its outer outline), along the smaller one's far end only the
+    # colour edge: the edges decide, with the scale free or known within 10 %.
+    import cepb_annotate.assist.propose as propose_module
+
+    box = Placed(1, "flat", (160, 120), 15, FLOOR_MM, (200, 40, 40))
+    photo, _ = render([box])
+    mask = np.zeros((HEIGHT, WIDTH), np.uint8)
+    fill(mask, box.geometry, 1)
+    x0, _, x1, _ = box.geometry.bounds
+    cut = x0 + 0.7 * (x1 - x0)
+    yellow = mask.astype(bool) & (np.arange(WIDTH)[None, :] < cut)
+    photo[yellow] = (230, 200, 40)
+    photo[mask.astype(bool) & ~yellow] = (40, 60, 200)
+    click = deepest(box.geometry.intersection(shapely.box(0, 0, cut, HEIGHT)))
+    truth = CAMERA.fx / box.base_mm
+    for scale in (None, (truth / 1.1, truth * 1.1)):
+        p = propose(photo, shape=TABLE.shape(1), clicks=[click], camera=CAMERA, scale=scale)
+        assert p.pose == "flat" and iou(outline_to_geometry(p.outline), box.geometry) >= 0.9
+        assert p.candidates[0].edge_support > 0.3
+    # Without the edges the same photo gives a smaller box: they did the work.
+    monkeypatch.setattr(propose_module, "EDGE_WEIGHT", 0.0)
+    q = propose(photo, shape=TABLE.shape(1), clicks=[click], camera=CAMERA)
+    assert iou(outline_to_geometry(q.outline), box.geometry) < 0.8
+    assert q.candidates[0].edge_support == 0.0
+
+
+def test_the_edge_field_follows_contours_whichever_way_their_contrast_runs() -> None:
+    # A bright square on a mid-grey floor beside a dark one: the contour of either square
+    # placed on it scores about its length (dark-to-light and light-to-dark agree), a
+    # square shifted half its size scores far less, and a contour across stripes at
+    # right angles to it scores below zero.
+    img = np.full((80, 140, 3), 120, np.uint8)
+    img[20:50, 20:50] = 230
+    img[20:50, 80:110] = 20
+    inside = np.ones((80, 140), bool)
+    field = edge_field(img, np.zeros((80, 140), bool), inside)
+    square = np.zeros((34, 34), np.float32)
+    square[2:32, 2:32] = 1.0
+    contour = contour_field(square)
+    length = float(np.hypot(contour[..., 0], contour[..., 1]).sum())
+    assert 100 < length < 140  # about the square's 120 px perimeter
+
+    def score(x: int, y: int, f: np.ndarray = field) -> float:
+        return float((f[y : y + 34, x : x + 34] * contour).sum())
+
+    for x in (18, 78):
+        assert score(x, 18) > 0.6 * length
+        assert score(x + 15, 18) < 0.5 * score(x, 18)
+    stripes = np.full((80, 140, 3), 120, np.uint8)
+    stripes[:, (np.arange(140) // 4) % 2 == 0] = 200  # vertical stripes
+    wide = np.zeros((34, 34), np.float32)
+    wide[14:20, 2:32] = 1.0  # a thin bar along x: its long sides lie across the stripes
+    across = float((edge_field(stripes, np.zeros((80, 140), bool), inside)[18:52, 18:52] * contour_field(wide)).sum())
+    assert across < 0
+    # Under what is in front nothing is seen: no edge there counts.
+    hidden = np.zeros((80, 140), bool)
+    hidden[10:60, 10:60] = True
+    assert abs(score(18, 18, edge_field(img, hidden, inside))) < 0.05 * length
 
 
 def test_with_depth_the_table_is_not_the_object_where_the_object_meets_it_smoothly() -> None:

@@ -17,6 +17,16 @@ position at once (:func:`cv2.matchTemplate`, a correlation):
 * a large reward at each click and a large penalty at each negative click, so the
   silhouette holds the clicks and leaves out the negatives.
 
+Optionally (without a depth region) the fit is also scored by **edges**: the visible part
+of the silhouette's contour should lie on the photo's edges, running the same way. The
+photo's edges are an orientation field (:func:`edge_field`: the structure tensor of the
+colour gradient in double-angle form, so that a dark-to-light edge and a light-to-dark
+one agree), the silhouette's contour the same form of its own gradient; their
+correlation is the contour's length on edges of its direction, less the length across
+edges at right angles. It does not depend on the object having one colour, which the
+region does (GrabCut takes the clicked colour of a printed object). Both are channels of
+one correlation, so the search costs about as many calls as without.
+
 The search runs coarse (half the working scale, every pose, turns of 10 degrees over
 the pose's symmetry, the scales allowed) and then refines the best few candidates on
 the working grid (turns down to 1 degree, the distance by 2 % when no depth measured it, a foreshortening of 0.85
@@ -48,6 +58,9 @@ KEEP = 4
 SQUASHES = ((0.85, 1.0), (1.0, 0.85))
 SQUASH_GAIN = 0.03
 """A foreshortening is kept only when it raises the score by this share of the region's area."""
+EDGE_TOLERANCE = 1.0
+"""The photo's edges are smoothed over this many working pixels (sigma): how far off an
+edge a contour still counts as on it."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +73,10 @@ class Fit:
     region near it (within a tenth of the silhouette's size)."""
     visible_share: float
     """The silhouette's area outside what is in front, over its whole area."""
+    edge_support: float = 0.0
+    """With edges scored: the share of the silhouette's visible contour on the photo's
+    edges of its direction (their strength times the cosine of twice the angle between
+    them, averaged along the contour); 0 without."""
 
 
 def weights(region: np.ndarray, in_front: np.ndarray, inside: np.ndarray, alike: np.ndarray | None = None,
@@ -74,6 +91,49 @@ def weights(region: np.ndarray, in_front: np.ndarray, inside: np.ndarray, alike:
     w[region] = 1.0
     w[~inside] = 0.0
     return w
+
+
+EDGE_OVER_MEDIAN = 2.0
+"""An edge counts half when its strength is this many times the window's median."""
+
+
+def edge_field(image: np.ndarray, hidden: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """The photo's edges on the working grid as an orientation field (h, w, 2 float32):
+    (cos 2φ, sin 2φ) times the edge's strength in [0, 1), φ the direction of the colour
+    gradient. Strength is the coherent gradient (the structure tensor's eigenvalues'
+    difference, square-rooted) s as s^2 / (s^2 + r^2), r :data:`EDGE_OVER_MEDIAN` times the
+    window's median, so that it does not depend on the light's level nor count the
+    texture and noise of the floor much; zero under ``hidden`` (what is in front: the contour
+    there is not seen; its own boundary, one pixel in, is kept) and outside the photo."""
+    img = image.astype(np.float32) / 255.0
+    jxx = np.zeros(img.shape[:2], np.float32)
+    jyy = np.zeros_like(jxx)
+    jxy = np.zeros_like(jxx)
+    for c in range(img.shape[2]):
+        gx = cv2.Sobel(img[..., c], cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+        gy = cv2.Sobel(img[..., c], cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+        jxx += gx * gx
+        jyy += gy * gy
+        jxy += gx * gy
+    tensor = cv2.GaussianBlur(np.dstack((jxx - jyy, 2 * jxy)), (0, 0), EDGE_TOLERANCE)
+    length = np.sqrt(tensor[..., 0] ** 2 + tensor[..., 1] ** 2)
+    strength = np.sqrt(length)
+    shown = inside & ~hidden if not hidden.any() else inside & ~cv2.erode(
+        hidden.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    ref = EDGE_OVER_MEDIAN * float(np.median(strength[inside])) if inside.any() else 0.0
+    # s^2 / (s^2 + ref^2): the window's typical texture and noise (about its median) count
+    # a fifth, an edge several times as strong nearly fully.
+    gain = np.where(shown, length / ((length + ref ** 2 + 1e-12) * (length + 1e-12)), 0.0)
+    return (tensor * gain[..., None]).astype(np.float32)
+
+
+def contour_field(mask: np.ndarray) -> np.ndarray:
+    """A silhouette's contour in the form of :func:`edge_field` (h, w, 2 float32): its
+    gradient's length (about one per pixel of contour) times (cos 2θ, sin 2θ)."""
+    gx = cv2.Sobel(mask, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+    gy = cv2.Sobel(mask, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+    g = np.sqrt(gx * gx + gy * gy) + 1e-12
+    return np.dstack(((gx * gx - gy * gy) / g, 2 * gx * gy / g)).astype(np.float32)
 
 
 @functools.lru_cache(maxsize=256)
@@ -114,6 +174,27 @@ def _template(camera: Intrinsics, win: Window, placement: Placement) -> tuple[np
     return img.astype(np.float32), (ox, oy)
 
 
+def _cut(wmap: np.ndarray, x0: int, y0: int, width: int, height: int) -> np.ndarray:
+    """``wmap``'s rectangle from (x0, y0), ``width`` x ``height``, zero where it reaches past the map."""
+    sub = np.zeros((height, width, *wmap.shape[2:]), np.float32)
+    sx0, sy0 = max(x0, 0), max(y0, 0)
+    sx1, sy1 = min(x0 + width, wmap.shape[1]), min(y0 + height, wmap.shape[0])
+    if sx1 > sx0 and sy1 > sy0:
+        sub[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = wmap[sy0:sy1, sx0:sx1]
+    return sub
+
+
+@functools.lru_cache(maxsize=2048)
+def _templates(camera: Intrinsics, win: Window, placement: Placement, edged: bool) -> tuple[np.ndarray, tuple[int, int]]:
+    """:func:`_template`, with the contour's channels when ``edged``; kept, as the fits
+    of one proposal (the first, the guided ones) try the same placements (read only)."""
+    tpl, origin = _template(camera, win, placement)
+    if edged:
+        tpl = np.dstack((tpl, contour_field(tpl)))
+    tpl.flags.writeable = False
+    return tpl, origin
+
+
 def _peak(r: np.ndarray) -> tuple[float, float, float]:
     """(x, y, value) of the correlation's maximum, to a sub-pixel by parabolas."""
     _, val, _, (x, y) = cv2.minMaxLoc(r)
@@ -136,42 +217,63 @@ class Search:
 
     def __init__(self, camera: Intrinsics, win: Window, region: np.ndarray, in_front: np.ndarray,
                  clicks: list[tuple[float, float]], negatives: list[tuple[float, float]],
-                 alike: np.ndarray | None = None, outside: float = -1.0):
+                 alike: np.ndarray | None = None, outside: float = -1.0, edges: np.ndarray | None = None,
+                 edge_weight: float = 0.0):
         self.camera, self.win = camera, win
         self.region, self.in_front, self.alike = region, in_front, alike
         self.inside = win.inside
         w = weights(region, in_front, win.inside, alike, outside)
         self.bonus = CLICK_WEIGHT * len(clicks)
+        self.anchor = clicks[0] if clicks else None
+        """The first click (working grid): every silhouette worth scoring covers it."""
         for x, y in clicks:
             w[min(max(int(y), 0), w.shape[0] - 1), min(max(int(x), 0), w.shape[1] - 1)] += CLICK_WEIGHT
         for x, y in negatives:
             if 0 <= int(x) < w.shape[1] and 0 <= int(y) < w.shape[0]:
                 w[int(y), int(x)] -= CLICK_WEIGHT
+        # With edges, the map has three channels (the region's weights, then the photo's
+        # edge field times its weight) and so do the templates (the silhouette, its contour).
+        self.edged = edges is not None and edge_weight > 0
+        self.edge_weight = edge_weight
+        if self.edged:
+            assert edges is not None
+            w = np.dstack((w, edge_weight * edges)).astype(np.float32)
         self.w = w
         # The coarse grid: half the working scale (weights averaged over 2 x 2 pixels;
-        # the clicks' rewards survive as a quarter, still far above any area).
+        # the clicks' rewards survive as a quarter, still far above any area). A contour
+        # there is half as long, an area a quarter: the edges count half as much, to keep
+        # the two terms' balance.
         hh, ww = (w.shape[0] + 1) // 2 * 2, (w.shape[1] + 1) // 2 * 2
-        padded = np.zeros((hh, ww), np.float32)
+        padded = np.zeros((hh, ww, *w.shape[2:]), np.float32)
         padded[: w.shape[0], : w.shape[1]] = w
-        self.w_coarse = cv2.resize(padded, (ww // 2, hh // 2), interpolation=cv2.INTER_AREA)
+        coarse = np.asarray(cv2.resize(padded, (ww // 2, hh // 2), interpolation=cv2.INTER_AREA), np.float32)
+        if self.edged:
+            coarse[..., 1:] *= 0.5
+        self.w_coarse = coarse
         self.win_coarse = replace(win, width=ww // 2, height=hh // 2, scale=win.scale / 2)
         self.region_area = float(region.sum())
 
+    def _template(self, win: Window, placement: Placement) -> tuple[np.ndarray, tuple[int, int]]:
+        return _templates(self.camera, win, placement, self.edged)
+
     def _best_shift(self, wmap: np.ndarray, win: Window, placement: Placement,
                     near: tuple[float, float] | None = None, reach: int = 0) -> tuple[Placement, float]:
-        """The best position for this placement's shape, and its score (clicks' rewards kept)."""
-        tpl, (ox, oy) = _template(self.camera, win, placement)
-        th, tw = tpl.shape
-        if near is None:
+        """The best position for this placement's shape, and its score (clicks' rewards
+        kept): within ``reach`` of ``near`` (a shift, grid pixels), else anywhere its
+        silhouette covers the first click (none elsewhere can hold the click's reward)."""
+        tpl, (ox, oy) = self._template(win, placement)
+        th, tw = tpl.shape[:2]
+        if near is None and self.anchor is not None:
+            k = win.scale / self.win.scale
+            ax, ay = int(self.anchor[0] * k), int(self.anchor[1] * k)
+            x0, y0 = ax - tw + 1, ay - th + 1
+            sub = _cut(wmap, x0, y0, 2 * tw - 1, 2 * th - 1)
+        elif near is None:
             x0, y0, sub = 0, 0, wmap
         else:
             x0 = int(round(ox + near[0])) - reach
             y0 = int(round(oy + near[1])) - reach
-            sub = np.zeros((th + 2 * reach, tw + 2 * reach), np.float32)
-            sx0, sy0 = max(x0, 0), max(y0, 0)
-            sx1, sy1 = min(x0 + sub.shape[1], wmap.shape[1]), min(y0 + sub.shape[0], wmap.shape[0])
-            if sx1 > sx0 and sy1 > sy0:
-                sub[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = wmap[sy0:sy1, sx0:sx1]
+            sub = _cut(wmap, x0, y0, tw + 2 * reach, th + 2 * reach)
         if sub.shape[0] < th or sub.shape[1] < tw:
             return placement, -math.inf
         r = cv2.matchTemplate(sub, tpl, cv2.TM_CCORR)
@@ -222,8 +324,8 @@ class Search:
         rest of the object equally well on either side."""
         if count <= 0:
             return []
-        tpl, (ox, oy) = _template(self.camera, self.win, placement)
-        th, tw = tpl.shape
+        tpl, (ox, oy) = self._template(self.win, placement)
+        th, tw = tpl.shape[:2]
         if self.w.shape[0] < th or self.w.shape[1] < tw:
             return []
         r = cv2.matchTemplate(self.w, tpl, cv2.TM_CCORR)
@@ -259,7 +361,14 @@ class Search:
             shown &= ~self.alike | self.region  # covering a piece at the object's depth is no disagreement
         union = float((shown | region).sum())
         agreement = float((shown & region).sum()) / union if union else 0.0
-        return Fit(placement, score - self.bonus, agreement, float(shown.sum()) / total if total else 0.0)
+        support = 0.0
+        if self.edged:
+            contour = contour_field(mask.astype(np.float32))
+            seen = ~self.in_front & self.inside
+            length = float(np.hypot(contour[..., 0], contour[..., 1])[seen].sum())
+            on = float((contour * self.w[..., 1:])[seen].sum()) / self.edge_weight
+            support = on / length if length > 0 else 0.0
+        return Fit(placement, score - self.bonus, agreement, float(shown.sum()) / total if total else 0.0, support)
 
 
 def silhouette_mask(camera: Intrinsics, win: Window, placement: Placement) -> np.ndarray:

@@ -37,7 +37,7 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.assist.camera import Intrinsics, Placement, default_intrinsics, part_pixels, silhouette
-from cepb_annotate.assist.fit import KEEP, Fit, Search, silhouette_mask, turns
+from cepb_annotate.assist.fit import KEEP, Fit, Search, edge_field, silhouette_mask, turns
 from cepb_annotate.assist.floor import FloorPlane, table_plane
 from cepb_annotate.assist.segment import Expected, Segmentation, visible_region
 from cepb_annotate.assist.window import Window, fill_work
@@ -55,6 +55,10 @@ DEPTH_SLACK = 0.015
 NO_DEPTH_OUTSIDE = -0.5
 """The fit's weight on pixels outside the visible region when depth did not find it
 (colour alone finds less of the object: missing a piece is likelier than a neighbour)."""
+EDGE_WEIGHT = 3.0
+"""Without a depth image, the fit also counts the silhouette's visible contour on the
+photo's edges: a working pixel of contour on an edge of its direction weighs this much
+against a pixel of region covered (:mod:`~cepb_annotate.assist.fit`)."""
 MIN_AGREEMENT = 0.55
 """Below this agreement no silhouette is taken to fit: the visible-only fallback applies."""
 RETRY_AGREEMENT = 0.85
@@ -86,6 +90,8 @@ class Candidate:
     outline: Outline
     agreement: float
     score: float
+    edge_support: float = 0.0
+    """The share of its visible contour on the photo's edges (0 when edges were not scored)."""
 
 
 @dataclass(frozen=True)
@@ -211,8 +217,10 @@ def propose(
             guide=guide,
             pixel_mm=at_click / (cam.fx * win.scale) if depth_window is not None and at_click is not None else None,
         )
+        # Edges score the fit without a depth image only (with one, depth's edges are in the region).
+        edges = None if depth_window is not None or EDGE_WEIGHT <= 0 else edge_field(image, seg.in_front, win.inside)
         fits, candidates = _fit(seg, shape if fittable else None, cam, win, work_clicks, work_neg, dists, tilt,
-                                (cx, cy), (w, h))
+                                (cx, cy), (w, h), edges)
         return seg, fits, candidates
 
     seg, fits, candidates = attempt(None)
@@ -235,7 +243,8 @@ def propose(
         # well with the rest of the silhouette on another side: the next distinct place
         # scoring nearly as well guides a segmentation too.
         search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
-                        [(float(x), float(y)) for x, y in work_neg], seg.alike, outside=NO_DEPTH_OUTSIDE)
+                        [(float(x), float(y)) for x, y in work_neg], seg.alike, outside=NO_DEPTH_OUTSIDE,
+                        edges=edge_field(image, seg.in_front, win.inside), edge_weight=EDGE_WEIGHT)
         first_region = seg.region
         for placed in [fits[0].placement, *search.alternatives(fits[0].placement, GUIDE_SHARE, GUIDE_PLACES - 1)]:
             shown = silhouette_mask(cam, win, replace(placed, squash=(1.0, 1.0))) & ~seg.in_front
@@ -284,9 +293,11 @@ def propose(
 
 def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
          work_clicks: Sequence[tuple[float, float]], work_neg: Sequence[tuple[float, float]], dists: list[float],
-         tilt: tuple[float, ...] | None, at: tuple[float, float], size: tuple[int, int]) -> tuple[list[Fit], list[Candidate]]:
+         tilt: tuple[float, ...] | None, at: tuple[float, float], size: tuple[int, int],
+         edges: np.ndarray | None = None) -> tuple[list[Fit], list[Candidate]]:
     """Every pose's best silhouette for this visible region, best first (none when the
-    object has no fixed shape or nothing was found)."""
+    object has no fixed shape or nothing was found); ``edges``: the photo's edge field
+    (:func:`~cepb_annotate.assist.fit.edge_field`), scored too with :data:`EDGE_WEIGHT`."""
     cx, cy = at
     w, h = size
     candidates: list[Candidate] = []
@@ -303,7 +314,8 @@ def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
                      for p in shape.poses}
         search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
                         [(float(x), float(y)) for x, y in work_neg], seg.alike,
-                        outside=-1.0 if seg.depth_region_used else NO_DEPTH_OUTSIDE)
+                        outside=-1.0 if seg.depth_region_used else NO_DEPTH_OUTSIDE, edges=edges,
+                        edge_weight=EDGE_WEIGHT)
         trial = [Placement(p, (cx, cy), a, zb, tilt=tilt) for p in shape.poses for a in turns(p) for zb in bases[p.name]]
         ranked = search.coarse(trial)
         picked: list[tuple[float, Placement]] = []
@@ -334,7 +346,8 @@ def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
             if name in seen and len(candidates) >= len(shape.poses):
                 continue
             seen.add(name)
-            candidates.append(Candidate(name, f.placement, geometry_to_outline(geom, digits=2), f.agreement, f.score))
+            candidates.append(Candidate(name, f.placement, geometry_to_outline(geom, digits=2), f.agreement, f.score,
+                                        f.edge_support))
     return fits, candidates
 
 
