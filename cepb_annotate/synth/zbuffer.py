@@ -344,6 +344,21 @@ def _bit_index(low: np.uint64) -> int:
 
 
 @_jit
+def _two_least(values: np.ndarray, members: np.ndarray, m: int) -> tuple[float, float]:
+    """The least and the next least of ``values`` over ``members[:m]``."""
+    first = np.inf
+    second = np.inf
+    for j in range(m):
+        h = values[members[j]]
+        if h < first:
+            second = first
+            first = h
+        elif h < second:
+            second = h
+    return first, second
+
+
+@_jit
 def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int, width: int, tile_px: int,
                     slack: float, cam: np.ndarray,
                     near: np.ndarray, far: np.ndarray, obj_parts: np.ndarray, part_f: np.ndarray,
@@ -421,21 +436,13 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
                         last = bits
                         # the objects here, and the least and next least of their largest depths
                         m = 0
-                        first = np.inf
-                        second = np.inf
                         rest = bits
                         while rest:
                             low = rest & (~rest + np.uint64(1))
-                            i = _bit_index(low)
+                            members[m] = _bit_index(low)
                             rest ^= low
-                            members[m] = i
                             m += 1
-                            h = far[i]
-                            if h < first:
-                                second = first
-                                first = h
-                            elif h < second:
-                                second = h
+                        first, second = _two_least(far, members, m)
                         # an object can be the one seen only where its least depth is within the others' least bound
                         left_n = 0
                         for j in range(m):
@@ -445,8 +452,6 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
                                 left_n += 1
                                 fixed = i
                         if left_n > 1:  # the depth ranges do not tell: the tile's bounds
-                            first = np.inf
-                            second = np.inf
                             for j in range(m):
                                 i = members[j]
                                 if known_on[i] != tile:
@@ -454,12 +459,7 @@ def overlap_zbuffer(spans: np.ndarray, n: int, top: int, left: int, height: int,
                                                                          slack, cam, near, far, obj_parts, part_f,
                                                                          part_i, rows, rim)
                                     known_on[i] = tile
-                                h = tile_hi[i]
-                                if h < first:
-                                    second = first
-                                    first = h
-                                elif h < second:
-                                    second = h
+                            first, second = _two_least(tile_hi, members, m)
                             left_n = 0
                             for j in range(m):
                                 i = members[j]
