@@ -288,10 +288,28 @@ def test_the_fill_picture_of_a_large_photo_is_capped() -> None:
 # --- the event glue --------------------------------------------------------------------------
 
 
+class OwnScene:
+    """A fake tab's scene: the server's, with the tab's node names under ``/fake<id>``, so
+    that two fake tabs' own nodes never replace each other (a real tab's nodes are on a
+    scene of its own; two fake tabs adding ``/tab/selected`` to one scene made viser warn
+    that a node replaced by the other tab's was removed again)."""
+
+    def __init__(self, scene: Any, client_id: int) -> None:
+        self._scene = scene
+        self._prefix = f"/fake{client_id}"
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self._scene, name)
+        if not name.startswith("add_"):
+            return attr
+        return lambda node_name, *args, **kwargs: attr(f"{self._prefix}{node_name}", *args, **kwargs)
+
+
 @dataclass
 class FakeClient:
     """Stands in for a viser ClientHandle: a camera straight above the photo, notifications
-    kept; its own widgets and scene nodes go on the server's (see :meth:`of`)."""
+    kept; its own widgets go on the server's, its scene nodes too, under a name of its own
+    (see :meth:`of`)."""
 
     camera: Any
     client_id: int = 999
@@ -302,7 +320,7 @@ class FakeClient:
     @classmethod
     def of(cls, app: Any, camera: Any, client_id: int = 999) -> FakeClient:
         """A tab of ``app``'s server (its widgets and nodes are real, on ``server.gui`` / ``server.scene``)."""
-        return cls(camera, client_id, gui=app.server.gui, scene=app.server.scene)
+        return cls(camera, client_id, gui=app.server.gui, scene=OwnScene(app.server.scene, client_id))
 
     def add_notification(self, title: str, body: str, **_: Any) -> Any:
         self.notes.append((title, body))
