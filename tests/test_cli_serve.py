@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -110,19 +111,16 @@ def test_a_missing_input_is_one_located_error(tmp_path: Path, memory: DetailsMem
 # --- a killed server keeps every phase ----------------------------------------------------------
 
 
-def _serve_until_saved(scene: Path, session: Path, tmp: Path) -> str:
-    """Run `serve` on a scene file until its session file holds the current state, then SIGKILL it."""
+def _start_serve(args: list[str], tmp: Path) -> tuple[subprocess.Popen[str], list[str]]:
+    """Start `serve` with ``args`` (its state and config under ``tmp``) and read its output
+    until it says it is running: the process and the lines read."""
     import os
-    import signal
-    import subprocess
     import sys
-    import time
 
     env = dict(os.environ, XDG_STATE_HOME=str(tmp / "state"), XDG_CONFIG_HOME=str(tmp / "config"),
                PYTHONUNBUFFERED="1")
-    before = session.stat().st_mtime_ns if session.exists() else None
-    proc = subprocess.Popen([sys.executable, "-m", "cepb_annotate", "serve", str(scene), "--session", str(session),
-                             "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    proc = subprocess.Popen([sys.executable, "-m", "cepb_annotate", "serve", *args, "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     out = []
     try:
         assert proc.stdout is not None
@@ -130,6 +128,21 @@ def _serve_until_saved(scene: Path, session: Path, tmp: Path) -> str:
             out.append(line)
             if "is running" in line:
                 break
+    except BaseException:
+        proc.kill()
+        proc.wait(timeout=10)
+        raise
+    return proc, out
+
+
+def _serve_until_saved(scene: Path, session: Path, tmp: Path) -> str:
+    """Run `serve` on a scene file until its session file holds the current state, then SIGKILL it."""
+    import signal
+    import time
+
+    before = session.stat().st_mtime_ns if session.exists() else None
+    proc, out = _start_serve([str(scene), "--session", str(session)], tmp)
+    try:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and (not session.exists() or session.stat().st_mtime_ns == before):
             if before is not None:
@@ -176,23 +189,11 @@ def test_a_killed_server_restarts_with_every_phase_intact(tmp_path: Path, memory
 def test_sigterm_stops_the_server_as_ctrl_c_does_with_a_last_save(tmp_path: Path) -> None:
     """``kill`` (or a service manager stopping it) is an orderly stop: the server says it
     stops, saves, and exits 0, rather than dying halfway through an edit."""
-    import os
     import signal
-    import subprocess
-    import sys
 
-    env = dict(os.environ, XDG_STATE_HOME=str(tmp_path / "state"), XDG_CONFIG_HOME=str(tmp_path / "config"),
-               PYTHONUNBUFFERED="1")
     session = tmp_path / "s.session.json"
-    proc = subprocess.Popen([sys.executable, "-m", "cepb_annotate", "serve", "--session", str(session), "--port", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-    out = []
+    proc, out = _start_serve(["--session", str(session)], tmp_path)
     try:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            out.append(line)
-            if "is running" in line:
-                break
         proc.send_signal(signal.SIGTERM)
         rest, _ = proc.communicate(timeout=30)
     finally:

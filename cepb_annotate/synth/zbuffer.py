@@ -150,6 +150,22 @@ def _rim_tile_sides(p: int, x0: float, x1: float, y0: float, y1: float, part_i: 
 
 
 @_jit
+def _max_affine_range(rows: np.ndarray, k0: int, k1: int, ua: float, ub: float, va: float,
+                      vb: float) -> tuple[float, float]:
+    """The least and the largest, on the tile ``[ua, ub] x [va, vb]`` of ray coordinates,
+    of the maximum of the affine functions ``a u + b v + c`` of ``rows[k0:k1]``: each
+    function is least (largest) on a tile where each of its terms is, at its corners."""
+    m_least = -np.inf
+    m_most = -np.inf
+    for k in range(k0, k1):
+        a, b, c = rows[k, 0], rows[k, 1], rows[k, 2]
+        au, bu, av, bv = ua * a, ub * a, va * b, vb * b
+        m_least = max(m_least, min(au, bu) + min(av, bv) + c)
+        m_most = max(m_most, max(au, bu) + max(av, bv) + c)
+    return m_least, m_most
+
+
+@_jit
 def tile_bounds(i: int, tx: int, ty: int, size: int, slack: float, cam: np.ndarray, near: np.ndarray,
                 far: np.ndarray, obj_parts: np.ndarray, part_f: np.ndarray, part_i: np.ndarray, rows: np.ndarray,
                 rim: np.ndarray) -> tuple[float, float]:
@@ -177,33 +193,16 @@ def tile_bounds(i: int, tx: int, ty: int, size: int, slack: float, cam: np.ndarr
             lo = 0.0  # not bounded here: anything from the top
             continue
         within = x0 >= bx0 and x1 <= bx1 and y0 >= by0 and y1 <= by1
-        # a u + b v + c is least (most) on a tile where each term is: at its corners.
         qhi_lo = cap_hi
         qhi_hi = cap_hi
         qlo_lo = cap_lo
         qlo_hi = cap_lo
         if f1 > f0:
-            m_most = -np.inf
-            m_least = -np.inf
-            for k in range(f0, f1):
-                a, b, c = rows[k, 0], rows[k, 1], rows[k, 2]
-                au, bu, av, bv = ua * a, ub * a, va * b, vb * b
-                least = min(au, bu) + min(av, bv) + c
-                most = max(au, bu) + max(av, bv) + c
-                m_least = max(m_least, least)
-                m_most = max(m_most, most)
+            m_least, m_most = _max_affine_range(rows, f0, f1, ua, ub, va, vb)
             qhi_lo = min(cap_hi, -m_most)
             qhi_hi = min(cap_hi, -m_least)
         if b1 > f1:
-            m_most = -np.inf
-            m_least = -np.inf
-            for k in range(f1, b1):
-                a, b, c = rows[k, 0], rows[k, 1], rows[k, 2]
-                au, bu, av, bv = ua * a, ub * a, va * b, vb * b
-                least = min(au, bu) + min(av, bv) + c
-                most = max(au, bu) + max(av, bv) + c
-                m_least = max(m_least, least)
-                m_most = max(m_most, most)
+            m_least, m_most = _max_affine_range(rows, f1, b1, ua, ub, va, vb)
             qlo_lo = max(cap_lo, m_least)
             qlo_hi = max(cap_lo, m_most)
         hit = within and qhi_lo > qlo_hi + margin
