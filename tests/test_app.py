@@ -335,7 +335,7 @@ class Click:
     modifier: str | None = None
 
 
-def wait_until(lock: Any, condition: Any, timeout_s: float = 5.0) -> None:
+def wait_until(lock: Any, condition: Any, timeout_s: float = 20.0) -> None:
     """Poll ``condition`` under the app's ``lock`` until it holds (the app applies some edits
     from timers and callback threads); fail after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s

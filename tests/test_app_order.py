@@ -42,7 +42,9 @@ def app(tmp_path: Path) -> Iterator[Any]:
     (tmp_path / "trial_depth.png").write_bytes(depth_png(dep))
     session = Session(SceneFile(runs=(run,)), catalog=CATALOG, photos={1: encode_png(rgb)}, inputs=[scene],
                       path=tmp_path / "session.json")
-    with running_app(session, details=tmp_path / "details.json") as a:
+    # Each test calls the panel's callbacks directly, as viser's handler threads would: under
+    # the app's lock (a timer's redraw may otherwise run halfway through one).
+    with running_app(session, details=tmp_path / "details.json") as a, a.lock:
         yield a
 
 
