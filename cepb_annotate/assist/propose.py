@@ -198,6 +198,10 @@ def propose(
     expected = _expected(shape, cam, win, dists, (cx, cy), tilt)
     depth_window = win.depth(depth) if depth is not None and at_click is not None else None
     table_height = _heights(win, cam, depth_window, table) if depth_window is not None and table is not None else None
+    # Edges score the fit without a depth image only (with one, depth's edges are in the
+    # region). Without depth, what is in front is the outlines' (every segmentation's
+    # ``in_front``), so the photo's edge field is the same for every attempt: made once.
+    edges = None if depth_window is not None or EDGE_WEIGHT <= 0 else edge_field(image, front, win.inside)
 
     def attempt(seed_radius: float | None,
                 guide: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Segmentation, list[Fit], list[Candidate]]:
@@ -217,8 +221,6 @@ def propose(
             guide=guide,
             pixel_mm=at_click / (cam.fx * win.scale) if depth_window is not None and at_click is not None else None,
         )
-        # Edges score the fit without a depth image only (with one, depth's edges are in the region).
-        edges = None if depth_window is not None or EDGE_WEIGHT <= 0 else edge_field(image, seg.in_front, win.inside)
         fits, candidates = _fit(seg, shape if fittable else None, cam, win, work_clicks, work_neg, dists, tilt,
                                 (cx, cy), (w, h), edges)
         return seg, fits, candidates
@@ -244,7 +246,7 @@ def propose(
         # scoring nearly as well guides a segmentation too.
         search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
                         [(float(x), float(y)) for x, y in work_neg], seg.alike, outside=NO_DEPTH_OUTSIDE,
-                        edges=edge_field(image, seg.in_front, win.inside), edge_weight=EDGE_WEIGHT)
+                        edges=edges, edge_weight=EDGE_WEIGHT)
         first_region = seg.region
         for placed in [fits[0].placement, *search.alternatives(fits[0].placement, GUIDE_SHARE, GUIDE_PLACES - 1)]:
             shown = silhouette_mask(cam, win, replace(placed, squash=(1.0, 1.0))) & ~seg.in_front
