@@ -37,33 +37,29 @@ _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
 @_jit
+def _max_affine(rows: np.ndarray, k0: int, k1: int, u: float, v: float) -> float:
+    """The maximum over ``rows[k0:k1]`` of ``a u + b v + c`` at the ray ``(u, v)``."""
+    m = -np.inf
+    for k in range(k0, k1):
+        val = u * rows[k, 0] + v * rows[k, 1] + rows[k, 2]
+        if val > m:
+            m = val
+    return m
+
+
+@_jit
 def _part_depth(p: int, u: float, v: float, part_f: np.ndarray, part_i: np.ndarray, rows: np.ndarray) -> float:
     """Where the ray ``(u, v)`` enters part ``p`` (inf: it misses)."""
     f0, f1, b1, t1 = part_i[p, 0], part_i[p, 1], part_i[p, 2], part_i[p, 3]
     q_hi = part_f[p, 0]
     q_lo = part_f[p, 1]
     if f1 > f0:
-        m = -np.inf
-        for k in range(f0, f1):
-            val = u * rows[k, 0] + v * rows[k, 1] + rows[k, 2]
-            if val > m:
-                m = val
-        q_hi = min(q_hi, -m)
+        q_hi = min(q_hi, -_max_affine(rows, f0, f1, u, v))
     if b1 > f1:
-        m = -np.inf
-        for k in range(f1, b1):
-            val = u * rows[k, 0] + v * rows[k, 1] + rows[k, 2]
-            if val > m:
-                m = val
-        q_lo = max(q_lo, m)
+        q_lo = max(q_lo, _max_affine(rows, f1, b1, u, v))
     hit = q_hi >= q_lo
     if t1 > b1:  # a face through the camera: the ray must be on its inner side
-        m = -np.inf
-        for k in range(b1, t1):
-            val = u * rows[k, 0] + v * rows[k, 1] + rows[k, 2]
-            if val > m:
-                m = val
-        hit = hit and m <= 0
+        hit = hit and _max_affine(rows, b1, t1, u, v) <= 0
     return 1.0 / q_hi if hit else np.inf
 
 
