@@ -333,9 +333,9 @@ def test_with_depth_a_small_step_splits_a_surface_too_large_for_the_object() -> 
         assert iou(outline_to_geometry(p.outline), target.geometry) >= 0.9
 
 
-def test_with_depth_a_printed_object_is_kept_whole(monkeypatch) -> None:
-    # A box printed in two colours (its left half yellow, its right half blue): colour
-    # alone takes the clicked half, the depth surface holds both.
+def _two_colour_box() -> tuple[Placed, np.ndarray, np.ndarray, tuple[float, float]]:
+    """The cracker box printed in two colours (its left half yellow, its right half blue),
+    its depth image, and the click on the yellow half."""
     box = Placed(1, "flat", (160, 120), 15, FLOOR_MM, (200, 40, 40))
     photo, depth = render([box])
     mask = np.zeros((HEIGHT, WIDTH), np.uint8)
@@ -343,8 +343,14 @@ def test_with_depth_a_printed_object_is_kept_whole(monkeypatch) -> None:
     halves = mask.astype(bool) & (np.arange(WIDTH)[None, :] < 160)
     photo[halves] = (230, 200, 40)
     photo[mask.astype(bool) & ~halves] = (40, 60, 200)
+    return box, photo, depth, deepest(box.geometry.intersection(shapely.box(0, 0, 160, HEIGHT)))
+
+
+def test_with_depth_a_printed_object_is_kept_whole(monkeypatch) -> None:
+    # A box printed in two colours (its left half yellow, its right half blue): colour
+    # alone takes the clicked half, the depth surface holds both.
+    box, photo, depth, click = _two_colour_box()
     left = box.geometry.intersection(shapely.box(0, 0, 160, HEIGHT))
-    click = deepest(left)
     p = propose(photo, shape=TABLE.shape(1), clicks=[click], depth=depth, camera=CAMERA)
     assert iou(outline_to_geometry(p.visible), box.geometry) >= 0.9
     assert iou(outline_to_geometry(p.outline), box.geometry) >= 0.9
@@ -358,25 +364,12 @@ def test_with_depth_a_printed_object_is_kept_whole(monkeypatch) -> None:
     assert outline_to_geometry(q.visible).intersection(box.geometry.difference(left)).area < 0.5 * left.area
 
 
-def _two_colour_box() -> tuple[Placed, np.ndarray, tuple[float, float]]:
-    """The cracker box printed in two colours (its left half yellow, its right half blue),
-    and the click on the yellow half."""
-    box = Placed(1, "flat", (160, 120), 15, FLOOR_MM, (200, 40, 40))
-    photo, _ = render([box])
-    mask = np.zeros((HEIGHT, WIDTH), np.uint8)
-    fill(mask, box.geometry, 1)
-    halves = mask.astype(bool) & (np.arange(WIDTH)[None, :] < 160)
-    photo[halves] = (230, 200, 40)
-    photo[mask.astype(bool) & ~halves] = (40, 60, 200)
-    return box, photo, deepest(box.geometry.intersection(shapely.box(0, 0, 160, HEIGHT)))
-
-
 def test_without_depth_the_fitted_silhouette_guides_a_second_segmentation(monkeypatch) -> None:
     # Without depth GrabCut, seeded around the click, takes the clicked colour only; the
     # silhouette fitted to that half seeds it again, and the whole box is found.
     import cepb_annotate.assist.propose as propose_module
 
-    box, photo, click = _two_colour_box()
+    box, photo, _, click = _two_colour_box()
     p = propose(photo, shape=TABLE.shape(1), clicks=[click], camera=CAMERA)
     assert iou(outline_to_geometry(p.visible), box.geometry) >= 0.9
     assert p.pose == "flat" and iou(outline_to_geometry(p.outline), box.geometry) >= 0.9
