@@ -101,13 +101,23 @@ class Env:
     def wait(self, condition: Any, timeout_s: float = 10.0) -> None:
         wait_until(self.lock, condition, timeout_s)
 
-    def occluded(self, page: Any, name: str) -> str:
-        """The occluded column of one object in the page's objects table."""
-        return page.evaluate(
-            """name => { for (const row of document.querySelectorAll('tr')) {
-                   const cells = [...row.querySelectorAll('td')].map(c => c.innerText.trim());
-                   if (cells.length === 6 && cells[1] === name) return cells[3]; }
-                 return null; }""", name)
+    def occluded(self, page: Any, name: str, expect: str | None = None, timeout_s: float = 20.0) -> str | None:
+        """The occluded column of one object in the page's objects table. With ``expect``:
+        once it reads so (the page shows an edit a moment after the server has it), or
+        the last value read after ``timeout_s``."""
+        def read() -> str | None:
+            return page.evaluate(
+                """name => { for (const row of document.querySelectorAll('tr')) {
+                       const cells = [...row.querySelectorAll('td')].map(c => c.innerText.trim());
+                       if (cells.length === 6 && cells[1] === name) return cells[3]; }
+                     return null; }""", name)
+
+        value = read()
+        deadline = time.monotonic() + timeout_s
+        while expect is not None and value != expect and time.monotonic() < deadline:
+            time.sleep(0.1)
+            value = read()
+        return value
 
     def shot(self, page: Any, name: str, *, keep_notices: bool = False) -> None:
         """Save a screenshot (a background tab renders no frames: bring it to the front first)."""
@@ -171,7 +181,7 @@ def test_four_clicks_outline_an_object_listed_with_its_numbers(start: Any) -> No
     env, page = start()
     outline(env, page, "tomato", FIRST)
     bh.wait_for_text(page, SOUP)
-    assert env.occluded(page, SOUP) == "0 %"
+    assert env.occluded(page, SOUP, "0 %") == "0 %"
     assert [i.label for i in env.session.run.instances] == [SOUP]
     (ring,) = env.session.run.instances[0].outline[0]
     assert np.allclose(ring, FIRST, atol=3.0)  # clicks land within a few photo pixels
@@ -186,15 +196,15 @@ def test_second_overlapping_outline_goes_behind_and_is_occluded(start: Any) -> N
     bh.wait_for_text(page, BANANA)
     env.wait(lambda: len(env.session.run.instances) == 2)
     assert env.session.run.instance("2").depth > env.session.run.instance("1").depth
-    assert env.occluded(page, BANANA) == "20 %"  # 200 x 200 of 500 x 400
-    assert env.occluded(page, SOUP) == "0 %"
+    assert env.occluded(page, BANANA, "20 %") == "20 %"  # 200 x 200 of 500 x 400
+    assert env.occluded(page, SOUP, "0 %") == "0 %"
     env.shot(page, "03_second_outline")
 
 
 def test_reordering_depth_flips_the_order_and_the_first_objects_fraction(start: Any) -> None:
     env, page = start((SOUP, FIRST, 1), (BANANA, SECOND, 2), selected="2")
     bh.wait_for_text(page, BANANA)
-    assert env.occluded(page, SOUP) == "0 %"
+    assert env.occluded(page, SOUP, "0 %") == "0 %"
     page.get_by_role("tab", name="Depth").click()
     page.get_by_role("button", name="Front").click()  # moves the selected object, the banana
     env.wait(lambda: env.session.run.instance("2").depth == 1)
@@ -202,8 +212,8 @@ def test_reordering_depth_flips_the_order_and_the_first_objects_fraction(start: 
         "() => { const t = document.body.innerText; return t.indexOf('Plastic banana') < t.indexOf('Tomato Soup can'); }")
     page.get_by_role("tab", name="Annotate").click()
     page.wait_for_function("() => document.body.innerText.includes('20 %')")
-    assert env.occluded(page, SOUP) == "20 %"  # 200 x 200 of 500 x 400
-    assert env.occluded(page, BANANA) == "0 %"
+    assert env.occluded(page, SOUP, "20 %") == "20 %"  # 200 x 200 of 500 x 400
+    assert env.occluded(page, BANANA, "0 %") == "0 %"
     env.shot(page, "04_depth_flipped")
 
 
@@ -294,7 +304,7 @@ def test_two_tabs_show_and_edit_the_same_session(start: Any, offline: Any) -> No
     other.get_by_role("tab", name="Annotate").click()
     page.get_by_role("tab", name="Annotate").click()
     bh.wait_for_text(other, BANANA)
-    assert env.occluded(other, SOUP) == env.occluded(page, SOUP) == "20 %"
+    assert env.occluded(other, SOUP, "20 %") == env.occluded(page, SOUP, "20 %") == "20 %"
     outline(env, other, "scissors", [(1200, 200), (1500, 200), (1500, 450), (1200, 450)])
     bh.wait_for_text(page, "Scissors")  # drawn in the second tab, listed in the first
     env.shot(page, "09_first_tab_sees_second")

@@ -51,7 +51,7 @@ def test_suggest_see_the_pair_apply_undo_and_flip_by_clicking(start: Any) -> Non
     page.get_by_role("tab", name="Annotate").click()
     page.get_by_role("button", name="Undo (Z)").click()  # Apply was one step
     env.wait(lambda: env.session.run.instance("1").depth < env.session.run.instance("2").depth)
-    assert env.occluded(page, BANANA) == "20 %"
+    assert env.occluded(page, BANANA, "20 %") == "20 %"
     bh.wait_for_text(page, "Order: γ")
 
     version = env.session.version
@@ -64,5 +64,5 @@ def test_suggest_see_the_pair_apply_undo_and_flip_by_clicking(start: Any) -> Non
     env.wait(lambda: env.session.version != version)
     assert env.session.run.instance("2").depth < env.session.run.instance("1").depth
     page.wait_for_function("() => document.body.innerText.includes('20 %')")
-    assert env.occluded(page, SOUP) == "20 %" and env.occluded(page, BANANA) == "0 %"
+    assert env.occluded(page, SOUP, "20 %") == "20 %" and env.occluded(page, BANANA, "0 %") == "0 %"
     env.shot(page, "order_03_flipped_by_click")
