@@ -184,7 +184,10 @@ def test_the_run_tab_says_which_objects_have_no_outcome_yet() -> None:
     mug = Instance("1", "Mug", ((((0, 0), (9, 0), (9, 9)),),), depth=1)
     clamp = Instance("2", "Small Clamp", ((((0, 0), (5, 0), (5, 5)),),), depth=2)
     run = Run(Image(1, "a.jpg", 10, 10), instances=(mug, clamp))
-    assert "No outcome recorded yet" in app_text.outcomes_markdown(run)
+    none_yet = app_text.outcomes_markdown(run)
+    assert "No outcome recorded yet" in none_yet
+    # It points at what the panel shows: the rows' lists and the keys (no Outcome field exists).
+    assert "row's list" in none_yet and "**P** placed" in none_yet and "**Outcome** below" not in none_yet
     partly = dataclasses.replace(run, outcomes={"1": "placed"})
     assert app_text.outcomes_markdown(partly) == (
         "Outcomes recorded for 1 of 2 objects (1 placed). Not attempted (nothing recorded): #2 Small Clamp.")

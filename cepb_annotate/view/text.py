@@ -213,7 +213,8 @@ def outcomes_markdown(run: Run) -> str:
     if not run.instances:
         return ""
     if run.outcomes is None:
-        return ("_No outcome recorded yet._ Click an object on the photo, then choose its **Outcome** below; "
+        return ("_No outcome recorded yet._ Choose each object's outcome in its row's list above (or click its "
+                "row and press the key: **P** placed, **1**-**8** a failure cause, **9** not attempted); "
                 "once one is recorded, objects without one count as not attempted.")
     placed = sum(1 for v in run.outcomes.values() if v == "placed")
     unrecorded = [f"#{i.depth} {esc(i.label)}" for i in sorted(run.instances, key=lambda i: i.depth)
