@@ -7,6 +7,7 @@ import contextlib
 import dataclasses
 import json
 import logging
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -212,17 +213,17 @@ def test_uploads_over_the_limit_or_empty_are_refused(monkeypatch: pytest.MonkeyP
         app_files.check_upload("e.json", b"")
 
 
-@pytest.mark.parametrize("text,expected", [("", None), (" 412 ", 412.0), ("12.5s", 12.5), ("0", 0.0)],
-                         ids=["empty", "spaces", "suffix", "zero"])
+@pytest.mark.parametrize("text,expected", [("", None), (" 412 ", 412.0), ("12.5s", 12.5), ("0", 0.0), ("1:35", 95.0)],
+                         ids=["empty", "spaces", "suffix", "zero", "stopwatch"])
 def test_elapsed_time_text(text: str, expected: float | None) -> None:
     assert app_files.parse_seconds(text) == expected
 
 
 @pytest.mark.parametrize("text,message", [
-    ("abc", "a number of seconds, got 'abc'"), ("-3", ">= 0, got '-3'"), ("inf", ">= 0, got 'inf'"),
+    ("abc", "a number of seconds (95, 95 s, 1:35 or 1 min 35 s), got 'abc'"), ("-3", ">= 0, got '-3'"), ("inf", ">= 0, got 'inf'"),
 ], ids=["words", "negative", "infinite"])
 def test_bad_elapsed_times_say_why(text: str, message: str) -> None:
-    with pytest.raises(CepbError, match=message.replace("(", r"\(")):
+    with pytest.raises(CepbError, match=re.escape(message)):
         app_files.parse_seconds(text)
     assert app_files.parse_seconds_or_none(text) is None
 
@@ -504,7 +505,7 @@ def test_a_bad_elapsed_time_is_reported_once_typing_stops(app: Any) -> None:
     deadline = time.monotonic() + 5
     while not app.fake.notes and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert app.fake.notes == [("Not possible", "the elapsed time is a number of seconds, got 'ten'")]
+    assert app.fake.notes == [("Not possible", "the elapsed time is a number of seconds (95, 95 s, 1:35 or 1 min 35 s), got 'ten'")]
 
 
 def test_a_photo_upload_completes_the_trial_waiting_for_it(app: Any) -> None:

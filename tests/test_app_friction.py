@@ -250,3 +250,30 @@ def test_the_chooser_shows_pictures_and_a_word_or_a_picture_chooses(start: Any) 
     page.locator("div[data-uid]", has=page.locator("img[alt='Mug']")).first.click()
     env.wait(lambda: env.session.draft_object == 10)
     env.shot(page, "16_chooser_pictures")
+
+
+def test_every_time_field_takes_a_stopwatch_time_or_units(start: Any) -> None:
+    env, page = start((SOUP, FIRST, 1))
+    # The trial's elapsed time as a stopwatch shows it, then with units.
+    page.get_by_role("tab", name="Run").click()
+    field = bh.gui_input(page, "Elapsed time (s)")
+    field.click()
+    page.keyboard.type("1:35")
+    env.wait(lambda: env.session.run.elapsed_s == 95.0)
+    field.fill("")
+    field.click()
+    page.keyboard.type("2 min 5 s")
+    env.wait(lambda: env.session.run.elapsed_s == 125.0)
+    # The system's times in the Files tab: with a unit and as a stopwatch shows it.
+    page.get_by_role("tab", name="Files").click()
+    for label, typed, expected in (("time planning (s) (needed)", "20 s", 20.0), ("time overall (s) (needed)", "6:52", 412.0)):
+        bh.gui_input(page, label).click()
+        page.keyboard.type(typed)
+        key = "time_" + label.split()[1] + "_s"
+        env.wait(lambda key=key, expected=expected: env.session.scene_file.details.get(key) == expected)
+    # A time it cannot read is refused in words, with the label's name and the forms it takes.
+    bh.gui_input(page, "time vision (s) (needed)").click()
+    page.keyboard.type("a minute")
+    bh.wait_for_text(page, "the time vision is a number of seconds (95, 95 s, 1:35 or 1 min 35 s), got 'a minute'")
+    assert env.session.scene_file.details.get("time_vision_s") is None
+    env.shot(page, "17_time_fields", keep_notices=True)

@@ -72,14 +72,22 @@ def test_a_uid_is_numeric_only_as_the_decimal_text_of_a_whole_number(uid: str, n
     assert numeric_uid(uid) == number
 
 
-@pytest.mark.parametrize("value,expected", [(12, 12.0), ("12.5", 12.5), (" 3 ", 3.0), (0, 0.0)])
+@pytest.mark.parametrize("value,expected", [
+    (12, 12.0), ("12.5", 12.5), (" 3 ", 3.0), (0, 0.0),
+    # typed with units, largest first, each once
+    ("412 s", 412.0), ("12.5s", 12.5), ("20 sec", 20.0), ("1 min 35 s", 95.0), ("1m35s", 95.0), ("2 min", 120.0),
+    ("1 h 2 min 3 s", 3723.0), ("1.5 minutes", 90.0), (" 7 Seconds ", 7.0),
+    # as a stopwatch shows it: m:ss, h:mm:ss
+    ("1:35", 95.0), ("0:07.5", 7.5), ("12:00", 720.0), ("1:02:03", 3723.0),
+])
 def test_a_duration_is_finite_seconds_at_least_zero(value: object, expected: float) -> None:
     from cepb_annotate.core.model import seconds
 
     assert seconds(value, "t") == expected
 
 
-@pytest.mark.parametrize("value", [-1, "soon", float("nan"), float("inf"), None, [3]])
+@pytest.mark.parametrize("value", [-1, "soon", float("nan"), float("inf"), None, [3],
+                                   "1:75", "1:60:00", "1:5", "35 s 1 min", "1 s 2 s", "5 parsecs", "1 min 35", ":35", "1::35"])
 def test_anything_else_is_no_duration(value: object) -> None:
     from cepb_annotate.core.model import seconds
 

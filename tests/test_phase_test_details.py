@@ -237,7 +237,7 @@ def test_a_phases_video_typed_in_the_phases_tab_is_one_undo_step(app: Any) -> No
     app.phase_details.typed("time_vision_s", event, "12.5 s")
     wait_until(app.lock, lambda: s.scene_file.phase_details.of("sequential").get("time_vision_s") == 12.5)
     wait_until(app.lock, lambda: app.fake.notes[-1][0] != "Undone")
-    assert app.fake.notes[-1][1] == "the time overall of the Sequential test is a number of seconds, got 'soon'"
+    assert app.fake.notes[-1][1] == "the time overall of the Sequential test is a number of seconds (95, 95 s, 1:35 or 1 min 35 s), got 'soon'"
     assert s.scene_file.phase_details.of("sequential") == {"time_vision_s": 12.5}  # the bad time went nowhere
 
 

@@ -78,8 +78,9 @@ def check_upload(name: str, data: bytes) -> None:
 
 
 def parse_seconds(text: str) -> float | None:
-    """The elapsed-time field: empty means not recorded; otherwise a number of seconds >= 0."""
-    text = text.strip().removesuffix("s").strip()
+    """The elapsed-time field: empty means not recorded; otherwise a duration (seconds >= 0,
+    typed as :func:`~cepb_annotate.core.model.seconds` reads it: ``95``, ``95 s``, ``1:35``)."""
+    text = text.strip()
     return seconds(text, "the elapsed time", error=CepbError) if text else None
 
 

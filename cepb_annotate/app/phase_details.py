@@ -101,9 +101,9 @@ class PhaseDetails:
             phase = self.chosen
 
         def apply() -> None:
-            # A time may be typed with its unit ("412 s"), as the other time fields take it.
-            typed = value if key == "video" else value.strip().removesuffix("s").strip()
-            self.app.session.phases.set_phase_detail(phase, key, typed)
+            # A time may be typed with its unit ("412 s") or as a stopwatch shows it ("6:52"),
+            # as every time field takes it (the session reads it).
+            self.app.session.phases.set_phase_detail(phase, key, value)
 
         self.app.after_typing(f"phase detail {key}", event, apply)
 

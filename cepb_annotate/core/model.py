@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from collections.abc import Iterable
@@ -692,14 +693,53 @@ def is_seconds(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value >= 0
 
 
+_UNIT_SECONDS = {
+    **dict.fromkeys(("h", "hr", "hrs", "hour", "hours"), 3600.0),
+    **dict.fromkeys(("m", "min", "mins", "minute", "minutes"), 60.0),
+    **dict.fromkeys(("s", "sec", "secs", "second", "seconds"), 1.0),
+}
+_AMOUNT = r"(?:\d+(?:\.\d*)?|\.\d+)"
+_WITH_UNITS = re.compile(rf"(?:{_AMOUNT}\s*[a-z]+\s*)+")
+_AMOUNT_UNIT = re.compile(rf"({_AMOUNT})\s*([a-z]+)")
+_CLOCK = re.compile(r"(?:(\d+):)?(\d+):(\d\d(?:\.\d*)?)")
+DURATION_FORMS = "95, 95 s, 1:35 or 1 min 35 s"
+"""How a duration may be typed (said in the message refusing one)."""
+
+
+def _typed_duration(text: str) -> float | None:
+    """Seconds from a duration typed with units (``95 s``, ``1 min 35 s``, ``1m35s``, ``2 h``)
+    or as a stopwatch shows it (``1:35``, ``1:02:03``); None when it is neither. Units
+    come largest first, each once; a clock's seconds (and minutes after hours) are below 60."""
+    t = text.strip().lower()
+    clock = _CLOCK.fullmatch(t)
+    if clock:
+        hours, minutes, secs = clock.groups()
+        if float(secs) >= 60 or (hours is not None and int(minutes) >= 60):
+            return None
+        return (int(hours or 0) * 60 + int(minutes)) * 60 + float(secs)
+    if not _WITH_UNITS.fullmatch(t):
+        return None
+    total, last = 0.0, math.inf
+    for amount, unit in _AMOUNT_UNIT.findall(t):
+        scale = _UNIT_SECONDS.get(unit)
+        if scale is None or scale >= last:
+            return None
+        total, last = total + float(amount) * scale, scale
+    return total
+
+
 def seconds(value: object, what: str, *, error: type[CepbError] = InvalidValue) -> float:
-    """A duration as typed (a number, or text such as ``"12.5"``): finite seconds >= 0, else ``error``."""
+    """A duration as typed: a number, or text such as ``"12.5"``, ``"412 s"``, ``"1:35"``
+    (a stopwatch's minutes and seconds) or ``"1 min 35 s"``: finite seconds >= 0, else ``error``."""
     if not isinstance(value, (str, SupportsFloat)):
-        raise error(f"{what} is a number of seconds, got {value!r}")
+        raise error(f"{what} is a number of seconds ({DURATION_FORMS}), got {value!r}")
     try:
         number = float(value)
     except (TypeError, ValueError):
-        raise error(f"{what} is a number of seconds, got {value!r}") from None
+        typed = _typed_duration(value) if isinstance(value, str) else None
+        if typed is None:
+            raise error(f"{what} is a number of seconds ({DURATION_FORMS}), got {value!r}") from None
+        number = typed
     if not is_seconds(number):
         raise error(f"{what} is a number of seconds >= 0, got {value!r}")
     return number

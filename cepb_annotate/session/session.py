@@ -704,13 +704,13 @@ class Session:
         self._state.edit("subset", run=dataclasses.replace(self.run, subset=value))
 
     def set_detail(self, key: str, value: str | float | None) -> None:
-        """One submission detail; empty text clears it, ``time_*_s`` fields must be numbers."""
+        """One submission detail; empty text clears it, ``time_*_s`` fields are durations (:func:`~cepb_annotate.core.model.seconds`)."""
         if key not in SUBMISSION_FIELDS:
             raise EditError(f"a submission detail is one of {', '.join(SUBMISSION_FIELDS)}, got {key!r}")
         if isinstance(value, str):
             value = value.strip() or None
         if value is not None and key.startswith("time_"):
-            value = seconds(value, key, error=EditError)
+            value = seconds(value, f"the {key.removesuffix('_s').replace('_', ' ')}", error=EditError)
         values = dict(self.scene_file.details.values)
         if value is None:
             values.pop(key, None)
