@@ -334,3 +334,29 @@ def test_a_closed_tabs_proposal_stays_as_an_ordinary_object(app: Any) -> None:
     assert [i.uid for i in s.run.instances] == [inst.uid]
     key(app, "Escape", reopened)  # nothing to discard there: the object stays
     assert [i.uid for i in s.run.instances] == [inst.uid]
+
+
+def test_the_clicks_of_the_proposal_on_show_are_marked_a_plus_on_it_a_cross_off_it(app: Any) -> None:
+    from cepb_annotate.app.draw import CLICK_COLOR, NEGATIVE_COLOR, click_marks
+
+    key(app, "A")
+    tab(app).choose(app_text.choice_label(app._choices, 1))
+    assert drawn(app, "clicks") is None
+    x, y = deepest(BOX.geometry)
+    click(app, x, y)
+    assert drawn(app, "clicks") is not None and drawn(app, "clicks_edge") is not None
+    click(app, 20, 20, handler="on_shift_click")  # the floor: not the object
+    assert proposal(app).clicks == [(pytest.approx(x, abs=0.5), pytest.approx(y, abs=0.5))]
+    assert len(proposal(app).negatives) == 1
+    # The marks: a plus (a level and an upright stroke) at the click, a cross at the shift-click.
+    f = app.drawer.frame
+    segs, colors = click_marks(f, [(x, y)], [(20.0, 20.0)])
+    assert segs.shape == (4, 2, 3) and colors.shape == (4, 2, 3)
+    assert [tuple(c[0]) for c in colors] == [CLICK_COLOR, CLICK_COLOR, NEGATIVE_COLOR, NEGATIVE_COLOR]
+    world = f.to_world([(x, y), (20.0, 20.0)])
+    assert np.allclose(segs[:2].mean(axis=1)[:, :2], world[0][:2]) and np.allclose(segs[2:].mean(axis=1)[:, :2], world[1][:2])
+    assert np.isclose(segs[0, 0, 1], segs[0, 1, 1]) and np.isclose(segs[1, 0, 0], segs[1, 1, 0])  # level, upright
+    assert not np.isclose(segs[2, 0, 0], segs[2, 1, 0]) and not np.isclose(segs[2, 0, 1], segs[2, 1, 1])  # slanted
+    key(app, "Escape")
+    assert drawn(app, "clicks") is None and drawn(app, "clicks_edge") is None
+

@@ -58,7 +58,11 @@ PROPOSAL_COLOR = (255, 140, 0)
 """The edge of the assist's proposal on show (thick, orange, over everything)."""
 FLOOR_COLOR = (0, 200, 230)
 """The box's floor: a cyan quadrilateral with a cross at each corner."""
-Z_PROPOSAL, Z_FLOOR = 0.02, 0.015
+CLICK_COLOR, NEGATIVE_COLOR, MARK_EDGE = (86, 180, 233), (225, 25, 60), (20, 20, 20)
+"""The assist's clicks on show: a sky-blue plus where the object is, a crimson cross where
+it is not (two shapes as well as two colours: told apart without colour vision), each
+over a wider dark stroke that keeps it seen on any object."""
+Z_PROPOSAL, Z_FLOOR, Z_CLICKS = 0.02, 0.015, 0.025
 PHOTO_CACHE = 4
 """Decoded photos kept for switching between trials."""
 
@@ -260,6 +264,8 @@ class TabDrawer:
         self._draft_closing: Redrawn[viser.LineSegmentsHandle] = Redrawn()
         self._draft_points: Redrawn[viser.BatchedMeshHandle] = Redrawn()
         self._proposal: Redrawn[viser.LineSegmentsHandle] = Redrawn()
+        self._clicks: Redrawn[viser.LineSegmentsHandle] = Redrawn()
+        self._clicks_edge: Redrawn[viser.LineSegmentsHandle] = Redrawn()
         self._floor: Redrawn[viser.LineSegmentsHandle] = Redrawn()
         self._disk = disk_mesh(HANDLE_RADIUS)
         self._small_disk = disk_mesh(HANDLE_RADIUS * 0.7)
@@ -279,6 +285,22 @@ class TabDrawer:
                                                 thickness_units="screen")
 
         self._proposal.show(key, make)
+
+    def assist_clicks(self, clicks: Sequence[tuple[float, float]], negatives: Sequence[tuple[float, float]]) -> None:
+        """Where this tab clicked for the proposal on show: a plus at each click on the
+        object, a cross at each shift-click off it (none: nothing)."""
+        f = self.shared.frame
+        key = None if not clicks and not negatives else (tuple(clicks), tuple(negatives), f)
+
+        def make(edge: bool) -> Callable[[], viser.LineSegmentsHandle]:
+            def made() -> viser.LineSegmentsHandle:
+                segs, colors = click_marks(f, clicks, negatives, edge=edge)
+                return self.scene.add_line_segments("/tab/clicks_edge" if edge else "/tab/clicks", segs, colors=colors,
+                                                    thickness=8.0 if edge else 3.5, thickness_units="screen")
+            return made
+
+        self._clicks_edge.show(key, make(True))
+        self._clicks.show(key, make(False))
 
     def floor_marking(self, corners: Sequence[tuple[float, float]] | None) -> None:
         """The floor corners this tab has marked so far, joined in order (None or none: nothing)."""
@@ -393,6 +415,23 @@ class TabDrawer:
         else:
             self._draft_closing.clear()
         self._draft_points.show((np.asarray(d.points).tobytes(), d.color, f), points)
+
+
+def click_marks(frame: PhotoFrame, clicks: Sequence[tuple[float, float]], negatives: Sequence[tuple[float, float]],
+                *, edge: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The assist's clicks as line segments in the world (N x 2 x 3) and their colours
+    (N x 2 x 3): a plus at each click on the object, a cross at each click off it; with
+    ``edge``, the dark stroke drawn wider under them (a little longer, a little lower)."""
+    r = max(frame.width, frame.height) / 60.0 * (1.15 if edge else 1.0)
+    out, colors = [], []
+    for points, arms, color in ((clicks, ((r, 0.0), (0.0, r)), CLICK_COLOR),
+                                (negatives, ((r, r), (r, -r)), NEGATIVE_COLOR)):
+        pts = np.asarray(points, float).reshape(-1, 2)
+        for d in arms:
+            ends = np.stack([pts - d, pts + d], axis=1).reshape(-1, 2)
+            out.append(frame.to_world(ends, Z_CLICKS if edge else Z_CLICKS + 0.002).reshape(-1, 2, 3))
+            colors.append(np.broadcast_to(np.asarray(MARK_EDGE if edge else color, np.uint8), (len(pts), 2, 3)))
+    return np.concatenate(out), np.concatenate(colors)
 
 
 def floor_segments(frame: PhotoFrame, corners: Sequence[tuple[float, float]], *, closed: bool) -> np.ndarray:

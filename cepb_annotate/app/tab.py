@@ -134,6 +134,7 @@ class Tab:
                 d.handles(None, None)
                 d.draft(None)
                 d.proposal(None)
+                d.assist_clicks((), ())
                 d.floor_marking(None)
                 return
             uid = s.selected
@@ -143,6 +144,9 @@ class Tab:
             d.draft(scene.draft_drawing(s.draft) if s.draft is not None else None)
             proposed = s.run.instance(s.proposal) if s.proposal is not None else None
             d.proposal(proposed.outline if proposed is not None else None)
+            pending = self.proposal if proposed is not None and self.proposal is not None \
+                and self.proposal.uid == s.proposal else None
+            d.assist_clicks(pending.clicks if pending else (), pending.negatives if pending else ())
             d.floor_marking(s.floor_marking)
 
     def active_vertex(self) -> tuple[int, int, int] | None:
