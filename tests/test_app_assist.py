@@ -360,3 +360,43 @@ def test_the_clicks_of_the_proposal_on_show_are_marked_a_plus_on_it_a_cross_off_
     key(app, "Escape")
     assert drawn(app, "clicks") is None and drawn(app, "clicks_edge") is None
 
+
+def test_a_pose_chosen_with_p_or_t_is_said_as_chosen_with_what_the_proposal_said_as_made(app: Any) -> None:
+    import dataclasses
+
+    from cepb_annotate.app.assist import Pending
+    from cepb_annotate.assist.propose import Proposal
+
+    made = Proposal((), (), None, True, 0.44, 0.30, 0.7, ("no silhouette fits the visible region",),
+                    scale_source="floor")
+    shown = dataclasses.replace(made, pose="flat", visible_only=False, agreement=0.38)
+    p = Pending("7", ("assist", 1), 1, 6, [(1.0, 1.0)], [], shown, turns=1, made=made)
+    said = app.assist._said(p)
+    first = said.split("\n\n")[0]
+    assert "pose **flat**, turned 90° (chosen with P / T), agreement 0.38" in first
+    assert "the scale from the box's floor corners" not in first  # the proposal was made visible-only
+    assert "As proposed (visible part only, confidence 0.30):" in said
+    assert "- no silhouette fits" in said  # said as the proposal's, not as the pose shown
+    as_made = app.assist._said(dataclasses.replace(p, proposal=dataclasses.replace(made, visible_only=False,
+                                                                                   pose="flat"), made=None, turns=0))
+    assert "pose **flat**, confidence 0.30; the scale from the box's floor corners" in as_made
+    assert "As proposed" not in as_made
+
+
+def test_p_with_one_pose_fitted_says_so() -> None:
+    from cepb_annotate.session.session import Session
+
+    banana = Placed(8, "flat", (160, 120), 30, FLOOR_MM, (230, 200, 40))  # the banana rests one way only
+    photo, _ = render([banana])
+    run = Run(Image(1, "banana.png", WIDTH, HEIGHT), subset=1)
+    with running_app(Session(SceneFile(runs=(run,)), catalog=CATALOG, photos={1: encode_png(photo)})) as app:
+        key(app, "A")
+        tab(app).choose(app_text.choice_label(app._choices, 8))
+        click(app, *deepest(banana.geometry))
+        shown = app.session.run.instances[0].outline
+        assert not proposal(app).proposal.visible_only and len(proposal(app).proposal.candidates) == 1
+        key(app, "P")
+        assert app.fake.notes[-1] == ("Not possible", "the Plastic banana has one pose fitted here: T turns it")
+        assert app.session.run.instances[0].outline == shown
+        key(app, "T")  # a turn still works
+        assert app.session.run.instances[0].outline != shown

@@ -256,3 +256,28 @@ def test_two_pages_a_proposal_and_a_floor_marking_stay_in_the_page_that_made_the
     _key(other, "z")
     wait_until(lock, lambda: len(session.run.instances) == 1, timeout_s=20.0)
     page.wait_for_function(f"n => !({_ROW_JS})", arg=name, timeout=20_000)  # gone from the first page's table too
+
+
+def test_the_clicks_of_a_proposal_are_drawn_and_its_scale_is_said(env: Any) -> None:
+    app, session, lock, server, page = env
+    own = next(iter(app.tabs.values()))
+    page.get_by_text("Assist (A): a click outlines the chosen object").click()  # the checkbox's label
+    wait_until(lock, lambda: own.widgets.assist.value is True, timeout_s=20.0)
+    bh.wait_for_text(page, "The trial's depth image gives the scale")
+    bh.gui_input(page, "Find object").fill("cracker")
+    wait_until(lock, lambda: session.draft == () and session.draft_object == 1, timeout_s=20.0)
+    _click_photo(app, server, page, own.client.client_id, *deepest(BOX.geometry.difference(COVER.geometry)))
+    wait_until(lock, lambda: own.proposal is not None, timeout_s=20.0)
+    bh.wait_for_text(page, "the scale from the depth image")
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/tab/clicks'] != null", timeout=20_000)
+    # A shift-click on the sugar box: a point that is not the object, drawn as a cross.
+    version = session.version
+    page.keyboard.down("Shift")
+    _click_photo(app, server, page, own.client.client_id, *deepest(COVER.geometry.difference(BOX.geometry)))
+    page.keyboard.up("Shift")
+    wait_until(lock, lambda: own.proposal is not None and len(own.proposal.negatives) == 1
+               and len(own.proposal.clicks) == 1 and session.version != version, timeout_s=20.0)
+    _shot(page, "05_clicks_shown")
+    _key(page, "Escape")
+    wait_until(lock, lambda: own.proposal is None, timeout_s=20.0)
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/tab/clicks'] == null", timeout=20_000)

@@ -11,8 +11,9 @@ and an object chosen, a click on the photo (no outline points placed yet) runs
 :func:`cepb_annotate.assist.propose.propose` on the trial's photo, with every object
 outlined so far taken as in front, and puts the proposal into the trial at once as the
 chosen object's outline behind all others, so the numbers update in every tab; the tab
-that made it draws it with a thick orange edge while it is a proposal (other tabs see an
-ordinary object).
+that made it draws it with a thick orange edge while it is a proposal, and marks the clicks
+it was made from (other tabs see an ordinary object). The panel says where its scale came
+from, and, after P or T, the pose shown as chosen beside what the proposal said as made.
 
 * **Enter** accepts it: it stays as an ordinary outline (adding it and every change to
   it while proposed are one undo step).
@@ -65,6 +66,13 @@ KEEP_VIEW_S = 4.0
 SLOW_SECONDS = 0.5
 """The time to a proposal is shown when it took longer than this."""
 KEYS = "**Enter** accepts, **Esc** discards, a click refines (shift + click: not the object), **P** next pose, **T** turn 90°"
+SCALE_FROM = {
+    "depth": "the scale from the depth image",
+    "floor": "the scale from the box's floor corners",
+    "accepted": "the scale from the objects kept before on this photo",
+    "estimated": "the scale estimated (no depth image, no floor corners: **B** marks them)",
+}
+"""Where a proposal's scale came from (:attr:`Proposal.scale_source`), as the panel says it."""
 
 
 @dataclass
@@ -79,9 +87,13 @@ class Pending:
     clicks: list[tuple[float, float]]
     negatives: list[tuple[float, float]]
     proposal: Proposal
+    """The proposal as shown (after P or T: the pose chosen)."""
     candidate: int = 0
     turns: int = 0
     outline: Outline = field(default=())
+    made: Proposal | None = None
+    """The proposal as the last click made it (its pose, confidence and warnings), once P or
+    T has shown another pose; None while it is shown as made."""
 
 
 class AssistMode:
@@ -149,7 +161,9 @@ class AssistMode:
             return ""
         lines = ["**Assist on**: choose an object, then click it on the photo."]
         if s.scene_file.runs and s.vision_photo is None:
-            if s.run.floor_corners is not None:
+            if self._depth_of is not None and self._depth_of(s.run) is not None:
+                lines.append("The trial's depth image gives the scale and the depth edges.")
+            elif s.run.floor_corners is not None:
                 lines.append("The box's floor is marked: without depth, the scale comes from it (**B** marks it again).")
             else:
                 lines.append("Without a depth image, marking the box's floor corners (**B**) fixes the scale.")
@@ -257,7 +271,7 @@ class AssistMode:
                 raise CepbError("nothing was found under the click: click inside the object, away from its edge")
             pending.clicks = pending.clicks[:-1] if not negative else pending.clicks
             raise CepbError("that click found nothing: the proposal is unchanged")
-        pending.proposal, pending.candidate, pending.turns = proposal, 0, 0
+        pending.proposal, pending.candidate, pending.turns, pending.made = proposal, 0, 0, None
         self._put(tab, pending, proposal.outline)
 
     def _put(self, tab: Tab, pending: Pending, outline: Outline) -> None:
@@ -269,13 +283,25 @@ class AssistMode:
     def _said(self, p: Pending) -> str:
         q = p.proposal
         name = html.escape(self.app.catalog.get(p.catalog_id).name)
-        pose = "visible part only" if q.visible_only else f"pose **{html.escape(q.pose or '')}**"
-        if p.turns:
-            pose += f", turned {90 * p.turns}°"
-        lines = [f"**Proposal**: {name}, {pose}, confidence {q.confidence:.2f}"]
-        if q.seconds > SLOW_SECONDS:
-            lines.append(f"({q.seconds:.1f} s to propose)")
-        lines += [f"- {html.escape(w)}" for w in q.warnings]
+        made = p.made or q
+
+        def pose_of(r: Proposal) -> str:
+            return "visible part only" if r.visible_only else f"pose **{html.escape(r.pose or '')}**"
+
+        if p.made is None:
+            first = f"**Proposal**: {name}, {pose_of(q)}, confidence {q.confidence:.2f}"
+        else:  # P or T showed another fit: say which, and what the proposal as made said
+            turned = f", turned {90 * p.turns}°" if p.turns else ""
+            first = (f"**Proposal**: {name}, {pose_of(q)}{turned} (chosen with P / T), agreement "
+                     f"{q.agreement:.2f} with the visible region")
+        if not made.visible_only:
+            first += f"; {SCALE_FROM.get(made.scale_source, html.escape(made.scale_source))}"
+        lines = [first]
+        if made.seconds > SLOW_SECONDS:
+            lines.append(f"({made.seconds:.1f} s to propose)")
+        if made.warnings and p.made is not None:
+            lines.append(f"As proposed ({pose_of(made)}, confidence {made.confidence:.2f}):")
+        lines += [f"- {html.escape(w)}" for w in made.warnings]
         lines.append(KEYS)
         return "\n\n".join(lines)
 
@@ -299,24 +325,38 @@ class AssistMode:
 
     def next_pose(self, tab: Tab) -> bool:
         p = self.live(tab)
-        if p is None or len(p.proposal.candidates) < 2:
+        if p is None:
             return False
-        p.candidate = (p.candidate + 1) % len(p.proposal.candidates)
+        candidates = (p.made or p.proposal).candidates
+        if len(candidates) < 2:
+            name = self.app.catalog.get(p.catalog_id).name
+            raise CepbError(f"the {name} has {'one pose' if candidates else 'no pose'} fitted here: "
+                            + ("T turns it" if candidates else "outline it by hand, or click again to refine"))
+        p.candidate = (p.candidate + 1) % len(candidates)
         p.turns = 0
         self._show_candidate(tab, p)
         return True
 
     def turn(self, tab: Tab) -> bool:
         p = self.live(tab)
-        if p is None or not p.proposal.candidates:
+        if p is None:
             return False
+        if not (p.made or p.proposal).candidates:
+            name = self.app.catalog.get(p.catalog_id).name
+            raise CepbError(f"the {name} has no pose fitted here to turn: outline it by hand, or click again to refine")
         p.turns = (p.turns + 1) % 4
         self._show_candidate(tab, p)
         return True
 
     def _show_candidate(self, tab: Tab, p: Pending) -> None:
-        cand = p.proposal.candidates[p.candidate]
-        p.proposal = replace(p.proposal, pose=cand.pose, agreement=cand.agreement, visible_only=False)
+        made = p.made or p.proposal
+        if p.candidate == 0 and p.turns == 0 and not made.visible_only:  # back to the proposal as made
+            p.proposal, p.made = made, None
+            self._put(tab, p, made.outline)
+            return
+        p.made = made
+        cand = made.candidates[p.candidate]
+        p.proposal = replace(made, pose=cand.pose, agreement=cand.agreement, visible_only=False)
         outline = cand.outline
         if p.turns:
             photo = self._photo(p.image_id)
