@@ -45,7 +45,7 @@ import json
 import statistics
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -56,7 +56,7 @@ from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.assist.camera import default_intrinsics
 from cepb_annotate.assist.floor import FloorPlane, floor_plane
-from cepb_annotate.assist.propose import propose, scale_from_accepted
+from cepb_annotate.assist.propose import Proposal, propose, scale_from_accepted
 from cepb_annotate.core.catalog import load_catalog
 from cepb_annotate.core.model import Outline
 from cepb_annotate.core.occlusion import occluded_fractions
@@ -203,7 +203,10 @@ class Tally:
         self.visible_only += other.visible_only
 
 
-def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, seed: int = SEED) -> Tally:
+def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, seed: int = SEED,
+              proposer: Callable[..., Proposal] = propose) -> Tally:
+    """The simulated user on one scene; ``proposer`` makes the proposals (:func:`propose`, or
+    one that records or times them: ``benchmarks/assist_speed.py``)."""
     catalog = load_catalog()
     table = load_shape_table()
     scene = generate_scene(subset, seed, index, catalog=catalog)  # type: ignore[arg-type]
@@ -229,7 +232,7 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, se
         kw = dict(shape=table.shape(scene.objects[i].catalog_id), in_front=list(accepted),
                   depth=depth if use_depth else None, scale=None if use_depth else scale_from_accepted(scales),
                   floor=floor)
-        p = propose(rgb, clicks=clicks, **kw)  # type: ignore[arg-type]
+        p = proposer(rgb, clicks=clicks, **kw)
         first = p
         score = iou(outline_to_geometry(p.outline), gt)
         tally.ious.append(score)
@@ -256,7 +259,7 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, se
                     clicks.append(pt)
                 else:
                     negatives.append(pt)
-                p = propose(rgb, clicks=clicks, negatives=negatives, **kw)  # type: ignore[arg-type]
+                p = proposer(rgb, clicks=clicks, negatives=negatives, **kw)
                 best = max(best, iou(outline_to_geometry(p.outline), gt))
         tally.ious3.append(best)
         accepted.append(first.outline)

@@ -107,7 +107,7 @@ def _project(camera: Intrinsics, placement: Placement, local: np.ndarray, z: np.
     y0 = (v0 - camera.cy) * zb / camera.fy
     lx = local[:, 0] * c - local[:, 1] * s
     ly = local[:, 0] * s + local[:, 1] * c
-    up = np.broadcast_to(np.asarray(z, float), lx.shape)
+    up = z if isinstance(z, np.ndarray) and z.dtype == np.float64 and z.shape == lx.shape else np.broadcast_to(np.asarray(z, float), lx.shape)
     if placement.tilt is None:
         x, y, depth = x0 + lx, y0 + ly, zb - up
     else:
@@ -115,7 +115,10 @@ def _project(camera: Intrinsics, placement: Placement, local: np.ndarray, z: np.
         cam = np.array([x0, y0, zb])[:, None] + r @ np.vstack((lx, ly, up))
         x, y, depth = cam[0], cam[1], cam[2]
     depth = np.maximum(depth, 1.0)
-    return np.column_stack((camera.cx + camera.fx * x / depth, camera.cy + camera.fy * y / depth))
+    out = np.empty((lx.shape[0], 2))
+    out[:, 0] = camera.cx + camera.fx * x / depth
+    out[:, 1] = camera.cy + camera.fy * y / depth
+    return out
 
 
 def silhouette(camera: Intrinsics, placement: Placement) -> BaseGeometry:

@@ -130,10 +130,19 @@ def edge_field(image: np.ndarray, hidden: np.ndarray, inside: np.ndarray) -> np.
 def contour_field(mask: np.ndarray) -> np.ndarray:
     """A silhouette's contour in the form of :func:`edge_field` (h, w, 2 float32): its
     gradient's length (about one per pixel of contour) times (cos 2θ, sin 2θ)."""
+    out = np.empty((*mask.shape[:2], 2), np.float32)
+    _contour_into(mask, out)
+    return out
+
+
+def _contour_into(mask: np.ndarray, out: np.ndarray) -> None:
+    """:func:`contour_field` of ``mask`` (float32) written into ``out[..., 0:2]``."""
     gx = cv2.Sobel(mask, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(mask, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-    g = np.sqrt(gx * gx + gy * gy) + 1e-12
-    return np.dstack(((gx * gx - gy * gy) / g, 2 * gx * gy / g)).astype(np.float32)
+    xx, yy = gx * gx, gy * gy
+    g = np.sqrt(xx + yy) + 1e-12
+    np.divide(xx - yy, g, out=out[..., 0])
+    np.divide(2 * gx * gy, g, out=out[..., 1])
 
 
 @functools.lru_cache(maxsize=256)
@@ -176,6 +185,8 @@ def _template(camera: Intrinsics, win: Window, placement: Placement) -> tuple[np
 
 def _cut(wmap: np.ndarray, x0: int, y0: int, width: int, height: int) -> np.ndarray:
     """``wmap``'s rectangle from (x0, y0), ``width`` x ``height``, zero where it reaches past the map."""
+    if x0 >= 0 and y0 >= 0 and x0 + width <= wmap.shape[1] and y0 + height <= wmap.shape[0]:
+        return wmap[y0 : y0 + height, x0 : x0 + width]  # within the map: a view, nothing copied
     sub = np.zeros((height, width, *wmap.shape[2:]), np.float32)
     sx0, sy0 = max(x0, 0), max(y0, 0)
     sx1, sy1 = min(x0 + width, wmap.shape[1]), min(y0 + height, wmap.shape[0])
@@ -190,7 +201,10 @@ def _templates(camera: Intrinsics, win: Window, placement: Placement, edged: boo
     of one proposal (the first, the guided ones) try the same placements (read only)."""
     tpl, origin = _template(camera, win, placement)
     if edged:
-        tpl = np.dstack((tpl, contour_field(tpl)))
+        both = np.empty((*tpl.shape, 3), np.float32)
+        both[..., 0] = tpl
+        _contour_into(tpl, both[..., 1:])
+        tpl = both
     tpl.flags.writeable = False
     return tpl, origin
 
@@ -203,12 +217,12 @@ def _peak(r: np.ndarray) -> tuple[float, float, float]:
         a, b, c = r[y, x - 1], r[y, x], r[y, x + 1]
         d = a - 2 * b + c
         if d < 0:
-            fx += float(np.clip(0.5 * (a - c) / d, -0.5, 0.5))
+            fx += float(min(max(0.5 * (a - c) / d, -0.5), 0.5))
     if 0 < y < r.shape[0] - 1:
         a, b, c = r[y - 1, x], r[y, x], r[y + 1, x]
         d = a - 2 * b + c
         if d < 0:
-            fy += float(np.clip(0.5 * (a - c) / d, -0.5, 0.5))
+            fy += float(min(max(0.5 * (a - c) / d, -0.5), 0.5))
     return fx, fy, float(val)
 
 

@@ -27,9 +27,12 @@ away (:data:`DEFAULT_DISTANCE_MM`).
 from __future__ import annotations
 
 import math
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -201,11 +204,11 @@ def propose(
     # Edges score the fit without a depth image only (with one, depth's edges are in the
     # region). Without depth, what is in front is the outlines' (every segmentation's
     # ``in_front``), so the photo's edge field is the same for every attempt: made once.
-    edges = None if depth_window is not None or EDGE_WEIGHT <= 0 else edge_field(image, front, win.inside)
+    # It is made beside the first segmentation (another core), which does not need it.
+    edges_made = None if depth_window is not None or EDGE_WEIGHT <= 0 else _beside(edge_field, image, front, win.inside)
 
-    def attempt(seed_radius: float | None,
-                guide: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Segmentation, list[Fit], list[Candidate]]:
-        seg = visible_region(
+    def segment(seed_radius: float | None, guide: tuple[np.ndarray, np.ndarray] | None = None) -> Segmentation:
+        return visible_region(
             image,
             clicks=[(float(x), float(y)) for x, y in work_clicks],
             negatives=[(float(x), float(y)) for x, y in work_neg],
@@ -221,21 +224,32 @@ def propose(
             guide=guide,
             pixel_mm=at_click / (cam.fx * win.scale) if depth_window is not None and at_click is not None else None,
         )
+
+    def fitted(seg: Segmentation) -> tuple[Segmentation, list[Fit], list[Candidate]]:
         fits, candidates = _fit(seg, shape if fittable else None, cam, win, work_clicks, work_neg, dists, tilt,
                                 (cx, cy), (w, h), edges)
         return seg, fits, candidates
 
-    seg, fits, candidates = attempt(None)
-    collapsed = float(seg.region.sum()) < math.pi * (0.45 * expected.min_extent) ** 2
-    if not seg.depth_region_used and fittable and collapsed:
+    def attempt(seed_radius: float | None,
+                guide: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Segmentation, list[Fit], list[Candidate]]:
+        return fitted(segment(seed_radius, guide))
+
+    first_seg = segment(None)
+    edges = edges_made.result() if edges_made is not None else None
+    collapsed = float(first_seg.region.sum()) < math.pi * (0.45 * expected.min_extent) ** 2
+    retries = []
+    if not first_seg.depth_region_used and fittable and collapsed:
         # Colour alone: GrabCut may have settled on a piece of the object (its colour
         # models started from too small a seed) or taken in a neighbour. Larger seeds,
         # sized from the object's likeliest pose at the expected scale, are tried; the
-        # region whose best silhouette agrees best with it is kept.
-        for radius in (0.45 * expected.likely_width,):
-            other = attempt(radius)
-            if other[1] and (not fits or other[1][0].agreement > fits[0].agreement):
-                seg, fits, candidates = other
+        # region whose best silhouette agrees best with it is kept. They do not depend
+        # on the first region's fit: they run beside it.
+        retries = [_beside(attempt, radius) for radius in (0.45 * expected.likely_width,)]
+    seg, fits, candidates = fitted(first_seg)
+    for retry in retries:
+        other = retry.result()
+        if other[1] and (not fits or other[1][0].agreement > fits[0].agreement):
+            seg, fits, candidates = other
     if depth_window is None and fittable and fits and fits[0].agreement >= GUIDE_AGREEMENT:
         # Colour alone finds a piece of a printed object (its clicked colour), or stops at
         # a shadow. The fitted silhouette, unforeshortened, outside what is in front, seeds
@@ -248,9 +262,13 @@ def propose(
                         [(float(x), float(y)) for x, y in work_neg], seg.alike, outside=NO_DEPTH_OUTSIDE,
                         edges=edges, edge_weight=EDGE_WEIGHT)
         first_region = seg.region
-        for placed in [fits[0].placement, *search.alternatives(fits[0].placement, GUIDE_SHARE, GUIDE_PLACES - 1)]:
-            shown = silhouette_mask(cam, win, replace(placed, squash=(1.0, 1.0))) & ~seg.in_front
-            other = attempt(None, (shown, first_region))
+        # Without depth every segmentation's ``in_front`` is the outlines': the guides do
+        # not depend on one another's results, so they run side by side and are then
+        # taken in turn.
+        guides = [(silhouette_mask(cam, win, replace(placed, squash=(1.0, 1.0))) & ~seg.in_front, first_region)
+                  for placed in [fits[0].placement, *search.alternatives(fits[0].placement, GUIDE_SHARE,
+                                                                          GUIDE_PLACES - 1)]]
+        for other in _side_by_side(attempt, [(None, guide) for guide in guides]):
             if other[1] and other[1][0].agreement >= fits[0].agreement:
                 seg, fits, candidates = other
     visible_geom = _mask_geometry(seg.region, win)
@@ -291,6 +309,33 @@ def propose(
     return Proposal(outline, visible, pose, visible_only, round(agreement, 4), round(confidence, 4),
                     round(time.perf_counter() - start, 4), tuple(warnings), tuple(candidates), px_per_mm,
                     "depth" if seg.top_mm is not None else source)
+
+
+_T = TypeVar("_T")
+_POOL: list[ThreadPoolExecutor] = []
+_POOL_LOCK = threading.Lock()
+
+
+def _beside(fn: Callable[..., _T], *args: object) -> Future[_T]:
+    """``fn(*args)`` started on the assist's worker thread (made when first needed), to run
+    beside what the calling thread does next. OpenCV's GrabCut, template matching and
+    filters release the interpreter's lock, so on two cores the two share the work;
+    results are the same as run in turn (GrabCut's random generator is seeded on the
+    thread that runs it)."""
+    with _POOL_LOCK:
+        if not _POOL:
+            _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="cepb-assist"))
+        pool = _POOL[0]
+    return pool.submit(fn, *args)
+
+
+def _side_by_side(fn: Callable[..., _T], calls: Sequence[tuple[object, ...]]) -> list[_T]:
+    """``[fn(*a) for a in calls]``, all but the first on the worker thread (:func:`_beside`)
+    while the calling thread runs the first."""
+    if not calls:
+        return []
+    others = [_beside(fn, *a) for a in calls[1:]]
+    return [fn(*calls[0]), *(f.result() for f in others)]
 
 
 def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
