@@ -271,12 +271,13 @@ def test_the_clicks_of_a_proposal_are_drawn_and_its_scale_is_said(env: Any) -> N
     bh.wait_for_text(page, "the scale from the depth image")
     page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/tab/clicks'] != null", timeout=20_000)
     # A shift-click on the sugar box: a point that is not the object, drawn as a cross.
-    version = session.version
+    made = own.proposal.proposal
     page.keyboard.down("Shift")
     _click_photo(app, server, page, own.client.client_id, *deepest(COVER.geometry.difference(BOX.geometry)))
     page.keyboard.up("Shift")
+    # The proposal made again (its outline may be the same: the point lies off the box anyway).
     wait_until(lock, lambda: own.proposal is not None and len(own.proposal.negatives) == 1
-               and len(own.proposal.clicks) == 1 and session.version != version, timeout_s=20.0)
+               and len(own.proposal.clicks) == 1 and own.proposal.proposal is not made, timeout_s=20.0)
     _shot(page, "05_clicks_shown")
     _key(page, "Escape")
     wait_until(lock, lambda: own.proposal is None, timeout_s=20.0)

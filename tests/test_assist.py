@@ -92,8 +92,11 @@ def test_a_tilted_object_is_foreshortened() -> None:
 
 
 def test_poses_can_be_cycled(box_under_bar) -> None:
-    photo, depth = box_under_bar
-    p = _propose(photo, depth, BOX, in_front=[COVER], front_objects=[COVER])
+    # Without depth every pose is a candidate (with depth, the box lying on the floor
+    # could not stand on its side or end: only "flat" is tried, see below).
+    photo, _ = box_under_bar
+    truth = CAMERA.fx / BOX.base_mm
+    p = _propose(photo, None, BOX, in_front=[COVER], front_objects=[COVER], scale=(truth / 1.2, truth * 1.2))
     assert [c.pose for c in p.candidates][:1] == ["flat"] and len({c.pose for c in p.candidates}) == 3
     other = with_candidate(p, 1)
     assert other.pose == p.candidates[1].pose and other.outline == p.candidates[1].outline
@@ -478,10 +481,12 @@ def test_with_depth_a_clear_object_with_half_its_readings_missing_is_found_whole
     p = _propose(photo, depth, glass)
     assert iou(outline_to_geometry(p.visible), glass.geometry) >= 0.7
     assert p.pose == "lying" and iou(outline_to_geometry(p.outline), glass.geometry) >= 0.9
-    # Without the holes (and the surface's rim) joined, the region is a piece: the test means something.
+    # Without the holes (and the surface's rim) joined, the region is a piece and the fit
+    # worse: the test means something.
     monkeypatch.setattr(segment, "RIM_STEPS", 0)
     q = _propose(photo, depth, glass)
-    assert iou(outline_to_geometry(q.outline), glass.geometry) < 0.8
+    assert iou(outline_to_geometry(q.visible), glass.geometry) < 0.7
+    assert iou(outline_to_geometry(q.outline), glass.geometry) < 0.85
 
 
 def test_with_depth_a_neighbour_a_few_mm_lower_is_not_the_objects_side(monkeypatch) -> None:
@@ -524,3 +529,51 @@ def test_with_depth_a_thin_part_continuing_the_surface_is_kept(monkeypatch) -> N
     monkeypatch.setattr(segment, "RIM_STEPS", 0)
     r = _propose(photo, depth, driver)
     assert iou(outline_to_geometry(r.visible), driver.geometry) < 0.8
+
+
+def test_with_depth_no_pose_taller_than_the_objects_top_above_the_floor_is_fitted(monkeypatch) -> None:
+    # The pen box lying flat (15 mm high), all but its end hidden under the cracker box:
+    # the square end seen fits the box standing on its end (150 mm) as well as lying flat.
+    # The depth image says its top is 15 mm above the floor, so it cannot be standing.
+    import cepb_annotate.assist.propose as propose_module
+
+    pen = Placed(30, "flat", (170, 120), 0, FLOOR_MM, (40, 60, 200))
+    cover = Placed(1, "flat", (145, 120), 0, FLOOR_MM, (200, 180, 40))
+    photo, depth = render([cover, pen])
+    assert pen.geometry.difference(cover.geometry).area < 0.25 * pen.geometry.area  # mostly hidden
+    p = _propose(photo, depth, pen, in_front=[cover], front_objects=[cover])
+    assert p.pose == "flat" and iou(outline_to_geometry(p.outline), pen.geometry) >= 0.9
+    assert {c.pose for c in p.candidates} == {"flat"}  # the taller poses are not tried
+    rough, noisy = degrade(photo, depth)
+    q = _propose(rough, noisy, pen, in_front=[cover], front_objects=[cover])
+    assert q.pose == "flat" and iou(outline_to_geometry(q.outline), pen.geometry) >= 0.8
+    # Every pose allowed, the box is fitted standing on its end: the test means something.
+    monkeypatch.setattr(propose_module, "POSE_HEIGHT_TOLERANCES", 1e6)
+    r = _propose(photo, depth, pen, in_front=[cover], front_objects=[cover])
+    assert r.pose == "end" and iou(outline_to_geometry(r.outline), pen.geometry) < 0.5
+
+
+def test_with_depth_the_fit_is_drawn_to_the_objects_pieces_beyond_what_lies_across_it(monkeypatch) -> None:
+    # A spoon on a pile (420 mm from the camera), a board lying across its handle and a
+    # box over its bowl, both outlined in front: the click is on the handle's piece
+    # between them. Its other piece, beyond the board, is at the handle's depth: the
+    # spoon is fitted reaching it, not with the handle run under the box.
+    import cepb_annotate.assist.segment as segment
+
+    spoon = Placed(27, "flat", (160, 120), 0, 420.0, (190, 190, 200))
+    board = Placed(22, "flat", (140, 120), 90, 406.0, (40, 60, 200))
+    box = Placed(1, "flat", (250, 120), 0, 406.0, (200, 180, 40))
+    photo, depth = render([board, box, spoon])
+    seen = spoon.geometry.difference(board.geometry).difference(box.geometry)
+    assert len(shapely.get_parts(seen)) == 2  # two pieces of handle, the bowl hidden
+    click = deepest(max(shapely.get_parts(seen), key=lambda g: g.area))
+
+    def proposal(rgb: np.ndarray, z: np.ndarray):
+        return propose(rgb, shape=TABLE.shape(27), clicks=[click], in_front=[board.outline, box.outline], depth=z,
+                       camera=CAMERA)
+
+    for rgb, z in ((photo, depth), degrade(photo, depth)):
+        assert iou(outline_to_geometry(proposal(rgb, z).outline), spoon.geometry) >= 0.9
+    # Without the pieces beyond, the fit leaves the handle's end out: the test means something.
+    monkeypatch.setattr(segment, "_beyond", lambda *args: None)
+    assert iou(outline_to_geometry(proposal(photo, depth).outline), spoon.geometry) < 0.85

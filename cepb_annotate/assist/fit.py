@@ -10,6 +10,10 @@ position at once (:func:`cv2.matchTemplate`, a correlation):
   not there, or it would be seen; 0 on the one-pixel ring around the region (its traced
   edge is uncertain by that much) and on pixels apart from the region at its depth
   (another visible piece of the object, split off by what lies across it);
+* +0.5 on those of them that touch what is in front, within the object's length of the
+  click (with depth: the object seen again beyond something lying across it, a spoon's
+  handle out on the other side of a box), so that the fit reaches them when the
+  silhouette can; covered, they count as region in the agreement;
 * -0.05 under what is in front of it (objects outlined in front, depth nearer the
   camera): the silhouette may extend there, hidden, at a small price so that of two
   explanations the one hiding less is taken;
@@ -51,6 +55,9 @@ from cepb_annotate.core.shape_table import Pose
 
 HIDDEN_WEIGHT = -0.05
 ALIKE_WEIGHT = 0.0
+BEYOND_WEIGHT = 0.5
+"""The pieces at the object's depth seen beyond what is in front (the segmentation's
+``beyond``): probably the object, less surely than the region around the click."""
 CLICK_WEIGHT = 1e5
 COARSE_TURN = math.radians(10.0)
 KEEP = 4
@@ -80,10 +87,12 @@ class Fit:
 
 
 def weights(region: np.ndarray, in_front: np.ndarray, inside: np.ndarray, alike: np.ndarray | None = None,
-            outside: float = -1.0) -> np.ndarray:
+            outside: float = -1.0, beyond: np.ndarray | None = None) -> np.ndarray:
     w = np.full(region.shape, outside, np.float32)
     if alike is not None:
         w[alike] = ALIKE_WEIGHT
+    if beyond is not None:
+        w[beyond] = BEYOND_WEIGHT
     w[in_front] = HIDDEN_WEIGHT
     # The region's traced edge is uncertain by a pixel: the ring just outside it is free.
     ring = cv2.dilate(region.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
@@ -232,11 +241,11 @@ class Search:
     def __init__(self, camera: Intrinsics, win: Window, region: np.ndarray, in_front: np.ndarray,
                  clicks: list[tuple[float, float]], negatives: list[tuple[float, float]],
                  alike: np.ndarray | None = None, outside: float = -1.0, edges: np.ndarray | None = None,
-                 edge_weight: float = 0.0):
+                 edge_weight: float = 0.0, beyond: np.ndarray | None = None):
         self.camera, self.win = camera, win
-        self.region, self.in_front, self.alike = region, in_front, alike
+        self.region, self.in_front, self.alike, self.beyond = region, in_front, alike, beyond
         self.inside = win.inside
-        w = weights(region, in_front, win.inside, alike, outside)
+        w = weights(region, in_front, win.inside, alike, outside, beyond)
         self.bonus = CLICK_WEIGHT * len(clicks)
         self.anchor = clicks[0] if clicks else None
         """The first click (working grid): every silhouette worth scoring covers it."""
@@ -371,8 +380,10 @@ class Search:
         r = max(2, int(round(0.1 * max(th, tw))))
         near = cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
         region = self.region & near.astype(bool)
+        if self.beyond is not None:
+            region = region | (self.beyond & shown)  # the pieces beyond what is in front it covers
         if self.alike is not None:
-            shown &= ~self.alike | self.region  # covering a piece at the object's depth is no disagreement
+            shown &= ~self.alike | region  # covering a piece at the object's depth is no disagreement
         union = float((shown | region).sum())
         agreement = float((shown & region).sum()) / union if union else 0.0
         support = 0.0

@@ -42,7 +42,7 @@ from shapely.geometry.base import BaseGeometry
 from cepb_annotate.assist.camera import Intrinsics, Placement, default_intrinsics, part_pixels, silhouette
 from cepb_annotate.assist.fit import KEEP, Fit, Search, edge_field, silhouette_mask, turns
 from cepb_annotate.assist.floor import FloorPlane, table_plane
-from cepb_annotate.assist.segment import Expected, Segmentation, visible_region
+from cepb_annotate.assist.segment import Expected, Segmentation, table_tolerance_mm, visible_region
 from cepb_annotate.assist.window import Window, fill_work
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import Outline
@@ -77,11 +77,18 @@ MOSTLY_HIDDEN = 0.35
 """A fit with less of itself visible than this is flagged: the pose is a guess."""
 OPEN_FLOOR_MM = 8.0
 """The inside floor of an open container above its base (the wall's thickness)."""
+POSE_HEIGHT_TOLERANCES = 2.0
+"""With depth, a pose is tried only when its height is at most the visible top's height above
+the plane the objects rest on, plus this many times the plane's tolerance (the sensor's noise
+at the object's top and at the plane, each within one tolerance)..."""
+POSE_HEIGHT_SHARE = 0.1
+"""...and this share of the pose's height (the catalog's sizes are a real object's, within
+about a tenth; a soft or dented one sags)."""
 FREE_SIZE_MM = 300.0
+"""A label outside the catalog: the window is sized for an object up to this long."""
 TABLE_TILT_MIN = 5.0
 """A table found in the depth image tilts the silhouettes only when it is tilted at least
 this much (degrees; less is within the fitted plane's noise on a top view)."""
-"""A label outside the catalog: the window is sized for an object up to this long."""
 
 
 @dataclass(frozen=True)
@@ -227,7 +234,7 @@ def propose(
 
     def fitted(seg: Segmentation) -> tuple[Segmentation, list[Fit], list[Candidate]]:
         fits, candidates = _fit(seg, shape if fittable else None, cam, win, work_clicks, work_neg, dists, tilt,
-                                (cx, cy), (w, h), edges)
+                                (cx, cy), (w, h), edges, _pose_height_bound(seg, table_height))
         return seg, fits, candidates
 
     def attempt(seed_radius: float | None,
@@ -341,10 +348,12 @@ def _side_by_side(fn: Callable[..., _T], calls: Sequence[tuple[object, ...]]) ->
 def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
          work_clicks: Sequence[tuple[float, float]], work_neg: Sequence[tuple[float, float]], dists: list[float],
          tilt: tuple[float, ...] | None, at: tuple[float, float], size: tuple[int, int],
-         edges: np.ndarray | None = None) -> tuple[list[Fit], list[Candidate]]:
+         edges: np.ndarray | None = None, max_height: float | None = None) -> tuple[list[Fit], list[Candidate]]:
     """Every pose's best silhouette for this visible region, best first (none when the
     object has no fixed shape or nothing was found); ``edges``: the photo's edge field
-    (:func:`~cepb_annotate.assist.fit.edge_field`), scored too with :data:`EDGE_WEIGHT`."""
+    (:func:`~cepb_annotate.assist.fit.edge_field`), scored too with :data:`EDGE_WEIGHT`;
+    ``max_height``: the tallest pose the depth image allows (:func:`_pose_height_bound`):
+    taller poses are not tried (when one pose at least is left)."""
     cx, cy = at
     w, h = size
     candidates: list[Candidate] = []
@@ -362,17 +371,20 @@ def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
         search = Search(cam, win, seg.region, seg.in_front, [(float(x), float(y)) for x, y in work_clicks],
                         [(float(x), float(y)) for x, y in work_neg], seg.alike,
                         outside=-1.0 if seg.depth_region_used else NO_DEPTH_OUTSIDE, edges=edges,
-                        edge_weight=EDGE_WEIGHT)
-        trial = [Placement(p, (cx, cy), a, zb, tilt=tilt) for p in shape.poses for a in turns(p) for zb in bases[p.name]]
+                        edge_weight=EDGE_WEIGHT, beyond=seg.beyond)
+        poses = [p for p in shape.poses if max_height is None or _open(p) or p.height <= max_height]
+        if not poses:
+            poses = list(shape.poses)  # the plane found is not what the object rests on
+        trial = [Placement(p, (cx, cy), a, zb, tilt=tilt) for p in poses for a in turns(p) for zb in bases[p.name]]
         ranked = search.coarse(trial)
         picked: list[tuple[float, Placement]] = []
-        for name in [p.name for p in shape.poses]:  # the best of each pose
+        for name in [p.name for p in poses]:  # the best of each pose
             best = next((t for t in ranked if t[1].pose.name == name), None)
             if best is not None:
                 picked.append(best)
         picked.sort(key=lambda t: -t[0])
         for t in ranked:  # then the next best of any pose, a different turn
-            if len(picked) >= max(KEEP, len(shape.poses)):
+            if len(picked) >= max(KEEP, len(poses)):
                 break
             if all(t[1].pose.name != q.pose.name or _turn_gap(t[1], q) > math.radians(20) for _, q in picked):
                 picked.append(t)
@@ -390,12 +402,35 @@ def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
         for f in fits:
             geom = _clip(silhouette(cam, f.placement), w, h)
             name = f.placement.pose.name
-            if name in seen and len(candidates) >= len(shape.poses):
+            if name in seen and len(candidates) >= len(poses):
                 continue
             seen.add(name)
             candidates.append(Candidate(name, f.placement, geometry_to_outline(geom, digits=2), f.agreement, f.score,
                                         f.edge_support))
     return fits, candidates
+
+
+def _pose_height_bound(seg: Segmentation, table_height: np.ndarray | None) -> float | None:
+    """The tallest pose the depth image allows the object (mm), or None when it does not tell.
+
+    An object rests on the plane found in the depth image (the table, the box's floor) or
+    on something lying on it, so its pose's height is at most its visible top's height
+    above that plane (the 95th percentile of the region's heights: its nearest part), give
+    or take the sensor's and the plane's error (:data:`POSE_HEIGHT_TOLERANCES` times
+    :func:`~cepb_annotate.assist.segment.table_tolerance_mm`) and the catalog's sizes
+    (:data:`POSE_HEIGHT_SHARE` of the height). A box lying flat is not fitted standing on
+    its end, a lying can not upright. Open-topped poses are not bounded (a click inside a
+    cup lands near its base)."""
+    if table_height is None or seg.top_mm is None:
+        return None
+    vals = table_height[seg.region & np.isfinite(table_height)]
+    if vals.size < 5:
+        return None
+    tol = POSE_HEIGHT_TOLERANCES * table_tolerance_mm(seg.top_mm)
+    top = float(np.percentile(vals, 95))
+    if top < -tol:
+        return None  # below the plane: the plane is not what the object rests on
+    return (top + tol) / (1.0 - POSE_HEIGHT_SHARE)
 
 
 def _open(pose: Pose) -> bool:
@@ -453,7 +488,7 @@ def _expected(shape: Shape | None, cam: Intrinsics, win: Window, dists: list[flo
         d = max(dists)
         extent = 40.0 * cam.fx / d * win.scale
         return Expected(extent, (FREE_SIZE_MM * cam.fx / min(dists) * win.scale) ** 2)
-    widths, areas = [], []
+    widths, areas, lengths = [], [], []
     likely = max(zip(shape.pose_weights, range(len(shape.poses))))[1]
     sides = (0.0, 0.0)
     for k, pose in enumerate(shape.poses):
@@ -462,12 +497,13 @@ def _expected(shape: Shape | None, cam: Intrinsics, win: Window, dists: list[flo
         pts = np.concatenate(part_pixels(cam, far)) * win.scale
         rect = cv2.minAreaRect(pts.astype(np.float32))
         widths.append(min(rect[1]))
+        lengths.append(max(rect[1]))
         areas.append(silhouette(cam, near).area * win.scale ** 2)
         if k == likely:
             sides = (float(min(rect[1])), float(max(rect[1])))
     tallest = max(p.height for p in shape.poses)
     reach = _side_reach(cam, at, math.sqrt(max(dists) * min(dists)), tallest, tilt) * win.scale
-    return Expected(float(min(widths)), float(max(areas)), *sides, side_reach=reach)
+    return Expected(float(min(widths)), float(max(areas)), *sides, max_length=float(max(lengths)), side_reach=reach)
 
 
 def _side_reach(cam: Intrinsics, at: tuple[float, float], base_mm: float, height_mm: float,

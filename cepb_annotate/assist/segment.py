@@ -49,6 +49,9 @@ RIM_STEPS = 48
 continue it, at most this many working pixels away (half the working scale's object)."""
 RIM_SHARE = 0.5
 """...through neighbours whose depths differ by less than this share of the edge's step."""
+BEYOND_GAP = 2
+"""A piece at the object's depth within this many working pixels of what is in front
+touches it (the step between them leaves the pixels beside it out of both)."""
 GUIDE_CORE = 0.08
 """With a fitted silhouette as GrabCut's guide: the silhouette eroded by this share of the
 object's smallest width, where the first region also lies, is certainly the object."""
@@ -82,6 +85,9 @@ class Expected:
     """The likeliest pose's silhouette (the shape table's weights): its smaller side..."""
     likely_length: float = 0.0
     """...and its larger side."""
+    max_length: float = math.inf
+    """The longest side of any pose's silhouette: no part of the object lies farther than
+    this from a click."""
     side_reach: float = math.inf
     """How far the sides of the tallest pose can show beyond its top, seen from the camera
     (its height at the click, projected): the sides are looked for no farther."""
@@ -100,6 +106,10 @@ class Segmentation:
     """(h, w) bool: pixels apart from the region at the same depth as it (another visible
     piece of the object, split off by something in front; or a neighbour as high): the
     fit may cover them at no cost."""
+    beyond: np.ndarray | None = None
+    """(h, w) bool: with depth, the pieces of ``alike`` that touch what is in front, within
+    the object's length of the clicks (the object seen again on the other side of
+    something lying across it): the fit is drawn to them."""
 
 
 def _disk(mask: np.ndarray, pts: list[tuple[float, float]], radius: float, value: int) -> None:
@@ -286,13 +296,13 @@ def visible_region(
     bound: np.ndarray | None = None
     behind = np.zeros((h, w), bool)
     table = np.zeros((h, w), bool)
+    plane = np.zeros((h, w), bool)
     if depth is not None:
         z, valid = depth
         at = depth_near(z, valid, clicks)
         if at is not None:
             noise = neighbour_noise(z, valid)
             jump = edge_jump_mm(at, noise)
-            plane = np.zeros((h, w), bool)
             if table_height is not None:
                 plane, clear = on_table(table_height, valid, clicks, at, noise)
                 if clear:
@@ -403,6 +413,7 @@ def visible_region(
     if not region.any():
         region = _component_at(out, clicks)
     alike = None
+    beyond = None
     if depth is not None and top is not None and region.any():
         z, valid = depth
         vals = z[region & valid]
@@ -417,6 +428,7 @@ def visible_region(
                 sx, sy, bw, bh, size = (int(v) for v in stats[piece])
                 keep[piece] = size <= expected.max_area and sx > 0 and sy > 0 and sx + bw < w and sy + bh < h
             alike = keep[labels]
+            beyond = _beyond(alike & ~plane, front, clicks, expected.max_length)
     elif depth is None and region.any() and front.any():
         # Colour alone: the other pieces GrabCut took for the object that touch what is
         # in front (the object seen on both sides of something lying across it).
@@ -425,7 +437,25 @@ def visible_region(
         n, labels = cv2.connectedComponents(others.astype(np.uint8), connectivity=8)
         touching = np.unique(labels[near_front & others])
         alike = np.isin(labels, touching[touching > 0])
-    return Segmentation(region, front, top, region_prior is not None, alike)
+    return Segmentation(region, front, top, region_prior is not None, alike, beyond)
+
+
+def _beyond(alike: np.ndarray, front: np.ndarray, clicks: list[tuple[float, float]], reach: float) -> np.ndarray | None:
+    """The pieces of ``alike`` (at the region's depth, off the table's plane) that touch what
+    is in front, within ``reach`` of the clicks: the object seen again beyond something
+    lying across it (a spoon's handle running under a box and out on the other side)."""
+    if not alike.any() or not front.any() or not math.isfinite(reach):
+        return None
+    _, labels = cv2.connectedComponents(alike.astype(np.uint8), connectivity=8)
+    touching = np.unique(labels[_grown(front, BEYOND_GAP) & alike])
+    pieces = np.isin(labels, touching[touching > 0])
+    h, w = alike.shape
+    ys, xs = np.mgrid[0:h, 0:w] + 0.5
+    near = np.zeros((h, w), bool)
+    for x, y in clicks:
+        near |= (xs - x) ** 2 + (ys - y) ** 2 <= reach ** 2
+    pieces &= near
+    return pieces if pieces.any() else None
 
 
 def _grown(mask: np.ndarray, radius: float) -> np.ndarray:
