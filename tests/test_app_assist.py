@@ -14,7 +14,7 @@ from cepb_annotate.core.model import Image, Run, SceneFile
 from cepb_annotate.core.outlines import outline_to_geometry
 from cepb_annotate.formats.images import encode_png
 from cepb_annotate.view import text as app_text
-from test_app import Click, _second_tab, running_app, tab
+from test_app import Click, _second_tab, running_app, tab, wait_until
 
 CATALOG = load_catalog()
 BOX = Placed(1, "flat", (150, 120), 20, FLOOR_MM, (200, 40, 40))
@@ -345,15 +345,19 @@ def test_the_clicks_of_the_proposal_on_show_are_marked_a_plus_on_it_a_cross_off_
     x, y = deepest(BOX.geometry)
     click(app, x, y)
     assert drawn(app, "clicks") is not None and drawn(app, "clicks_edge") is not None
-    click(app, 20, 20, handler="on_shift_click")  # the floor: not the object
+    version = app.session.version
+    click(app, 5, 5, handler="on_shift_click")  # the floor's corner: not the object
     assert proposal(app).clicks == [(pytest.approx(x, abs=0.5), pytest.approx(y, abs=0.5))]
     assert len(proposal(app).negatives) == 1
+    # The outline stayed as it was, and the cross is drawn all the same (by the app's own timer).
+    assert app.session.version == version
+    wait_until(app.lock, lambda: tab(app).drawer._clicks.key is not None and len(tab(app).drawer._clicks.key[1]) == 1)
     # The marks: a plus (a level and an upright stroke) at the click, a cross at the shift-click.
     f = app.drawer.frame
-    segs, colors = click_marks(f, [(x, y)], [(20.0, 20.0)])
+    segs, colors = click_marks(f, [(x, y)], [(5.0, 5.0)])
     assert segs.shape == (4, 2, 3) and colors.shape == (4, 2, 3)
     assert [tuple(c[0]) for c in colors] == [CLICK_COLOR, CLICK_COLOR, NEGATIVE_COLOR, NEGATIVE_COLOR]
-    world = f.to_world([(x, y), (20.0, 20.0)])
+    world = f.to_world([(x, y), (5.0, 5.0)])
     assert np.allclose(segs[:2].mean(axis=1)[:, :2], world[0][:2]) and np.allclose(segs[2:].mean(axis=1)[:, :2], world[1][:2])
     assert np.isclose(segs[0, 0, 1], segs[0, 1, 1]) and np.isclose(segs[1, 0, 0], segs[1, 1, 0])  # level, upright
     assert not np.isclose(segs[2, 0, 0], segs[2, 1, 0]) and not np.isclose(segs[2, 0, 1], segs[2, 1, 1])  # slanted

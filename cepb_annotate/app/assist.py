@@ -269,16 +269,22 @@ class AssistMode:
         if not proposal.outline:
             if not pending.uid:
                 raise CepbError("nothing was found under the click: click inside the object, away from its edge")
-            pending.clicks = pending.clicks[:-1] if not negative else pending.clicks
+            if negative:
+                pending.negatives = pending.negatives[:-1]
+            else:
+                pending.clicks = pending.clicks[:-1]
             raise CepbError("that click found nothing: the proposal is unchanged")
         pending.proposal, pending.candidate, pending.turns, pending.made = proposal, 0, 0, None
         self._put(tab, pending, proposal.outline)
 
     def _put(self, tab: Tab, pending: Pending, outline: Outline) -> None:
         s = tab.session()
+        version = s.version
         pending.uid = s.propose_outline(pending.catalog_id, outline, uid=pending.uid or None, step=pending.step)
         pending.outline = outline
         tab.proposal = pending
+        if s.version == version:  # the same outline again: the panel and the click marks still change
+            self.app.refresh(force=True)
 
     def _said(self, p: Pending) -> str:
         q = p.proposal
