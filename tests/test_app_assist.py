@@ -77,6 +77,8 @@ def test_one_click_proposes_enter_accepts_as_one_undo_step(app: Any) -> None:
     before = inst.outline
     key(app, "P")
     assert s.run.instances[0].outline != before and len(s.run.instances) == 1
+    fits = len(proposal(app).made.candidates)
+    assert f"(fit 2 of {fits}, chosen with P / T)" in tab(app).widgets.assist_status.content  # a second fit may be the same pose
     key(app, "T")
     key(app, "P")
     key(app, "P")  # back to the first pose (three poses), turned back
@@ -377,7 +379,7 @@ def test_a_pose_chosen_with_p_or_t_is_said_as_chosen_with_what_the_proposal_said
     p = Pending("7", ("assist", 1), 1, 6, [(1.0, 1.0)], [], shown, turns=1, made=made)
     said = app.assist._said(p)
     first = said.split("\n\n")[0]
-    assert "pose **flat**, turned 90° (chosen with P / T), agreement 0.38" in first
+    assert "pose **flat**, turned 90° (chosen with P / T), agreement 0.38" in first  # one fit: no "fit 1 of 1"
     assert "the scale from the box's floor corners" not in first  # the proposal was made visible-only
     assert "As proposed (visible part only, confidence 0.30):" in said
     assert "- no silhouette fits" in said  # said as the proposal's, not as the pose shown

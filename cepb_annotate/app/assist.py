@@ -298,7 +298,8 @@ class AssistMode:
             first = f"**Proposal**: {name}, {pose_of(q)}, confidence {q.confidence:.2f}"
         else:  # P or T showed another fit: say which, and what the proposal as made said
             turned = f", turned {90 * p.turns}°" if p.turns else ""
-            first = (f"**Proposal**: {name}, {pose_of(q)}{turned} (chosen with P / T), agreement "
+            fit = f"fit {p.candidate + 1} of {len(made.candidates)}, " if len(made.candidates) > 1 else ""
+            first = (f"**Proposal**: {name}, {pose_of(q)}{turned} ({fit}chosen with P / T), agreement "
                      f"{q.agreement:.2f} with the visible region")
         if not made.visible_only:
             first += f"; {SCALE_FROM.get(made.scale_source, html.escape(made.scale_source))}"
