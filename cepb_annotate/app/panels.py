@@ -153,7 +153,7 @@ class Panels:
             self.trials_table = gui.add_html("")
             self.subset = gui.add_dropdown("Subset", subset_options)
             self.stage = gui.add_dropdown("Stage", stage_options())
-            self.elapsed = gui.add_text("Elapsed time (s)", "", hint="The whole task's time; empty = not recorded")
+            self.elapsed = gui.add_text("Elapsed time (s)", "", hint="The whole task's time, in seconds (95) or as a stopwatch shows it (1:35); empty = not recorded")
             gui.add_markdown("_Outcomes_: in the objects table of the **Annotate** tab.")
             self.scores = gui.add_html("")
             self.sequence = SequenceWidgets(gui)
