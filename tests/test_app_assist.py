@@ -155,7 +155,10 @@ def _box_floor() -> list[tuple[float, float]]:
 
 
 def test_the_floor_corners_are_marked_kept_drawn_undone_and_give_the_scale(app: Any) -> None:
+    from cepb_annotate.app.panels import FLOOR_LABEL, FLOOR_MARKED
+
     s = app.session
+    assert app.panels.floor.label == FLOOR_LABEL
     key(app, "B")
     assert "corner 1 of 4" in tab(app).widgets.assist_status.content
     corners = _box_floor()
@@ -168,6 +171,9 @@ def test_the_floor_corners_are_marked_kept_drawn_undone_and_give_the_scale(app: 
     assert np.allclose(s.run.floor_corners, corners, atol=0.05)
     assert tab(app).cursor.floor is None and s.history_labels["undo"] == "floor corners"
     assert drawn(app, "floor") is None and app.drawer._floor.node is not None  # the trial's floor, shared
+    # The fourth corner is confirmed: a notice in the tab, and the floor's row in the panel says so.
+    assert app.fake.notes[-1][0] == "Box floor marked" and "Z undoes" in app.fake.notes[-1][1]
+    assert app.panels.floor.label == FLOOR_MARKED
     # A proposal without depth takes its scale from the floor.
     key(app, "A")
     tab(app).choose(app_text.choice_label(app._choices, 1))
@@ -177,8 +183,8 @@ def test_the_floor_corners_are_marked_kept_drawn_undone_and_give_the_scale(app: 
     assert iou(outline_to_geometry(s.run.instances[0].outline), BOX.geometry) >= 0.9
     key(app, "Enter")
     s.undo()  # the proposal
-    s.undo()  # the corners: one step
-    assert s.run.floor_corners is None
+    app.guard(app._undo)(app.fake)  # the corners: one step (Z)
+    assert s.run.floor_corners is None and app.panels.floor.label == FLOOR_LABEL
     app._draw_scene_later()
     with app.lock:
         assert app.drawer._floor.node is None

@@ -185,10 +185,16 @@ def test_b_and_four_clicks_mark_the_box_floor_shown_in_cyan(env: Any) -> None:
     got = np.asarray(session.run.floor_corners)
     assert np.abs(got - np.asarray(corners)).max() < 6  # a click lands within a few photo pixels
     page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/floor'] != null", timeout=20_000)
+    # The fourth corner is confirmed where the user looks: a notice, and the floor's row of the panel.
+    bh.wait_for_text(page, "Box floor marked")
+    bh.wait_for_text(page, "Floor marked ✓")
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "browser_assist_04_floor_confirmed.png"))
     _shot(page, "04_floor")
     page.keyboard.press("z")
     wait_until(lock, lambda: session.run.floor_corners is None, timeout_s=20.0)
     page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/floor'] == null", timeout=20_000)
+    page.wait_for_function("() => !document.body.innerText.includes('Floor marked')", timeout=20_000)
 
 
 _ROW_JS = ("[...document.querySelectorAll('tr')].some(r => r.querySelectorAll('td').length === 6 "

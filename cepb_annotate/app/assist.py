@@ -198,6 +198,9 @@ class AssistMode:
         except CepbError as e:
             raise CepbError(f"{e} (press B to mark them again)") from None
         s.set_floor_corners(corners)
+        self.app.notify(tab.client, "Box floor marked",
+                        "The four corners are kept with the trial, drawn in cyan: without a depth image the "
+                        "assist takes its scale from them. Z undoes.", color="green", seconds=6)
 
     def clear_floor(self) -> None:
         """The floor's corners removed from the trial (one undo step)."""

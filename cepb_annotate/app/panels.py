@@ -42,6 +42,8 @@ VISION_NOTE = ("_A Vision photo is shown: outline its object as usual; the IoU w
                "result are in the **Vision** tab._")
 
 CHOOSE = "(choose an object)"
+FLOOR_LABEL, FLOOR_MARKED = "Box floor corners", "Floor marked ✓"
+"""The floor buttons' label, before and once the trial's four corners are kept."""
 """The first entry of the object lists: picking a real entry is then always a change."""
 
 
@@ -108,7 +110,7 @@ class Panels:
 
         with tabs.add_tab("Annotate", icon=None) as self.annotate_tab:
             # (each tab's object chooser, outline buttons and Assist switch go here: TabWidgets)
-            self.floor = gui.add_button_group("Box floor corners", ("Mark (B)", "Clear"))
+            self.floor = gui.add_button_group(FLOOR_LABEL, ("Mark (B)", "Clear"))
             """The clear box's inner floor, four clicks: the assist's scale without a depth image
             (marking is the tab's own; its status line follows: TabWidgets)."""
             with gui.add_folder("Selected object") as self.selected_folder:
@@ -254,6 +256,11 @@ class Panels:
             # chart re-renders the panel while the user types elsewhere in it).
             if not _same_arrays(p.chart.data, tables.chart.data):
                 p.chart.data = tables.chart.data
+        # The floor's row says when the trial has its corners (the cyan quadrilateral may be
+        # hidden under the outlines); its label is only assigned when it changes (a re-render).
+        floor_label = FLOOR_MARKED if not vision and run.floor_corners is not None else FLOOR_LABEL
+        if p.floor.label != floor_label:
+            p.floor.label = floor_label
         trial = s.scene_file.runs[s.current] if s.scene_file.runs else None
         p.subset.disabled = p.stage.disabled = p.elapsed.disabled = p.remove_trial.disabled = vision
         if vision:
