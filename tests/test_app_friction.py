@@ -277,3 +277,31 @@ def test_every_time_field_takes_a_stopwatch_time_or_units(start: Any) -> None:
     bh.wait_for_text(page, "the time vision is a number of seconds (95, 95 s, 1:35 or 1 min 35 s), got 'a minute'")
     assert env.session.scene_file.details.get("time_vision_s") is None
     env.shot(page, "17_time_fields", keep_notices=True)
+
+
+def test_undo_pressed_again_and_again_leaves_one_notice_of_the_last_step(start: Any) -> None:
+    env, page = start((SOUP, FIRST, 1), (BANANA, SECOND, 2), selected="1")
+    page.get_by_role("tab", name="Annotate").click()
+    row(page, BANANA).wait_for()
+    bh.close_notices(page)
+    blur(page)
+    page.keyboard.press("p")  # the soup can placed, then the banana is selected
+    env.wait(lambda: outcome_of(env, "1") == "placed" and env.session.selected == "2")
+    page.keyboard.press("3")
+    env.wait(lambda: outcome_of(env, "2") == "grasp_failed")
+    tab = env.app.tabs[env.clients[id(page)]]
+    page.keyboard.press("z")
+    bh.wait_for_text(page, f"outcome of {BANANA}")
+    with env.lock:
+        first = tab.history_note
+    page.keyboard.press("z")
+    bh.wait_for_text(page, f"outcome of {SOUP}")
+    env.wait(lambda: env.session.run.outcomes is None and tab.history_note is not first)
+    # The second notice took the first one's place: the first was taken off the page (it
+    # would otherwise stay for its seconds, stacked over the photo with every further Z).
+    assert first is not None and first._impl.removed
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('.mantine-Notification-root')].filter(n => n.innerText.includes('Undone'))"
+        ".map(n => n.innerText).join() .includes('Tomato Soup can') && ![...document.querySelectorAll("
+        "'.mantine-Notification-root')].some(n => n.innerText.includes('Plastic banana'))")
+    env.shot(page, "18_one_undo_notice", keep_notices=True)

@@ -18,6 +18,7 @@ on the photo never orbits (a rectangle-select handler takes it); right-drag pans
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
 import threading
@@ -402,18 +403,32 @@ class AnnotateApp:
     def _undo(self, client: viser.ClientHandle | None) -> None:
         label = self.session.history_labels["undo"]
         if not self.session.undo():
-            self.notify(client, "Nothing to undo", "This trial has no earlier edit.", color="gray", seconds=3)
+            self._history_note(client, "Nothing to undo", "This trial has no earlier edit.", seconds=3)
             return
         if client is not None:
             self.tab_of(client).vertex = None
-        self.notify(client, "Undone", f"{label} (Y redoes it)", color="gray", seconds=4)
+        self._history_note(client, "Undone", f"{label} (Y redoes it)")
 
     def _redo(self, client: viser.ClientHandle | None) -> None:
         label = self.session.history_labels["redo"]
         if not self.session.redo():
-            self.notify(client, "Nothing to redo", "No undone edit to bring back.", color="gray", seconds=3)
+            self._history_note(client, "Nothing to redo", "No undone edit to bring back.", seconds=3)
             return
-        self.notify(client, "Redone", f"{label}", color="gray", seconds=4)
+        self._history_note(client, "Redone", f"{label}")
+
+    def _history_note(self, client: viser.ClientHandle | None, title: str, body: str, *, seconds: float = 4.0) -> None:
+        """An undo or redo notice; in a tab, it replaces the tab's last one (Z pressed five
+        times leaves one notice, of the last step, not five stacked over the photo)."""
+        if client is None:
+            self.notify(None, title, body, color="gray", seconds=seconds)
+            return
+        tab = self.tab_of(client)
+        old, tab.history_note = tab.history_note, None
+        if old is not None:
+            with contextlib.suppress(Exception):  # closed in the page already, or the tab has gone
+                old.remove()
+        tab.history_note = client.add_notification(title, body, color="gray", with_close_button=True,
+                                                   auto_close_seconds=seconds)
 
     # --- outcomes: the rows of the objects table, the bulk button, the keys ---------------
 

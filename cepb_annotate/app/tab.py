@@ -73,6 +73,8 @@ class Tab:
         """Where the last click that selected was: a click there again picks the next outline."""
         self.proposal: Pending | None = None
         """The details of the assist's proposal this tab shows (its cursor names the object)."""
+        self.history_note: viser.NotificationHandle | None = None
+        """The tab's last "Undone" / "Redone" notice: the next one replaces it."""
         self._wire()
 
     def session(self) -> Session:
