@@ -412,3 +412,22 @@ def test_p_with_one_pose_fitted_says_so() -> None:
         assert app.session.run.instances[0].outline == shown
         key(app, "T")  # a turn still works
         assert app.session.run.instances[0].outline != shown
+
+
+def test_choosing_another_object_keeps_the_proposal_and_the_next_click_proposes_that_object(app: Any) -> None:
+    s = app.session
+    key(app, "A")
+    tab(app).choose(app_text.choice_label(app._choices, 1))
+    click(app, *deepest(BOX.geometry))
+    (proposed,) = s.run.instances
+    tab(app).choose(app_text.choice_label(app._choices, 10))  # the Mug, from the list or its picture
+    assert proposal(app) is None and [i.uid for i in s.run.instances] == [proposed.uid]
+    assert s.run.instances[0].outline == proposed.outline  # kept as it was shown
+    assert s.history_labels["undo"] == f"assisted outline of {CATALOG.get(1).name}"
+    assert app.fake.notes[-1] == (f"Kept the proposal of {CATALOG.get(1).name}",
+                                  "Choosing another object keeps the proposal on show, as Enter does (Z undoes it).")
+    assert s.draft_object == 10 and s.draft == ()
+    # The next click is the Mug's proposal (a second object), not a refinement of the box's.
+    click(app, 40, 40)
+    assert proposal(app).catalog_id == 10 and proposal(app).uid != proposed.uid and len(s.run.instances) == 2
+    assert s.run.instance(proposed.uid).outline == proposed.outline

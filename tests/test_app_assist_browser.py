@@ -288,3 +288,26 @@ def test_the_clicks_of_a_proposal_are_drawn_and_its_scale_is_said(env: Any) -> N
     _key(page, "Escape")
     wait_until(lock, lambda: own.proposal is None, timeout_s=20.0)
     page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/tab/clicks'] == null", timeout=20_000)
+
+
+def test_choosing_the_next_object_keeps_the_proposal_on_show(env: Any) -> None:
+    app, session, lock, server, page = env
+    own = next(iter(app.tabs.values()))
+    page.get_by_text("Assist (A): a click outlines the chosen object").click()
+    wait_until(lock, lambda: own.widgets.assist.value is True, timeout_s=20.0)
+    bh.gui_input(page, "Find object").fill("cracker")
+    wait_until(lock, lambda: session.draft == () and session.draft_object == 1, timeout_s=20.0)
+    _click_photo(app, server, page, own.client.client_id, *deepest(BOX.geometry.difference(COVER.geometry)))
+    wait_until(lock, lambda: own.proposal is not None, timeout_s=20.0)
+    with lock:
+        kept = session.run.instance(own.proposal.uid)
+    # The next object typed in Find object, without Enter first: the proposal stays, as kept.
+    bh.gui_input(page, "Find object").fill("mug")
+    wait_until(lock, lambda: own.proposal is None and session.draft_object == 10, timeout_s=20.0)
+    bh.wait_for_text(page, f"Kept the proposal of {app.catalog.get(1).name}")
+    bh.wait_for_text(page, "Assist: click the Mug")
+    with lock:
+        assert session.run.instance(kept.uid).outline == kept.outline and len(session.run.instances) == 2
+    page.wait_for_function("() => window.__viserMutable.nodeRefFromName['/tab/proposal'] == null", timeout=20_000)
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "browser_assist_06_next_object_keeps.png"))

@@ -169,6 +169,15 @@ class Tab:
         object_id = self.app.choices.get(option)
         if object_id is None:
             return
+        proposed = self.app.assist.live(self)
+        if proposed is not None:
+            # Choosing the next object ends the proposal on show, as Enter does (it is already
+            # an object of the trial); else the next click would refine it, on the new object.
+            self.app.assist.accept(self)
+            name = self.app.catalog.get(proposed.catalog_id).name
+            self.app.notify(self.client, f"Kept the proposal of {name}",
+                            "Choosing another object keeps the proposal on show, as Enter does (Z undoes it).",
+                            color="gray", seconds=5)
         s = self.session()
         if s.draft is None:
             s.begin_outline(object_id)
