@@ -14,8 +14,9 @@ scene with this checkout's assist, and each of its proposals is then made once b
 the order alternating from one proposal to the next.
 
 It prints per condition the number of proposals, each revision's time p50 / p95 and the
-ratios old / new (of the p50s, the p95s and the median of the per-proposal ratios), the
-load average before and after, and whether every proposal is the same: outline, visible
+ratios old / new (of the p50s, the p95s and the median of the per-proposal ratios; and
+of the CPU time the process spent on them, every thread counted: the work done, which
+the worker thread does not lower), the load average before and after, and whether every proposal is the same: outline, visible
 region, pose, agreement, confidence, warnings and every candidate's outline, compared
 exactly (coordinates as floats). A proposal that differs is printed with the IoU of the
 two outlines, and the run exits with 1.
@@ -84,6 +85,10 @@ class Call:
 class Times:
     old: list[float] = field(default_factory=list)
     new: list[float] = field(default_factory=list)
+    old_cpu: float = 0.0
+    """CPU seconds of the process (every thread) over the old revision's proposals..."""
+    new_cpu: float = 0.0
+    """...and over this checkout's."""
     differ: list[str] = field(default_factory=list)
 
 
@@ -116,10 +121,11 @@ def same(a: Proposal, b: Proposal) -> bool:
                                       for x, y in zip(ca, cb, strict=True))
 
 
-def timed(fn: Callable[..., Proposal], call: Call) -> tuple[float, Proposal]:
-    start = time.perf_counter()
+def timed(fn: Callable[..., Proposal], call: Call) -> tuple[float, float, Proposal]:
+    """The proposal's wall-clock seconds, the process's CPU seconds, and the proposal."""
+    cpu, start = time.process_time(), time.perf_counter()
     p = fn(call.rgb, **call.kwargs)
-    return time.perf_counter() - start, p
+    return time.perf_counter() - start, time.process_time() - cpu, p
 
 
 def compare(old: Callable[..., Proposal], calls: Sequence[Call]) -> Times:
@@ -130,8 +136,9 @@ def compare(old: Callable[..., Proposal], calls: Sequence[Call]) -> Times:
         runs = [("old", old), ("new", propose)] if k % 2 == 0 else [("new", propose), ("old", old)]
         got: dict[str, Proposal] = {}
         for name, fn in runs:
-            seconds, got[name] = timed(fn, call)
+            seconds, cpu, got[name] = timed(fn, call)
             getattr(t, name).append(seconds)
+            setattr(t, f"{name}_cpu", getattr(t, f"{name}_cpu") + cpu)
         new = got["new"]
         if not same(got["old"], new) or not same(new, call.new):
             ga, gb = outline_to_geometry(got["old"].outline), outline_to_geometry(new.outline)
@@ -163,7 +170,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"old: {args.old}; new: this checkout; scenes {args.first}-{args.first + args.scenes - 1} of subsets "
               f"{args.subsets}, seed {args.seed}; load average {load[0]:.1f} before")
         print(f"{'condition':<16} {'n':>4} {'old p50':>8} {'old p95':>8} {'new p50':>8} {'new p95':>8} "
-              f"{'p50 x':>6} {'p95 x':>6} {'med x':>6} {'same':>6}")
+              f"{'p50 x':>6} {'p95 x':>6} {'med x':>6} {'cpu x':>6} {'same':>6}")
         failed = False
         for condition in conditions:
             t = compare(old, calls[condition])
@@ -173,7 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             ratios = [a / b for a, b in zip(t.old, t.new, strict=True) if b > 0]
             print(f"{condition:<16} {n:>4} {pct(t.old, 50):>8.3f} {pct(t.old, 95):>8.3f} {pct(t.new, 50):>8.3f} "
                   f"{pct(t.new, 95):>8.3f} {pct(t.old, 50) / pct(t.new, 50):>6.2f} {pct(t.old, 95) / pct(t.new, 95):>6.2f} "
-                  f"{statistics.median(ratios):>6.2f} {n - len(t.differ):>3}/{n}", flush=True)
+                  f"{statistics.median(ratios):>6.2f} {t.old_cpu / max(t.new_cpu, 1e-9):>6.2f} "
+                  f"{n - len(t.differ):>3}/{n}", flush=True)
             for line in t.differ:
                 print(f"  {condition}: {line}")
             failed |= bool(t.differ)

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass, replace
 
 import cv2
@@ -51,6 +52,7 @@ import shapely.affinity
 
 from cepb_annotate.assist.camera import Intrinsics, Placement, part_pixels
 from cepb_annotate.assist.window import Window, fill_work
+from cepb_annotate.assist.workers import shared_map
 from cepb_annotate.core.shape_table import Pose
 
 HIDDEN_WEIGHT = -0.05
@@ -235,6 +237,25 @@ def _peak(r: np.ndarray) -> tuple[float, float, float]:
     return fx, fy, float(val)
 
 
+def coarse_window(win: Window) -> Window:
+    """The coarse search's grid: half the working scale (the working grid padded to even sides)."""
+    hh, ww = (win.height + 1) // 2 * 2, (win.width + 1) // 2 * 2
+    return replace(win, width=ww // 2, height=hh // 2, scale=win.scale / 2)
+
+
+def prepare_coarse(camera: Intrinsics, win: Window, placements: list[Placement], edged: bool,
+                   stop: threading.Event) -> None:
+    """Make the coarse search's templates of ``placements`` ahead, in turn, until ``stop``
+    is set (they are kept: :func:`_templates`). The proposal runs it on the worker
+    thread while the first segmentation runs, before the placements the search will try
+    are known (those are among these)."""
+    coarse = coarse_window(win)
+    for p in placements:
+        if stop.is_set():
+            return
+        _templates(camera, coarse, p, edged)
+
+
 class Search:
     """The fit of one object to one visible region (working grid ``win``)."""
 
@@ -266,14 +287,14 @@ class Search:
         # the clicks' rewards survive as a quarter, still far above any area). A contour
         # there is half as long, an area a quarter: the edges count half as much, to keep
         # the two terms' balance.
-        hh, ww = (w.shape[0] + 1) // 2 * 2, (w.shape[1] + 1) // 2 * 2
+        self.win_coarse = coarse_window(win)
+        hh, ww = 2 * self.win_coarse.height, 2 * self.win_coarse.width
         padded = np.zeros((hh, ww, *w.shape[2:]), np.float32)
         padded[: w.shape[0], : w.shape[1]] = w
         coarse = np.asarray(cv2.resize(padded, (ww // 2, hh // 2), interpolation=cv2.INTER_AREA), np.float32)
         if self.edged:
             coarse[..., 1:] *= 0.5
         self.w_coarse = coarse
-        self.win_coarse = replace(win, width=ww // 2, height=hh // 2, scale=win.scale / 2)
         self.region_area = float(region.sum())
 
     def _template(self, win: Window, placement: Placement) -> tuple[np.ndarray, tuple[int, int]]:
@@ -307,11 +328,9 @@ class Search:
 
     def coarse(self, candidates: list[Placement]) -> list[tuple[float, Placement]]:
         """Every candidate at its best position on the coarse grid, best first."""
-        out = []
-        for p in candidates:
-            moved, val = self._best_shift(self.w_coarse, self.win_coarse, p)
-            if math.isfinite(val):
-                out.append((val, moved))
+        # On both cores (:mod:`~cepb_annotate.assist.workers`), in the candidates' order.
+        shifted = shared_map(lambda p: self._best_shift(self.w_coarse, self.win_coarse, p), candidates)
+        out = [(val, moved) for moved, val in shifted if math.isfinite(val)]
         out.sort(key=lambda t: -t[0])
         return out
 

@@ -29,10 +29,8 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -40,10 +38,11 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from cepb_annotate.assist.camera import Intrinsics, Placement, default_intrinsics, part_pixels, silhouette
-from cepb_annotate.assist.fit import KEEP, Fit, Search, edge_field, silhouette_mask, turns
+from cepb_annotate.assist.fit import KEEP, Fit, Search, edge_field, prepare_coarse, silhouette_mask, turns
 from cepb_annotate.assist.floor import FloorPlane, table_plane
 from cepb_annotate.assist.segment import Expected, Segmentation, table_tolerance_mm, visible_region
 from cepb_annotate.assist.window import Window, fill_work
+from cepb_annotate.assist.workers import beside, shared_map, side_by_side
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.model import Outline
 from cepb_annotate.core.outlines import geometry_to_outline, outline_contains, outlines_to_geometries, polygonal
@@ -212,7 +211,7 @@ def propose(
     # region). Without depth, what is in front is the outlines' (every segmentation's
     # ``in_front``), so the photo's edge field is the same for every attempt: made once.
     # It is made beside the first segmentation (another core), which does not need it.
-    edges_made = None if depth_window is not None or EDGE_WEIGHT <= 0 else _beside(edge_field, image, front, win.inside)
+    edges_made = None if depth_window is not None or EDGE_WEIGHT <= 0 else beside(edge_field, image, front, win.inside)
 
     def segment(seed_radius: float | None, guide: tuple[np.ndarray, np.ndarray] | None = None) -> Segmentation:
         return visible_region(
@@ -241,7 +240,14 @@ def propose(
                 guide: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Segmentation, list[Fit], list[Candidate]]:
         return fitted(segment(seed_radius, guide))
 
+    prepared = threading.Event()
+    if fittable and shape is not None and depth_window is None:
+        # The coarse search's templates at every scale it may try, made meanwhile (the
+        # search tries those whose silhouette is not smaller than the region found).
+        beside(prepare_coarse, cam, win, [Placement(p, (cx, cy), a, zb, tilt=tilt) for p in shape.poses
+                                          for a in turns(p) for zb in dists], edges_made is not None, prepared)
     first_seg = segment(None)
+    prepared.set()
     edges = edges_made.result() if edges_made is not None else None
     collapsed = float(first_seg.region.sum()) < math.pi * (0.45 * expected.min_extent) ** 2
     retries = []
@@ -251,7 +257,7 @@ def propose(
         # sized from the object's likeliest pose at the expected scale, are tried; the
         # region whose best silhouette agrees best with it is kept. They do not depend
         # on the first region's fit: they run beside it.
-        retries = [_beside(attempt, radius) for radius in (0.45 * expected.likely_width,)]
+        retries = [beside(attempt, radius) for radius in (0.45 * expected.likely_width,)]
     seg, fits, candidates = fitted(first_seg)
     for retry in retries:
         other = retry.result()
@@ -275,7 +281,7 @@ def propose(
         guides = [(silhouette_mask(cam, win, replace(placed, squash=(1.0, 1.0))) & ~seg.in_front, first_region)
                   for placed in [fits[0].placement, *search.alternatives(fits[0].placement, GUIDE_SHARE,
                                                                           GUIDE_PLACES - 1)]]
-        for other in _side_by_side(attempt, [(None, guide) for guide in guides]):
+        for other in side_by_side(attempt, [(None, guide) for guide in guides]):
             if other[1] and other[1][0].agreement >= fits[0].agreement:
                 seg, fits, candidates = other
     visible_geom = _mask_geometry(seg.region, win)
@@ -316,33 +322,6 @@ def propose(
     return Proposal(outline, visible, pose, visible_only, round(agreement, 4), round(confidence, 4),
                     round(time.perf_counter() - start, 4), tuple(warnings), tuple(candidates), px_per_mm,
                     "depth" if seg.top_mm is not None else source)
-
-
-_T = TypeVar("_T")
-_POOL: list[ThreadPoolExecutor] = []
-_POOL_LOCK = threading.Lock()
-
-
-def _beside(fn: Callable[..., _T], *args: object) -> Future[_T]:
-    """``fn(*args)`` started on the assist's worker thread (made when first needed), to run
-    beside what the calling thread does next. OpenCV's GrabCut, template matching and
-    filters release the interpreter's lock, so on two cores the two share the work;
-    results are the same as run in turn (GrabCut's random generator is seeded on the
-    thread that runs it)."""
-    with _POOL_LOCK:
-        if not _POOL:
-            _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="cepb-assist"))
-        pool = _POOL[0]
-    return pool.submit(fn, *args)
-
-
-def _side_by_side(fn: Callable[..., _T], calls: Sequence[tuple[object, ...]]) -> list[_T]:
-    """``[fn(*a) for a in calls]``, all but the first on the worker thread (:func:`_beside`)
-    while the calling thread runs the first."""
-    if not calls:
-        return []
-    others = [_beside(fn, *a) for a in calls[1:]]
-    return [fn(*calls[0]), *(f.result() for f in others)]
 
 
 def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
@@ -389,14 +368,18 @@ def _fit(seg: Segmentation, shape: Shape | None, cam: Intrinsics, win: Window,
             if all(t[1].pose.name != q.pose.name or _turn_gap(t[1], q) > math.radians(20) for _, q in picked):
                 picked.append(t)
         step = math.radians(10.0)
-        for _, placement in picked:
+
+        def finished(placement: Placement) -> Fit:
             refined, val = search.refine(placement, step, rescale=top is None)
             if top is not None:
                 for factor in (1 - DEPTH_SLACK, 1 + DEPTH_SLACK):
                     cand, v = search.score(replace(refined, base_mm=refined.base_mm * factor))
                     if v > val:
                         refined, val = cand, v
-            fits.append(search.evaluate(refined, val))
+            return search.evaluate(refined, val)
+
+        # Each pick is refined on its own: on both cores (:mod:`~cepb_annotate.assist.workers`).
+        fits.extend(shared_map(finished, [placement for _, placement in picked]))
         fits.sort(key=lambda f: -f.score)
         seen: set[str] = set()
         for f in fits:
