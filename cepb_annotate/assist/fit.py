@@ -397,8 +397,15 @@ class Search:
         # The region near the silhouette only: a piece of a neighbour the region took in
         # far from it says nothing about this fit.
         r = max(2, int(round(0.1 * max(th, tw))))
-        near = cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-        region = self.region & near.astype(bool)
+        near = np.zeros(mask.shape, bool)
+        rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+        if rows.size:
+            # Dilated within the silhouette's box grown by r only: nothing farther is near.
+            y0, y1 = max(int(rows[0]) - r, 0), min(int(rows[-1]) + r + 1, mask.shape[0])
+            x0, x1 = max(int(cols[0]) - r, 0), min(int(cols[-1]) + r + 1, mask.shape[1])
+            near[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1].astype(np.uint8), cv2.getStructuringElement(
+                cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))).astype(bool)
+        region = self.region & near
         if self.beyond is not None:
             region = region | (self.beyond & shown)  # the pieces beyond what is in front it covers
         if self.alike is not None:
