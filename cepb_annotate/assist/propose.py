@@ -246,8 +246,10 @@ def propose(
         # search tries those whose silhouette is not smaller than the region found).
         beside(prepare_coarse, cam, win, [Placement(p, (cx, cy), a, zb, tilt=tilt) for p in shape.poses
                                           for a in turns(p) for zb in dists], edges_made is not None, prepared)
-    first_seg = segment(None)
-    prepared.set()
+    try:
+        first_seg = segment(None)
+    finally:
+        prepared.set()  # the search makes the rest itself
     edges = edges_made.result() if edges_made is not None else None
     collapsed = float(first_seg.region.sum()) < math.pi * (0.45 * expected.min_extent) ** 2
     retries = []
