@@ -228,6 +228,14 @@ def test_bad_elapsed_times_say_why(text: str, message: str) -> None:
     assert app_files.parse_seconds_or_none(text) is None
 
 
+def test_a_detail_field_keeps_a_time_as_typed_when_it_reads_as_the_stored_value() -> None:
+    from cepb_annotate.app.panels import _as_text, _same_number
+
+    assert _same_number("6:52", 412.0) and _same_number("20 s", 20.0) and _same_number("12", 12.0)
+    assert not _same_number("6:53", 412.0) and not _same_number("UR5", 412.0) and not _same_number("x", "x")
+    assert _as_text(412.0) == "412" and _as_text(12.5) == "12.5" and _as_text("UR5e") == "UR5e"
+
+
 def test_details_are_remembered_and_fill_only_empty_fields(tmp_path: Path) -> None:
     memory = app_files.DetailsMemory(tmp_path / "cfg" / "details.json")
     memory.remember(SubmissionDetails({"team": "Lab A", "robot_model": "UR5", "video": ""}))

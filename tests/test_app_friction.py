@@ -271,6 +271,11 @@ def test_every_time_field_takes_a_stopwatch_time_or_units(start: Any) -> None:
         page.keyboard.type(typed)
         key = "time_" + label.split()[1] + "_s"
         env.wait(lambda key=key, expected=expected: env.session.scene_file.details.get(key) == expected)
+    # Once taken (the label no longer says needed), each field still shows the time as typed.
+    page.wait_for_function("() => ![...document.querySelectorAll('label')].some(l => l.innerText.trim() === "
+                           "'time overall (s) (needed)')")
+    shown = page.evaluate("() => [...document.querySelectorAll('input')].map(i => i.value)")
+    assert "6:52" in shown and "20 s" in shown and "412.0" not in shown and "20.0" not in shown
     # A time it cannot read is refused in words, with the label's name and the forms it takes.
     bh.gui_input(page, "time vision (s) (needed)").click()
     page.keyboard.type("a minute")

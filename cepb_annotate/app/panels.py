@@ -28,7 +28,8 @@ from cepb_annotate.app.order_panel import OrderWidgets
 from cepb_annotate.view import scene, text
 from cepb_annotate.core.catalog import Catalog
 from cepb_annotate.core.details import TIME_FIELDS, missing_detail_fields
-from cepb_annotate.core.model import STAGE_TEXT, STAGES, SUBMISSION_FIELDS
+from cepb_annotate.core.errors import CepbError
+from cepb_annotate.core.model import STAGE_TEXT, STAGES, SUBMISSION_FIELDS, seconds
 from cepb_annotate.formats.resources import web_asset
 from cepb_annotate.session.session import Session
 
@@ -230,8 +231,8 @@ class Panels:
             p.details_shown[key] = value
             typed = handle.value.strip() or None
             # Write back only a real difference: rewriting while someone types would eat spaces.
-            if typed != (None if value is None else str(value)) and not _same_number(typed, value):
-                set_value(handle, "" if value is None else str(value))
+            if typed != (None if value is None else _as_text(value)) and not _same_number(typed, value):
+                set_value(handle, "" if value is None else _as_text(value))
         if not has_run:
             for h in (p.scene_numbers, p.objects_table, p.depth_list, p.trials_table, p.scores, p.outcomes_text):
                 h.content = ""
@@ -379,10 +380,16 @@ class TabWidgets:
 
 
 def _same_number(typed: str | None, value: object) -> bool:
-    """A typed number equal to the stored one (``"12"`` and ``12.0``)."""
+    """A typed number or time equal to the stored one (``"12"``, ``"12 s"`` and ``12.0``;
+    ``"6:52"`` and ``412.0``), read as every time field reads it."""
     if typed is None or not isinstance(value, (int, float)):
         return False
     try:
-        return float(typed) == float(value)
-    except ValueError:
+        return seconds(typed, "the field") == float(value)
+    except CepbError:
         return False
+
+
+def _as_text(value: object) -> str:
+    """A stored detail as its field shows it (a whole number of seconds without ``.0``)."""
+    return str(int(value)) if isinstance(value, float) and value.is_integer() else str(value)
