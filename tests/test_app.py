@@ -786,3 +786,10 @@ def test_a_scene_update_due_when_the_app_closes_never_reaches_the_stopped_server
     timer.join(timeout=5)  # it gets the lock now, and finds the app closed
     assert not timer.is_alive() and drawn_after == []  # it ended without drawing
     assert app.later(shell.SCENE_DELAY, lambda: drawn_after.append(True)) is None  # none starts once closed
+
+
+def test_without_a_vision_trial_the_vision_tab_says_where_to_add_one(app: Any) -> None:
+    with app.lock:
+        app.refresh(force=True)
+        said = app.panels.vision.score.content
+    assert said.startswith("No Vision trial in this scene file: add one in the **Phases** tab (**Add a trial**")

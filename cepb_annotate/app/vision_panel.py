@@ -374,8 +374,9 @@ class VisionMode:
             _set(w.trial, options[k or 0])
         if k is None:
             w.table.content = ""
-            w.score.content = "No Vision trial in this scene file: open one in the Files tab (`cepb-annotate " \
-                              "vision LABELS --predictions PRED.json -o SCENE` makes one)."
+            w.score.content = ("No Vision trial in this scene file: add one in the **Phases** tab (**Add a trial**, "
+                               "phase Vision), or open a scene file that holds one in the **Files** tab "
+                               "(`cepb-annotate vision LABELS --predictions PRED.json -o SCENE` makes one).")
             w.shown.content = ""
             return
         report = self.report(trials[k])
