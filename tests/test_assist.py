@@ -572,8 +572,14 @@ def test_with_depth_the_fit_is_drawn_to_the_objects_pieces_beyond_what_lies_acro
         return propose(rgb, shape=TABLE.shape(27), clicks=[click], in_front=[board.outline, box.outline], depth=z,
                        camera=CAMERA)
 
+    end = min(shapely.get_parts(seen), key=lambda g: g.area)  # the handle's end, beyond the board
     for rgb, z in ((photo, depth), degrade(photo, depth)):
-        assert iou(outline_to_geometry(proposal(rgb, z).outline), spoon.geometry) >= 0.9
+        p = proposal(rgb, z)
+        assert iou(outline_to_geometry(p.outline), spoon.geometry) >= 0.9
+        # The piece beyond is seen: the visible outline holds it too.
+        assert outline_to_geometry(p.visible).intersection(end).area >= 0.6 * end.area
     # Without the pieces beyond, the fit leaves the handle's end out: the test means something.
     monkeypatch.setattr(segment, "_beyond", lambda *args: None)
-    assert iou(outline_to_geometry(proposal(photo, depth).outline), spoon.geometry) < 0.85
+    q = proposal(photo, depth)
+    assert iou(outline_to_geometry(q.outline), spoon.geometry) < 0.85
+    assert outline_to_geometry(q.visible).intersection(end).area < 0.2 * end.area

@@ -108,7 +108,8 @@ class Proposal:
     outline: Outline
     """The amodal outline, photo pixels."""
     visible: Outline
-    """The visible region's outline."""
+    """The visible region's outline (with depth and a silhouette taken, also the pieces of
+    the object seen beyond what is in front that the silhouette covers)."""
     pose: str | None
     visible_only: bool
     agreement: float
@@ -286,7 +287,12 @@ def propose(
         for other in side_by_side(attempt, [(None, guide) for guide in guides]):
             if other[1] and other[1][0].agreement >= fits[0].agreement:
                 seg, fits, candidates = other
-    visible_geom = _mask_geometry(seg.region, win)
+    best_fit = fits[0] if fits else None
+    seen = seg.region
+    if seg.beyond is not None and best_fit is not None and best_fit.agreement >= MIN_AGREEMENT:
+        # The pieces beyond what is in front that the silhouette taken covers are seen too.
+        seen = seen | (seg.beyond & silhouette_mask(cam, win, best_fit.placement) & ~seg.in_front)
+    visible_geom = _mask_geometry(seen, win)
     visible = geometry_to_outline(visible_geom, digits=2)
     if not seg.region.any():
         warnings.append("nothing was found under the click: click inside the object, away from its edge")
@@ -295,7 +301,6 @@ def propose(
     elif shape.deformable:
         warnings.append("a deformable object has no fixed silhouette: the visible region is completed by its convex "
                         "hull under what is in front; check the hidden part")
-    best_fit = fits[0] if fits else None
     if best_fit is not None and best_fit.agreement < MIN_AGREEMENT:
         warnings.append(f"no pose's silhouette fits the visible region (agreement {best_fit.agreement:.2f}): only the "
                         "visible region is outlined, completed by its convex hull; check the hidden part")
