@@ -4,7 +4,9 @@ clean and degraded.
 A simulated user outlines each scene front to back (depth rank 1 first, hidden objects
 skipped) with one click per object at the point of its visible part farthest from that
 part's edge; every outline already accepted counts as in front. Without depth, the
-scale comes from the proposals accepted before on the same photo
+scale comes from the box's floor (marked, in the ``floor`` conditions; else found in the
+photo, :func:`~cepb_annotate.assist.boxfind.find_floor`, unless ``--no-find-box``)
+narrowed by the proposals accepted before on the same photo
 (:func:`~cepb_annotate.assist.propose.scale_from_accepted`), as in the app. Up to two
 more clicks go to the centre of the largest visible error (a positive click where the
 proposal misses the object, a negative one where it covers something else).
@@ -54,6 +56,7 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from cepb_annotate.assist.boxfind import find_floor
 from cepb_annotate.assist.camera import default_intrinsics
 from cepb_annotate.assist.floor import FloorPlane, floor_plane
 from cepb_annotate.assist.propose import Proposal, propose, scale_from_accepted
@@ -166,6 +169,12 @@ class Row:
     visible_only: bool
     seconds: float
     category: str
+    px_per_mm: float
+    """The proposal's fitted scale on the object's base plane (0 when visible-only)."""
+    true_px_per_mm: float
+    """The true scale there: the focal length over the camera's distance to the object's base."""
+    click: tuple[float, float] = (0.0, 0.0)
+    """The first click (photo pixels)."""
 
 
 def category(score: float, visible_only: bool, found: float, extra: float, front: float) -> str:
@@ -196,17 +205,23 @@ class Tally:
     vertices: list[int] = field(default_factory=list)
     visible_only: int = 0
     rows: list[Row] = field(default_factory=list)
+    scenes: int = 0
+    boxes_found: int = 0
+    """Scenes without depth or marked corners where the box was found in the photo."""
 
     def add(self, other: Tally) -> None:
         for name in ("ious", "ious3", "frac_err", "gamma_err", "seconds", "vertices", "rows"):
             getattr(self, name).extend(getattr(other, name))
         self.visible_only += other.visible_only
+        self.scenes += other.scenes
+        self.boxes_found += other.boxes_found
 
 
 def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, seed: int = SEED,
-              proposer: Callable[..., Proposal] = propose) -> Tally:
+              proposer: Callable[..., Proposal] = propose, find_box: bool = True) -> Tally:
     """The simulated user on one scene; ``proposer`` makes the proposals (:func:`propose`, or
-    one that records or times them: ``benchmarks/assist_speed.py``)."""
+    one that records or times them: ``benchmarks/assist_speed.py``); ``find_box``: without
+    depth or marked corners, the box's floor is looked for in the photo."""
     catalog = load_catalog()
     table = load_shape_table()
     scene = generate_scene(subset, seed, index, catalog=catalog)  # type: ignore[arg-type]
@@ -214,9 +229,14 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, se
     rgb, depth = (degrade(r, seed + index) if condition.startswith("degraded") else (r.rgb, r.depth_mm))
     use_depth = condition in ("depth", "degraded+depth")
     floor = marked_floor(scene, rgb, table.box_for(subset), seed + index) if condition.endswith("floor") else None
+    tally = Tally(scenes=1)
+    if floor is None and not use_depth and find_box:
+        # Neither depth nor marked corners: the box's rim and floor found in the photo, as the app does.
+        found = find_floor(rgb, table.box_for(subset), default_intrinsics(rgb.shape[1], rgb.shape[0]))
+        floor = found.floor if found is not None else None
+        tally.boxes_found = int(found is not None)
     truth = scene_run(scene, catalog)
     shape = r.visible.shape
-    tally = Tally()
     accepted: list[Outline] = []
     scales: list[float] = []
     by_uid: dict[str, Outline] = {}
@@ -239,8 +259,11 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, se
         tally.seconds.append(p.seconds)
         tally.vertices.append(vertices_for(gt))
         tally.visible_only += p.visible_only
-        tally.rows.append(_row(condition, subset, index, i, catalog.get(scene.objects[i].catalog_id).name,
-                               scene.objects[i].catalog_id, score, p, vis, gt, _front(accepted, shape)))
+        obj = scene.objects[i]
+        true_scale = scene.setup.camera.fx / (scene.setup.camera.above_floor_mm - obj.base)
+        tally.rows.append(replace(_row(condition, subset, index, i, catalog.get(obj.catalog_id).name,
+                                       obj.catalog_id, score, p, vis, gt, _front(accepted, shape), true_scale),
+                                  click=clicks[0]))
         best = score
         if extra_clicks:
             for _ in range(2):
@@ -279,7 +302,7 @@ def run_scene(subset: object, index: int, condition: str, extra_clicks: bool, se
 
 
 def _row(condition: str, subset: object, index: int, obj: int, name: str, catalog_id: int, score: float, p: object,
-         vis: np.ndarray, gt: BaseGeometry, front: np.ndarray) -> Row:
+         vis: np.ndarray, gt: BaseGeometry, front: np.ndarray, true_scale: float) -> Row:
     found = raster(outline_to_geometry(p.visible), vis.shape) & ~front  # type: ignore[attr-defined]
     true = vis & ~front
     inter, union = float((found & true).sum()), float((found | true).sum())
@@ -291,7 +314,8 @@ def _row(condition: str, subset: object, index: int, obj: int, name: str, catalo
                float(p.seconds), category(score, bool(p.visible_only),  # type: ignore[attr-defined]
                                           inter / max(float(true.sum()), 1.0),
                                           float((found & ~true).sum()) / max(float(found.sum()), 1.0),
-                                          float((missed & front).sum()) / max(float(missed.sum()), 1.0)))
+                                          float((missed & front).sum()) / max(float(missed.sum()), 1.0)),
+               round(float(p.px_per_mm or 0.0), 4), round(true_scale, 4))  # type: ignore[attr-defined]
 
 
 def write_rows(path: Path, rows: Sequence[Row]) -> None:
@@ -343,6 +367,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rows", type=argparse.FileType("a"), default=None,
                     help="append one tab-separated line per object (condition, subset, scene, object, IoU, seconds, "
                          "visible-only) to this file, to compare two runs object by object")
+    ap.add_argument("--no-find-box", action="store_true",
+                    help="without depth or marked corners, do not look for the box in the photo (the scale then "
+                         "comes from the default camera and the accepted proposals alone)")
     args = ap.parse_args(argv)
     subsets: list[object] = [s if s == "full" else int(s) for s in args.subsets.split(",")]
     header = (f"{'subset':<10} {'n':>4} {'IoU p50':>7} {'p10':>7} {'>=0.9':>7} {'<=3 clk':>7} {'|dx| p50':>8} "
@@ -356,7 +383,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             t = Tally()
             count = args.full if subset == "full" else args.scenes
             for index in range(args.first, args.first + count):
-                t.add(run_scene(subset, index, condition, not args.one_click, args.seed))
+                t.add(run_scene(subset, index, condition, not args.one_click, args.seed, find_box=not args.no_find_box))
             overall.add(t)
             if count:
                 print(line(str(subset), t), flush=True)
@@ -371,6 +398,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             cats = {c: sum(r.category == c for r in overall.rows) for c in dict.fromkeys(r.category for r in overall.rows)}
             print(f"visible region IoU p50 {statistics.median(visible):.3f}; under 0.9: "
                   + ", ".join(f"{c} {n}" for c, n in sorted(cats.items()) if c != "ok"), flush=True)
+        if condition in ("no-depth", "degraded") and not args.no_find_box:
+            print(f"the box found in the photo in {overall.boxes_found} of {overall.scenes} scenes", flush=True)
     if args.dump is not None:
         write_rows(args.dump, rows)
     return 0

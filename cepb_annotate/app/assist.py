@@ -28,8 +28,11 @@ cyan; without a depth image they give the proposals' scale and the floor's tilt
 
 The mode is off by default: a plain click keeps adding outline points, as without the
 assist. The trial's depth image, when the app has one (found beside the input or
-uploaded in the Depth tab), is used; without one the scale comes from the proposals
-accepted before on the same photo (:func:`~cepb_annotate.assist.propose.scale_from_accepted`).
+uploaded in the Depth tab), is used; without one the scale comes from the marked floor
+corners, else from the box's rim and floor found in the photo
+(:func:`~cepb_annotate.assist.boxfind.find_floor`, once per photo), narrowed by the
+proposals accepted before on the same photo
+(:func:`~cepb_annotate.assist.propose.scale_from_accepted`), or from those alone.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ import viser
 
 from cepb_annotate.app.host import AppHost
 from cepb_annotate.app.widgets import set_value
+from cepb_annotate.assist.boxfind import find_floor
 from cepb_annotate.assist.camera import default_intrinsics, silhouette
 from cepb_annotate.assist.floor import FloorPlane, floor_plane
 from cepb_annotate.assist.propose import Proposal, propose, scale_from_accepted
@@ -108,6 +112,8 @@ class AssistMode:
         """The trial's depth image, when the app has one (the Depth tab's, found or uploaded)."""
         self._photos: dict[int, tuple[bytes, np.ndarray]] = {}
         self._scales: dict[int, list[float]] = {}
+        self._found: dict[tuple[int, int], FloorPlane | None] = {}
+        """The box's floor found in each photo (photo id, box id), None where it was not."""
         self._held: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
         self._watched: set[int] = set()
 
@@ -223,6 +229,15 @@ class AssistMode:
                 raise
             return None
 
+    def _found_floor(self, run: Run, image_id: int, photo: np.ndarray) -> FloorPlane | None:
+        """The box's floor found in the photo (its rim and floor, the trial's box), once per photo."""
+        box = load_shape_table().box_for(run.subset)
+        key = (image_id, box.catalog_id)
+        if key not in self._found:
+            found = find_floor(photo, box, default_intrinsics(photo.shape[1], photo.shape[0]))
+            self._found[key] = found.floor if found is not None else None
+        return self._found[key]
+
     # --- state ------------------------------------------------------------------------
 
     @staticmethod
@@ -266,8 +281,11 @@ class AssistMode:
         depth = self._depth_of(s.run) if self._depth_of is not None else None
         if depth is not None and depth.shape != photo.shape[:2]:
             depth = None
+        floor = self.floor_for(s.run)
+        if floor is None and depth is None:
+            floor = self._found_floor(s.run, pending.image_id, photo)
         proposal = propose(photo, shape=shape, clicks=list(pending.clicks), negatives=list(pending.negatives),
-                           in_front=in_front, depth=depth, floor=self.floor_for(s.run),
+                           in_front=in_front, depth=depth, floor=floor,
                            scale=None if depth is not None else scale_from_accepted(self._scales.get(pending.image_id, [])))
         if not proposal.outline:
             if not pending.uid:

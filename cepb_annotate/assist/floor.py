@@ -57,6 +57,8 @@ class FloorPlane:
     """The corners' reprojection error (root mean square, photo pixels)."""
     wall_mm: float
     """The box's inner wall height: objects in the box rest at most this high above the floor."""
+    found: bool = False
+    """True when found in the photo (:mod:`~cepb_annotate.assist.boxfind`), not from corners the user marked."""
 
     def distance_at(self, camera: Intrinsics, x: float, y: float, height_mm: float = 0.0) -> float:
         """The distance along the optical axis (mm) where the ray through photo pixel
@@ -133,10 +135,10 @@ def floor_plane(corners: Sequence[tuple[float, float]], box: ClearBox, camera: I
     if err > MISFIT_SHARE * size_px:
         raise CepbError(f"the floor corners do not fit a {length:g} x {width:g} mm floor seen by this camera "
                         f"(they are off by {err:.0f} px): check the corners, the box and the intrinsics")
-    return _plane(centre, normal, err, box.wall_mm)
+    return plane_through(centre, normal, err, box.wall_mm)
 
 
-def _plane(centre: np.ndarray, normal: np.ndarray, misfit: float, wall_mm: float) -> FloorPlane:
+def plane_through(centre: np.ndarray, normal: np.ndarray, misfit: float, wall_mm: float) -> FloorPlane:
     """The plane through ``centre`` with this upward normal, its axes and tilt."""
     # The photo's x direction laid onto the floor (for turns measured as in the photo).
     ex = np.array([1.0, 0.0, 0.0])
@@ -199,7 +201,7 @@ def table_plane(depth_mm: np.ndarray, camera: Intrinsics, *, seed: int = 0) -> F
     if normal @ centre > 0:
         normal = -normal
     residual = float(np.sqrt(np.mean(((on - centre) @ normal) ** 2)))
-    return _plane(centre, normal, residual, 0.0)
+    return plane_through(centre, normal, residual, 0.0)
 
 
 def parse_floor(text: str) -> list[tuple[float, float]]:

@@ -122,6 +122,7 @@ class Proposal:
     """The fitted scale on the object's base plane (feeds the next proposal without depth)."""
     scale_source: str = "estimated"
     """Where the expected scale came from: ``depth``, ``floor`` (the box's floor corners),
+    ``box`` (the box's rim and floor found in the photo, :mod:`~cepb_annotate.assist.boxfind`),
     ``accepted`` (the proposals accepted before) or ``estimated`` (the default camera range)."""
 
 
@@ -316,6 +317,9 @@ def propose(
         if seg.top_mm is None and source == "estimated":
             warnings.append("no depth image: the object's scale was estimated from the photo (marking the box's "
                             "floor corners fixes it)")
+        elif seg.top_mm is None and source == "box":
+            warnings.append("no depth image: the object's scale is from the box's rim and floor found in the photo "
+                            "(if the outline's size is wrong, mark the box's floor corners)")
         if best_fit.placement.squash != (1.0, 1.0):
             warnings.append("the object seems tilted: its outline is foreshortened")
         pose: str | None = first.pose
@@ -459,7 +463,7 @@ def _distances(shape: Shape | None, at_click: float | None, cam: Intrinsics, sca
     if floor is not None:
         # Resting in the box: the base lies between the floor and the rim's height.
         near, far = floor.distance_at(cam, *at, floor.wall_mm), floor.distance_at(cam, *at, 0.0)
-        source = "floor"
+        source = "box" if floor.found else "floor"
     if scale is not None:
         lo, hi = sorted(scale)
         a, b = cam.fx / hi, cam.fx / lo

@@ -12,7 +12,9 @@ JSON with ``--json``::
 
 Without ``--depth``, the box's floor corners (``--floor``, or those marked in
 ``--scene``) give the scale: the floor's plane from its four corners and the box's
-known inner size (:mod:`cepb_annotate.assist.floor`).
+known inner size (:mod:`cepb_annotate.assist.floor`); without them, the box's rim and
+floor when the photo shows them (:mod:`cepb_annotate.assist.boxfind`; the proposal's
+warnings say so), else an estimate.
 
 PARTS is a list of parts, each a list of rings (the exterior first, then holes), each
 ring a list of ``[x, y]`` photo pixels.
@@ -27,6 +29,7 @@ import os
 from typing import Any
 
 from cepb_annotate.assist.camera import default_intrinsics, parse_intrinsics
+from cepb_annotate.assist.boxfind import find_floor
 from cepb_annotate.assist.floor import floor_plane, parse_floor
 from cepb_annotate.assist.propose import Proposal, propose
 from cepb_annotate.commands._common import emit, read_file
@@ -67,8 +70,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the clear box's inner floor corners on the photo (the scale without --depth; "
                              "default: those marked in --scene)")
     parser.add_argument("--box", type=int, choices=(42, 43), metavar="42|43",
-                        help="the clear box whose floor --floor marks (default: 43 for a full-set trial of "
-                             "--scene, else 42)")
+                        help="the clear box whose floor --floor marks, or that is looked for in the photo "
+                             "without --floor and --depth (default: 43 for a full-set trial of --scene, else 42)")
     parser.add_argument("--scene", metavar="SCENE.json",
                         help="a scene file with the objects already outlined (all in front of this one)")
     parser.add_argument("--json", action="store_true", help="print the proposal as JSON")
@@ -149,16 +152,20 @@ def run(args: argparse.Namespace) -> int:
     except CepbError as e:
         raise CepbError(f"--floor: {e}") from None
     floor = None
+    box_id = args.box or (43 if scene_run is not None and scene_run.subset == "full" else 42)
     if corners is not None:
         for x, y in corners:
             if not (0 <= x <= w and 0 <= y <= h):
                 raise CepbError(f"--floor corner {x:g},{y:g}: outside the {w}x{h} photo {args.photo}")
-        box_id = args.box or (43 if scene_run is not None and scene_run.subset == "full" else 42)
         where = "--floor" if args.floor else f"{args.scene}: the marked floor corners"
         try:
             floor = floor_plane(corners, load_shape_table().box(box_id), camera or default_intrinsics(w, h))
         except CepbError as e:
             raise CepbError(f"{where}: {e}") from None
+    if floor is None and depth is None:
+        # Neither depth nor corners: the box's rim and floor, if the photo shows them.
+        found = find_floor(photo, load_shape_table().box(box_id), camera or default_intrinsics(w, h))
+        floor = found.floor if found is not None else None
     shape = load_shape_table().shapes.get(catalog_id) if catalog_id is not None else None
     if catalog_id is not None and shape is None:
         notes.append(f"{name} has no shape in the shape table: the visible-only outline is given")
