@@ -278,18 +278,19 @@ def _floor_below(rim: tuple[np.ndarray, np.ndarray, float], box: ClearBox, camer
     n = rot[:, 2]
     best: tuple[float, float, np.ndarray, np.ndarray] | None = None
     coarse = np.linspace(1 - WALL_TOLERANCE, 1 + WALL_TOLERANCE, 11)
-    for shares in (coarse, None):
-        if shares is None:  # then finer, around the best
-            if best is None:
+    for shares, reach in ((coarse, 3), (None, 1)):
+        if shares is None:  # then finer around the best, the edge within a pixel
+            if best is None or best[0] < MIN_CONTRAST:  # not even within three pixels
                 return None
-            shares = np.clip(best[1] + np.linspace(-0.04, 0.04, 9), 1 - WALL_TOLERANCE, 1 + WALL_TOLERANCE)
+            shares = np.clip(best[1] + np.linspace(-0.03, 0.03, 13), 1 - WALL_TOLERANCE, 1 + WALL_TOLERANCE)
+            best = None
         for share in shares:
             centre = c - float(share) * box.wall_mm * n
             world = _rectangle(centre, axes, box.floor_mm)
             if (world[:, 2] <= 1.0).any():
                 continue
             px = _project(camera, world)
-            sides = sorted(_contrast(grad, px[m], px[(m + 1) % 4]) for m in range(4))
+            sides = sorted(_contrast(grad, px[m], px[(m + 1) % 4], reach) for m in range(4))
             score = sides[2] + 1e-3 * sum(sides)  # two sides must show; all four break ties
             if best is None or score > best[0]:
                 best = (score, float(share), centre, px)
@@ -303,11 +304,11 @@ def _floor_below(rim: tuple[np.ndarray, np.ndarray, float], box: ClearBox, camer
     return replace(plane_through(centre, n, misfit, box.wall_mm), found=True), px, score
 
 
-def _contrast(grad: tuple[np.ndarray, np.ndarray], p: np.ndarray, q: np.ndarray) -> float:
+def _contrast(grad: tuple[np.ndarray, np.ndarray], p: np.ndarray, q: np.ndarray, reach: int = 1) -> float:
     """How clearly the photo shows a straight edge from ``p`` to ``q``: the median along it
-    (the middle 80 %) of the gradient across it, the best within a pixel either way, over
-    the same median on parallel lines 6-20 px away on both sides (the surface's own
-    texture); 0 when the segment leaves the photo."""
+    (the middle 80 %) of the gradient across it, the best within ``reach`` pixels either
+    way, over the same median on parallel lines 6-20 px away on both sides (the
+    surface's own texture); 0 when the segment leaves the photo."""
     gx, gy = grad
     h, w = gx.shape
     span = q - p
@@ -316,19 +317,24 @@ def _contrast(grad: tuple[np.ndarray, np.ndarray], p: np.ndarray, q: np.ndarray)
         return 0.0
     d = span / length
     nrm = np.array([-d[1], d[0]])
-    ts = np.linspace(0.1, 0.9, max(16, int(length / 4)))
+    ts = np.linspace(0.1, 0.9, max(16, int(length / 8)))
     base = p[None] + ts[:, None] * span[None]
-    offsets = np.array([-1.0, 0.0, 1.0, *[s * o for o in range(6, 21, 2) for s in (-1, 1)]])
+    near = 2 * reach + 1
+    offsets = np.array([*range(-reach, reach + 1), *[s * o for o in range(6, 21, 2) for s in (-1, 1)]], float)
     pts = base[None] + offsets[:, None, None] * nrm[None, None]
     xs, ys = np.round(pts[..., 0]).astype(int), np.round(pts[..., 1]).astype(int)
     ok = (xs >= 0) & (xs < w) & (ys >= 0) & (ys < h)
-    if not ok[:3].all():
+    if not ok[:near].all():
         return 0.0
     vals = np.abs(gx[ys.clip(0, h - 1), xs.clip(0, w - 1)] * nrm[0] + gy[ys.clip(0, h - 1), xs.clip(0, w - 1)] * nrm[1])
-    vals = np.where(ok, vals, np.nan)
-    med = np.nanmedian(vals, axis=1)
+    # Each line's median over its samples within the photo (sorted, those outside last).
+    count = ok.sum(axis=1)
+    ranked = np.sort(np.where(ok, vals, np.inf), axis=1)
+    rows = np.arange(len(ranked))
+    lo, hi = np.maximum((count - 1) // 2, 0), np.maximum(count // 2, 0)
+    med = 0.5 * (ranked[rows, lo] + ranked[rows, hi])
     usable = ok.mean(axis=1) >= 0.8
-    off = med[3:][usable[3:]]
+    off = med[near:][usable[near:]]
     if len(off) < 8:
         return 0.0
-    return float(med[:3].max()) / max(float(np.median(off)), 1e-3)
+    return float(med[:near].max()) / max(float(np.median(off)), 1e-3)
