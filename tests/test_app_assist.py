@@ -431,3 +431,43 @@ def test_choosing_another_object_keeps_the_proposal_and_the_next_click_proposes_
     click(app, 40, 40)
     assert proposal(app).catalog_id == 10 and proposal(app).uid != proposed.uid and len(s.run.instances) == 2
     assert s.run.instance(proposed.uid).outline == proposed.outline
+
+
+def test_without_depth_or_corners_the_box_found_in_the_photo_gives_the_scale() -> None:
+    """A photo showing the clear box (its rim, walls and floor, test_assist_boxfind's
+    construction): with neither a depth image nor marked corners, the proposal's scale is
+    the floor found in the photo, and the panel says so."""
+    from cepb_annotate.session.session import Session
+    from test_assist_boxfind import BOX_42, CAMERA, FACING, H, W, _photo
+
+    photo, placed = _photo(BOX_42, FACING, np.array([0.0, 0.0, 600.0]))
+    run = Run(Image(1, "box.png", W, H), subset=1)
+    session = Session(SceneFile(runs=(run,)), catalog=CATALOG, photos={1: encode_png(photo)})
+    from cepb_annotate.assist.camera import silhouette
+
+    cid, placement = placed[0]
+    truth = silhouette(CAMERA, placement)
+    with running_app(session) as app:
+        key(app, "A")
+        tab(app).choose(app_text.choice_label(app._choices, cid))
+        click(app, *deepest_of(truth, W, H))
+        p = proposal(app)
+        assert p.proposal.scale_source == "box"
+        assert p.proposal.px_per_mm == pytest.approx(CAMERA.fx / 600.0, rel=0.06)
+        assert iou(outline_to_geometry(app.session.run.instances[0].outline), truth) >= 0.9
+        with app.lock:
+            said = app.assist._said(p)
+        assert "the scale from the box's rim and floor found in the photo" in said
+
+
+def deepest_of(geom: Any, width: int, height: int) -> tuple[float, float]:
+    """The point of a region farthest from its edge, on a photo of this size."""
+    import cv2
+
+    from assist_scenes import fill
+
+    mask = np.zeros((height, width), np.uint8)
+    fill(mask, geom, 1)
+    d = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    i, j = np.unravel_index(int(np.argmax(d)), d.shape)
+    return float(j) + 0.5, float(i) + 0.5

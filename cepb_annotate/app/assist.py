@@ -73,6 +73,7 @@ KEYS = "**Enter** accepts, **Esc** discards, a click refines (shift + click: not
 SCALE_FROM = {
     "depth": "the scale from the depth image",
     "floor": "the scale from the box's floor corners",
+    "box": "the scale from the box's rim and floor found in the photo (**B** marks the floor's corners if it is wrong)",
     "accepted": "the scale from the objects kept before on this photo",
     "estimated": "the scale estimated (no depth image, no floor corners: **B** marks them)",
 }
