@@ -235,6 +235,7 @@ def test_the_file_picker_opens_for_every_upload(start: Any) -> None:
     for k in range(4):
         _upload(page, f"photo{k}.jpg", photo, "image/jpeg")
         env.wait(lambda k=k: len(env.session.scene_file.runs) == k + 2)
+        bh.wait_for_text(page, f"photo{k}.jpg (400 x 300 px)")  # its notice, shown after the trial is added
     assert [r.image.file_name for r in env.session.scene_file.runs[1:]] == [f"photo{k}.jpg" for k in range(4)]
 
 
