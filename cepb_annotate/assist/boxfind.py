@@ -44,7 +44,7 @@ import numpy as np
 import shapely
 
 from cepb_annotate.assist.camera import Intrinsics
-from cepb_annotate.assist.floor import MISFIT_SHARE, FloorPlane, order_corners, plane_through
+from cepb_annotate.assist.floor import MISFIT_SHARE, FloorPlane, order_corners, plane_through, rectangle_pose
 from cepb_annotate.core.errors import CepbError
 from cepb_annotate.core.shape_table import ClearBox
 
@@ -201,13 +201,6 @@ def _quads(lines: list[tuple[float, float]], min_area: float) -> list[np.ndarray
     return [quads[m] for m in np.argsort(-area)]
 
 
-def _meet(a: tuple[float, float], b: tuple[float, float]) -> np.ndarray | None:
-    m = np.array([[math.cos(a[1]), math.sin(a[1])], [math.cos(b[1]), math.sin(b[1])]])
-    if abs(float(np.linalg.det(m))) < 1e-6:
-        return None
-    return np.linalg.solve(m, np.array([a[0], b[0]]))
-
-
 def _support(near: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
     """The share of the side from ``p`` to ``q`` (work pixels) on edges; off the photo counts as none."""
     n = max(8, int(np.hypot(*(q - p)) / 2))
@@ -221,35 +214,15 @@ def _support(near: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
 
 def _rectangle_pose(pts: np.ndarray, size: tuple[float, float], camera: Intrinsics
                     ) -> tuple[np.ndarray, np.ndarray, float] | None:
-    """The pose of a ``size`` rectangle whose corners show at ``pts`` (in order around):
-    its rotation (columns: its length's axis, its width's, its normal towards the camera)
-    and centre in camera mm, and the corners' reprojection error (px); of the two ways
-    round, the better; None when it is over :data:`MISFIT_SHARE` of the quadrilateral's
-    size. A planar pose (IPPE) refined by least squares (a rectangle facing the camera is
-    where IPPE alone is least certain of the tilt)."""
-    k = np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]])
-    img = np.ascontiguousarray(pts, dtype=np.float64)
-    best: tuple[float, np.ndarray, np.ndarray] | None = None
-    for a, b in (size, size[::-1]):
-        obj = np.array([[-a / 2, -b / 2, 0.0], [a / 2, -b / 2, 0.0], [a / 2, b / 2, 0.0], [-a / 2, b / 2, 0.0]])
-        ok, rvec, tvec = cv2.solvePnP(obj, img, k, None, flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
-            continue
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, None, rvec, tvec)
-        back, _ = cv2.projectPoints(obj, rvec, tvec, k, None)
-        err = float(np.sqrt(np.mean(np.sum((back.reshape(-1, 2) - img) ** 2, axis=1))))
-        rot, _ = cv2.Rodrigues(rvec)
-        if a != size[0]:  # the length lay along the second axis: make the first the length's
-            rot = np.column_stack((rot[:, 1], -rot[:, 0], rot[:, 2]))
-        if best is None or err < best[0]:
-            best = (err, rot, tvec.reshape(3))
-    if best is None or best[2][2] <= 0:
+    """The rim's pose (:func:`~cepb_annotate.assist.floor.rectangle_pose`, refined): its
+    rotation, centre (camera mm) and reprojection error (px); None when it lies behind the
+    camera or misfits by over :data:`MISFIT_SHARE` of the quadrilateral's size."""
+    pose = rectangle_pose(pts, size, camera, refine=True)
+    if pose is None or pose[2][2] <= 0:
         return None
-    err, rot, centre = best
+    err, rot, centre = pose
     if err > MISFIT_SHARE * math.sqrt(shapely.Polygon(pts).area):
         return None
-    if rot[:, 2] @ centre > 0:  # the normal up, towards the camera
-        rot = np.column_stack((rot[:, 0], -rot[:, 1], -rot[:, 2]))
     return rot, centre, err
 
 

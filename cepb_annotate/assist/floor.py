@@ -103,39 +103,55 @@ def order_corners(corners: Sequence[tuple[float, float]]) -> np.ndarray:
     return pts
 
 
+def rectangle_pose(pts: np.ndarray, size: tuple[float, float], camera: Intrinsics, *, refine: bool = False
+                   ) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """The pose of a ``size`` (mm) rectangle whose corners show at ``pts`` (photo pixels,
+    in order around): the corners' reprojection error (px, root mean square), its rotation
+    (columns: its length's axis, its width's, its normal up, towards the camera) and its
+    centre (camera mm); of the two ways round, the better; None when OpenCV finds none.
+    A planar pose (IPPE); ``refine``: then refined by least squares (a rectangle facing the
+    camera is where IPPE alone is least certain of the tilt). Photo pixels are continuous
+    coordinates, as the intrinsics are (camera.py): no half-pixel shift."""
+    k = np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]])
+    img = np.ascontiguousarray(pts, dtype=np.float64)
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    for a, b in (size, size[::-1]):
+        obj = np.array([[-a / 2, -b / 2, 0.0], [a / 2, -b / 2, 0.0], [a / 2, b / 2, 0.0], [-a / 2, b / 2, 0.0]])
+        ok, rvec, tvec = cv2.solvePnP(obj, img, k, None, flags=cv2.SOLVEPNP_IPPE)
+        if not ok:
+            continue
+        if refine:
+            rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, None, rvec, tvec)
+        back, _ = cv2.projectPoints(obj, rvec, tvec, k, None)
+        err = float(np.sqrt(np.mean(np.sum((back.reshape(-1, 2) - img) ** 2, axis=1))))
+        rot, _ = cv2.Rodrigues(rvec)
+        if a != size[0]:  # the length lay along the second axis: make the first the length's
+            rot = np.column_stack((rot[:, 1], -rot[:, 0], rot[:, 2]))
+        if best is None or err < best[0]:
+            best = (err, rot, tvec.reshape(3))
+    if best is None:
+        return None
+    err, rot, centre = best
+    if rot[:, 2] @ centre > 0:  # the normal up, towards the camera
+        rot = np.column_stack((rot[:, 0], -rot[:, 1], -rot[:, 2]))
+    return err, rot, centre
+
+
 def floor_plane(corners: Sequence[tuple[float, float]], box: ClearBox, camera: Intrinsics) -> FloorPlane:
     """The floor's plane from its four corners on the photo and the box's inner size."""
     pts = order_corners(corners)
     length, width = box.floor_mm
-    k = np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]])
-    best: tuple[float, np.ndarray, np.ndarray] | None = None
-    for a, b in ((length, width), (width, length)):
-        # Side 0-1 is a long the first way, b the second. Photo pixels are continuous
-        # coordinates, as the intrinsics are (camera.py): no half-pixel shift.
-        obj = np.array([[-a / 2, -b / 2, 0.0], [a / 2, -b / 2, 0.0], [a / 2, b / 2, 0.0], [-a / 2, b / 2, 0.0]])
-        img = np.ascontiguousarray(pts)
-        ok, rvec, tvec = cv2.solvePnP(obj, img, k, None, flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
-            continue
-        back, _ = cv2.projectPoints(obj, rvec, tvec, k, None)
-        err = float(np.sqrt(np.mean(np.sum((back.reshape(-1, 2) - img) ** 2, axis=1))))
-        if best is None or err < best[0]:
-            best = (err, rvec, tvec)
-    if best is None:
+    pose = rectangle_pose(pts, box.floor_mm, camera)
+    if pose is None:
         raise CepbError("the floor corners give no pose of the floor: mark the four corners of the box's inner floor")
-    err, rvec, tvec = best
-    rot, _ = cv2.Rodrigues(rvec)
-    centre = tvec.reshape(3)
+    err, rot, centre = pose
     if centre[2] <= 0:
         raise CepbError("the marked floor lies behind the camera: check the corners and the intrinsics")
-    normal = rot[:, 2]
-    if normal @ centre > 0:  # point up, towards the camera
-        normal = -normal
     size_px = math.sqrt(shapely.Polygon(pts).area)
     if err > MISFIT_SHARE * size_px:
         raise CepbError(f"the floor corners do not fit a {length:g} x {width:g} mm floor seen by this camera "
                         f"(they are off by {err:.0f} px): check the corners, the box and the intrinsics")
-    return plane_through(centre, normal, err, box.wall_mm)
+    return plane_through(centre, rot[:, 2], err, box.wall_mm)
 
 
 def plane_through(centre: np.ndarray, normal: np.ndarray, misfit: float, wall_mm: float) -> FloorPlane:
