@@ -471,3 +471,21 @@ def deepest_of(geom: Any, width: int, height: int) -> tuple[float, float]:
     d = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
     i, j = np.unravel_index(int(np.argmax(d)), d.shape)
     return float(j) + 0.5, float(i) + 0.5
+
+
+def test_the_box_found_in_a_photo_is_looked_for_again_when_the_trial_is_given_another_photo() -> None:
+    """The floor found is kept per photo (found once), and a photo given again under the
+    same image id (a trial's photo replaced) is searched again, not read from the first."""
+    from cepb_annotate.session.session import Session
+    from test_assist_boxfind import BOX_42, FACING, H, W, _photo
+
+    photo, _ = _photo(BOX_42, FACING, np.array([0.0, 0.0, 600.0]))
+    run = Run(Image(1, "box.png", W, H), subset=1)
+    session = Session(SceneFile(runs=(run,)), catalog=CATALOG, photos={1: encode_png(photo)})
+    blank = np.full_like(photo, 128)
+    with running_app(session) as app, app.lock:
+        found = app.assist._found_floor(app.session.run, 1, photo)
+        assert found is not None and found.found
+        assert app.assist._found_floor(app.session.run, 1, photo) is found  # kept, not searched again
+        app.session.set_photo(1, encode_png(blank))
+        assert app.assist._found_floor(app.session.run, 1, blank) is None

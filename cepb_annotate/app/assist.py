@@ -113,8 +113,10 @@ class AssistMode:
         """The trial's depth image, when the app has one (the Depth tab's, found or uploaded)."""
         self._photos: dict[int, tuple[bytes, np.ndarray]] = {}
         self._scales: dict[int, list[float]] = {}
-        self._found: dict[tuple[int, int], FloorPlane | None] = {}
-        """The box's floor found in each photo (photo id, box id), None where it was not."""
+        self._found: dict[tuple[int, int], tuple[bytes, FloorPlane | None]] = {}
+        """The box's floor found in each photo (photo id, box id), with the photo's bytes it
+        was found in (a photo given again under the same id is searched again); None where
+        it was not found."""
         self._held: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
         self._watched: set[int] = set()
 
@@ -234,10 +236,15 @@ class AssistMode:
         """The box's floor found in the photo (its rim and floor, the trial's box), once per photo."""
         box = load_shape_table().box_for(run.subset)
         key = (image_id, box.catalog_id)
-        if key not in self._found:
-            found = find_floor(photo, box, default_intrinsics(photo.shape[1], photo.shape[0]))
-            self._found[key] = found.floor if found is not None else None
-        return self._found[key]
+        data = self.app.session.photo(image_id)
+        cached = self._found.get(key)
+        if cached is not None and cached[0] is data:
+            return cached[1]
+        found = find_floor(photo, box, default_intrinsics(photo.shape[1], photo.shape[0]))
+        plane = found.floor if found is not None else None
+        if data is not None:
+            self._found[key] = (data, plane)
+        return plane
 
     # --- state ------------------------------------------------------------------------
 
