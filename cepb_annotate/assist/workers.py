@@ -7,9 +7,11 @@ both cores. Every result is the one the calling thread alone would compute: the 
 calls on the same inputs, put back in their order (GrabCut seeds OpenCV's random
 generator on the thread that runs it, and that generator is per thread).
 
-The worker is made when first needed and kept. Work handed to it never waits for the
-worker itself, so a busy worker (another tab's proposal, a guided segmentation) never
-blocks anyone: :func:`shared_map` then does all of the work on the calling thread.
+The worker is made when first needed and kept. :func:`shared_map` never waits for the
+worker to start: when it is busy (another tab's proposal, a guided segmentation) the
+calling thread does all of the items itself. What :func:`beside` and
+:func:`side_by_side` hand it waits for its turn: their results are awaited after the
+work queued before them.
 
 May import: the standard library.
 """
